@@ -1,0 +1,237 @@
+"""Task frames and the state/action encodings of the paper (Section 5.1).
+
+A task frame ``T_world_frame`` is chosen at training time; the same world-frame
+recording serves every frame. Five frames exist:
+
+``global``        the robot base (identity).
+``end-effector``  the tool pose at the most recent observation (as in UMI).
+``affordance``    the tracked affordance frame at the oldest observation,
+                  rotating with the object.
+``oriented``      the affordance position with the rotation of Algorithm 1,
+                  whose x-axis (the funnel) points at a world anchor fixed for the
+                  episode: the tool position at the start of the episode.
+``oriented-yaw``  the variant in the authors' code: the affordance frame made
+                  z-up, then turned about z to face a per-sub-task reference point.
+
+States (per observation): tool position (3), tool rotation 6-D (6), affordance
+rotation 6-D (6), gripper (1) = 16-D; ``global`` and ``end-effector`` add the
+affordance position (3) = 19-D. Actions: end-effector position (3), rotation
+6-D (6), gripper command (1), self-progress (1) = 11-D. Actions are absolute
+poses in the frame, not deltas.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from acpl.geometry import (
+    check_pose,
+    check_rotation,
+    check_shape,
+    invert_pose,
+    make_pose,
+    rot_z,
+    rotation_from_6d,
+    rotation_to_6d,
+    skew,
+)
+
+FrameName = Literal["global", "end-effector", "affordance", "oriented", "oriented-yaw"]
+FRAMES: tuple[str, ...] = ("global", "end-effector", "affordance", "oriented", "oriented-yaw")
+#: Frames whose origin is the affordance; their states leave its position out.
+AFFORDANCE_FRAMES: tuple[str, ...] = ("affordance", "oriented", "oriented-yaw")
+ACTION_DIM = 11
+#: Points closer than this (metres) define no direction.
+COINCIDENT_TOL = 1e-6
+#: |sin| below which the funnel direction counts as (anti)parallel to x.
+PARALLEL_TOL = 1e-9
+
+
+def state_dim(frame: str) -> int:
+    """State size per observation for ``frame``: 16 for affordance frames, else 19."""
+    check_frame(frame)
+    return 16 if frame in AFFORDANCE_FRAMES else 19
+
+
+def check_frame(frame: str) -> str:
+    if frame not in FRAMES:
+        raise ValueError(f"unknown frame {frame!r}; choose one of {', '.join(FRAMES)}")
+    return frame
+
+
+def _direction(p_from: np.ndarray, p_to: np.ndarray, what: str) -> np.ndarray:
+    d = p_to - p_from
+    n = np.linalg.norm(d, axis=-1, keepdims=True)
+    if np.any(n < COINCIDENT_TOL):
+        i = tuple(np.argwhere(n[..., 0] < COINCIDENT_TOL)[0])
+        raise ValueError(
+            f"{what}: points coincide within {COINCIDENT_TOL} m "
+            f"(p_a={np.round(p_from[i], 6).tolist()}, p_b={np.round(p_to[i], 6).tolist()})"
+        )
+    return d / n
+
+
+def funnel_rotation(p_tool: np.ndarray, p_afford: np.ndarray) -> np.ndarray:
+    """Algorithm 1: the minimal rotation taking [1, 0, 0] to the unit vector
+    ``d = (p_tool - p_afford) / |p_tool - p_afford|``.
+
+    Both positions ``(..., 3)`` are in one frame (the robot base). Returns
+    ``R_world_oriented`` of shape ``(..., 3, 3)``, whose x-axis is ``d``.
+    Raises ValueError when the points coincide (closer than ``COINCIDENT_TOL``).
+    When ``d`` is antiparallel to x the minimal rotation is not unique; the
+    rotation by pi about +z is returned so that z stays up.
+    """
+    p_tool = check_shape(p_tool, (3,), "p_tool")
+    p_afford = check_shape(p_afford, (3,), "p_afford")
+    d = _direction(p_afford, p_tool, "funnel_rotation")
+    x = np.array([1.0, 0.0, 0.0])
+    r = np.cross(x, d)
+    sin = np.linalg.norm(r, axis=-1)
+    cos = d[..., 0]
+    safe = sin > PARALLEL_TOL
+    r_norm = np.where(safe[..., None], r / np.where(safe, sin, 1.0)[..., None], 0.0)
+    K = skew(r_norm)
+    R = np.eye(3) + sin[..., None, None] * K + (1.0 - cos)[..., None, None] * (K @ K)
+    anti = (~safe) & (cos < 0)
+    if np.any(anti):
+        R = np.where(anti[..., None, None], rot_z(np.pi), R)
+    return R
+
+
+def yaw_funnel_rotation(
+    R_afford: np.ndarray, p_reference: np.ndarray, p_afford: np.ndarray, check: bool = True
+) -> np.ndarray:
+    """The authors' variant: make the affordance frame z-up (minimal rotation of
+    its z-axis onto +z), then turn it about z so that its x-axis, projected on
+    the table, points at ``p_reference``: yaw = atan2(d_y, d_x) with
+    ``d = p_reference - p_afford``.
+
+    The two steps compose to ``Rz(yaw)`` whatever ``R_afford`` is, so the result
+    is computed directly; ``R_afford`` is still validated. Raises ValueError when
+    the reference is directly above or below the affordance (no heading).
+    """
+    if check:
+        check_rotation(R_afford, "R_afford")
+    p_reference = check_shape(p_reference, (3,), "p_reference")
+    p_afford = check_shape(p_afford, (3,), "p_afford")
+    d = p_reference - p_afford
+    if np.any(np.linalg.norm(d[..., :2], axis=-1) < COINCIDENT_TOL):
+        raise ValueError(
+            "yaw_funnel_rotation: the reference is directly above or below the affordance "
+            f"(horizontal distance < {COINCIDENT_TOL} m), so no heading is defined"
+        )
+    return rot_z(np.arctan2(d[..., 1], d[..., 0]))
+
+
+def frame_pose(
+    frame: str,
+    T_world_tool: np.ndarray,
+    T_world_afford: np.ndarray,
+    p_world_anchor: np.ndarray | None = None,
+    check: bool = True,
+) -> np.ndarray:
+    """The task frame ``T_world_frame`` of an observation history.
+
+    ``T_world_tool`` and ``T_world_afford`` are ``(..., n_obs, 4, 4)``, oldest
+    first. ``p_world_anchor`` ``(..., 3)`` is the world point the oriented
+    frames face (the tool's start position for ``oriented``, the sub-task's
+    reference for ``oriented-yaw``); other frames ignore it. Returns
+    ``(..., 4, 4)``. ``check=False`` skips pose validation for inputs already
+    validated (the data pipeline checks each episode once).
+    """
+    check_frame(frame)
+    if check:
+        T_world_tool = check_pose(T_world_tool, "T_world_tool")
+        T_world_afford = check_pose(T_world_afford, "T_world_afford")
+    if T_world_tool.ndim < 3 or T_world_tool.shape != T_world_afford.shape:
+        raise ValueError(
+            "T_world_tool and T_world_afford must both be (..., n_obs, 4, 4), got "
+            f"{T_world_tool.shape} and {T_world_afford.shape}"
+        )
+    if frame == "global":
+        return np.broadcast_to(np.eye(4), T_world_tool.shape[:-3] + (4, 4)).copy()
+    if frame == "end-effector":
+        return T_world_tool[..., -1, :, :].copy()
+    T_world_afford0 = T_world_afford[..., 0, :, :]
+    if frame == "affordance":
+        return T_world_afford0.copy()
+    if p_world_anchor is None:
+        raise ValueError(f"frame {frame!r} needs p_world_anchor")
+    p_afford = T_world_afford0[..., :3, 3]
+    if frame == "oriented":
+        R = funnel_rotation(p_world_anchor, p_afford)
+    else:
+        R = yaw_funnel_rotation(T_world_afford0[..., :3, :3], p_world_anchor, p_afford, check)
+    return make_pose(R, p_afford)
+
+
+def encode_state(
+    frame: str,
+    T_world_frame: np.ndarray,
+    T_world_tool: np.ndarray,
+    T_world_afford: np.ndarray,
+    gripper: np.ndarray,
+    check: bool = True,
+) -> np.ndarray:
+    """States ``(..., n_obs, D)`` of an observation history in ``T_world_frame``.
+
+    ``T_world_frame`` is ``(..., 4, 4)`` (one frame per history), the poses are
+    ``(..., n_obs, 4, 4)`` and ``gripper`` is ``(..., n_obs)`` (0 open, 1 closed).
+    """
+    check_frame(frame)
+    if check:
+        T_world_frame = check_pose(T_world_frame, "T_world_frame")
+        T_world_tool = check_pose(T_world_tool, "T_world_tool")
+        T_world_afford = check_pose(T_world_afford, "T_world_afford")
+    T_frame_world = invert_pose(T_world_frame)[..., None, :, :]
+    T_frame_tool = T_frame_world @ T_world_tool
+    T_frame_afford = T_frame_world @ T_world_afford
+    gripper = check_shape(np.asarray(gripper)[..., None], (1,), "gripper")
+    parts = [
+        T_frame_tool[..., :3, 3],
+        rotation_to_6d(T_frame_tool[..., :3, :3]),
+        rotation_to_6d(T_frame_afford[..., :3, :3]),
+        gripper,
+    ]
+    if frame not in AFFORDANCE_FRAMES:
+        parts.append(T_frame_afford[..., :3, 3])
+    return np.concatenate(parts, axis=-1)
+
+
+def encode_action(
+    T_world_frame: np.ndarray,
+    T_world_ee: np.ndarray,
+    gripper: np.ndarray,
+    progress: np.ndarray,
+    check: bool = True,
+) -> np.ndarray:
+    """Actions ``(..., n, 11)`` from end-effector targets ``(..., n, 4, 4)``,
+    gripper commands ``(..., n)`` and self-progress ``(..., n)`` in [0, 1]."""
+    if check:
+        T_world_frame = check_pose(T_world_frame, "T_world_frame")
+        T_world_ee = check_pose(T_world_ee, "T_world_ee")
+    T_frame_ee = invert_pose(T_world_frame)[..., None, :, :] @ T_world_ee
+    gripper = check_shape(np.asarray(gripper)[..., None], (1,), "gripper")
+    progress = check_shape(np.asarray(progress)[..., None], (1,), "progress")
+    return np.concatenate(
+        [T_frame_ee[..., :3, 3], rotation_to_6d(T_frame_ee[..., :3, :3]), gripper, progress],
+        axis=-1,
+    )
+
+
+def decode_action(
+    T_world_frame: np.ndarray, action: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Invert :func:`encode_action`: ``(T_world_ee, gripper, progress)``.
+
+    ``action`` is ``(..., n, 11)`` in the frame ``T_world_frame`` ``(..., 4, 4)``.
+    The 6-D part is re-orthonormalised, so a network's raw output decodes to a
+    valid pose.
+    """
+    action = check_shape(action, (ACTION_DIM,), "action")
+    T_world_frame = check_pose(T_world_frame, "T_world_frame")
+    T_frame_ee = make_pose(rotation_from_6d(action[..., 3:9]), action[..., :3])
+    T_world_ee = T_world_frame[..., None, :, :] @ T_frame_ee
+    return T_world_ee, action[..., 9], action[..., 10]

@@ -1,0 +1,214 @@
+"""Task frames: Algorithm 1, the authors' yaw variant, and the encodings of Section 5.1."""
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from acpl import frames as F
+from acpl import geometry as g
+
+coords = st.floats(-2.0, 2.0, allow_nan=False)
+points = st.tuples(coords, coords, coords).map(np.array)
+seeds = st.integers(0, 2**32 - 1)
+X = np.array([1.0, 0.0, 0.0])
+
+
+@given(points, points)
+def test_funnel_maps_x_to_direction(p_tool, p_afford):
+    """Algorithm 1: R_align @ [1,0,0] = d_norm, with R orthonormal and det +1."""
+    assume(np.linalg.norm(p_tool - p_afford) > 1e-3)
+    R = F.funnel_rotation(p_tool, p_afford)
+    d = (p_tool - p_afford) / np.linalg.norm(p_tool - p_afford)
+    np.testing.assert_allclose(R @ X, d, atol=1e-9)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-9)
+    assert np.linalg.det(R) == pytest.approx(1.0)
+    assert np.all(np.isfinite(R))
+
+
+@given(points, points)
+def test_funnel_is_the_minimal_rotation(p_tool, p_afford):
+    """Algorithm 1 rotates about x cross d by the angle between them: no extra twist."""
+    assume(np.linalg.norm(p_tool - p_afford) > 1e-3)
+    d = (p_tool - p_afford) / np.linalg.norm(p_tool - p_afford)
+    assume(d[0] > -0.999)  # antiparallel has no unique minimal rotation
+    R = F.funnel_rotation(p_tool, p_afford)
+    angle_between = np.arccos(np.clip(d[0], -1, 1))
+    assert g.rotation_angle(R) == pytest.approx(angle_between, abs=1e-6)
+    axis = np.cross(X, d)
+    if np.linalg.norm(axis) > 1e-6:  # the rotation axis is fixed by R
+        np.testing.assert_allclose(R @ axis, axis, atol=1e-9)
+
+
+def test_funnel_antiparallel_is_pi_about_z():
+    """d = -x has infinitely many minimal rotations; the one about +z keeps z up."""
+    R = F.funnel_rotation(np.array([-1.0, 0, 0]), np.zeros(3))
+    np.testing.assert_allclose(R, g.rot_z(np.pi), atol=1e-12)
+    R = F.funnel_rotation(np.array([1.0, 0, 0]), np.zeros(3))
+    np.testing.assert_allclose(R, np.eye(3), atol=1e-12)
+
+
+def test_funnel_coincident_points_raise_and_name_them():
+    with pytest.raises(ValueError, match=r"coincide.*0\.1"):
+        F.funnel_rotation(np.array([0.1, 0.2, 0.3]), np.array([0.1, 0.2, 0.3]))
+
+
+def test_funnel_vectorised_matches_loop():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(2, 6, 3))
+    R = F.funnel_rotation(a, b)
+    for i in range(6):
+        np.testing.assert_allclose(R[i], F.funnel_rotation(a[i], b[i]))
+
+
+@given(seeds)
+@settings(max_examples=30)
+def test_yaw_funnel_is_z_up_and_faces_reference(seed):
+    """Authors' variant: the frame's z is world z and its x points at the reference in the table plane."""
+    rng = np.random.default_rng(seed)
+    R_aff = g.random_rotation(rng)
+    p_ref, p_aff = rng.normal(size=(2, 3))
+    R = F.yaw_funnel_rotation(R_aff, p_ref, p_aff)
+    np.testing.assert_allclose(R[:, 2], [0, 0, 1], atol=1e-12)
+    d = (p_ref - p_aff)[:2]
+    np.testing.assert_allclose(R[:2, 0], d / np.linalg.norm(d), atol=1e-9)
+
+
+def test_yaw_funnel_reference_above_raises():
+    with pytest.raises(ValueError, match="directly above or below"):
+        F.yaw_funnel_rotation(np.eye(3), np.array([0.2, 0.1, 0.9]), np.array([0.2, 0.1, 0.0]))
+
+
+# ---- encodings ---------------------------------------------------------------
+
+
+def random_episode(rng, n_obs=3, n_act=16):
+    """A random observation history and action chunk in the world frame."""
+    T_tool = g.make_pose(g.random_rotation(rng, (n_obs,)), rng.normal(size=(n_obs, 3)))
+    T_aff = g.make_pose(g.random_rotation(rng, (n_obs,)), rng.normal(size=(n_obs, 3)))
+    T_ee = g.make_pose(g.random_rotation(rng, (n_act,)), rng.normal(size=(n_act, 3)))
+    grip_obs = rng.integers(0, 2, n_obs).astype(float)
+    grip_act = rng.integers(0, 2, n_act).astype(float)
+    progress = np.linspace(0, 1, n_act)
+    anchor = rng.normal(size=3) + np.array([0, 0, 3.0])
+    return T_tool, T_aff, T_ee, grip_obs, grip_act, progress, anchor
+
+
+def encode(frame, ep):
+    T_tool, T_aff, T_ee, grip_obs, grip_act, progress, anchor = ep
+    T_frame = F.frame_pose(frame, T_tool, T_aff, anchor)
+    return (
+        F.encode_state(frame, T_frame, T_tool, T_aff, grip_obs),
+        F.encode_action(T_frame, T_ee, grip_act, progress),
+        T_frame,
+    )
+
+
+@pytest.mark.parametrize("frame", F.FRAMES)
+def test_state_and_action_dimensions(frame):
+    """Section 5.1: 16-D states for affordance frames, 19-D for baselines, 11-D actions."""
+    s, a, _ = encode(frame, random_episode(np.random.default_rng(0)))
+    assert s.shape == (3, 16 if frame in F.AFFORDANCE_FRAMES else 19)
+    assert a.shape == (16, 11)
+
+
+@pytest.mark.parametrize("frame", F.FRAMES)
+def test_action_decode_round_trip(frame):
+    """Decoding an encoded action in its frame gives back the world end-effector target."""
+    ep = random_episode(np.random.default_rng(1))
+    _, a, T_frame = encode(frame, ep)
+    T_ee, grip, prog = F.decode_action(T_frame, a)
+    np.testing.assert_allclose(T_ee, ep[2], atol=1e-10)
+    np.testing.assert_allclose(grip, ep[4])
+    np.testing.assert_allclose(prog, ep[5])
+
+
+@pytest.mark.parametrize("frame", F.FRAMES)
+def test_state_decodes_to_tool_pose(frame):
+    """The state's tool pose, mapped back through the frame, is the world tool pose."""
+    ep = random_episode(np.random.default_rng(2))
+    s, _, T_frame = encode(frame, ep)
+    T_frame_tool = g.make_pose(g.rotation_from_6d(s[:, 3:9]), s[:, :3])
+    np.testing.assert_allclose(T_frame @ T_frame_tool, ep[0], atol=1e-10)
+
+
+def move_scene(ep, T_new_old):
+    """Apply a rigid motion of the whole scene (tool, object, targets, anchor)."""
+    T_tool, T_aff, T_ee, grip_obs, grip_act, progress, anchor = ep
+    anchor_new = (T_new_old @ np.append(anchor, 1.0))[:3]
+    return (T_new_old @ T_tool, T_new_old @ T_aff, T_new_old @ T_ee, grip_obs, grip_act, progress, anchor_new)
+
+
+@given(seeds, st.tuples(coords, coords, coords))
+@settings(max_examples=25)
+def test_translation_invariance(seed, shift):
+    """Spatial generalisation (Sec. 4.2): translating the scene leaves relative-frame
+    states and actions unchanged, while the global frame's change."""
+    assume(np.linalg.norm(shift) > 0.05)
+    ep = random_episode(np.random.default_rng(seed))
+    moved = move_scene(ep, g.make_pose(np.eye(3), np.array(shift)))
+    for frame in ("end-effector", "affordance", "oriented", "oriented-yaw"):
+        s0, a0, _ = encode(frame, ep)
+        s1, a1, _ = encode(frame, moved)
+        np.testing.assert_allclose(s1, s0, atol=1e-9, err_msg=frame)
+        np.testing.assert_allclose(a1, a0, atol=1e-9, err_msg=frame)
+    s0, a0, _ = encode("global", ep)
+    s1, a1, _ = encode("global", moved)
+    assert not np.allclose(a0, a1) and not np.allclose(s0, s1)
+
+
+@given(seeds, st.floats(0.2, 2 * np.pi - 0.2), st.tuples(coords, coords, coords))
+@settings(max_examples=25)
+def test_oriented_yaw_invariant_to_rotation_about_vertical(seed, yaw, shift):
+    """The yaw-oriented frame faces its reference, so turning the whole scene about a
+    vertical axis (with any translation) leaves its states and actions unchanged;
+    the global frame's change."""
+    ep = random_episode(np.random.default_rng(seed))
+    moved = move_scene(ep, g.make_pose(g.rot_z(yaw), np.array(shift)))
+    s0, a0, _ = encode("oriented-yaw", ep)
+    s1, a1, _ = encode("oriented-yaw", moved)
+    np.testing.assert_allclose(s1, s0, atol=1e-9)
+    np.testing.assert_allclose(a1, a0, atol=1e-9)
+    assert not np.allclose(encode("global", ep)[1], encode("global", moved)[1])
+
+
+def test_oriented_frame_ignores_object_rotation_but_affordance_frame_does_not():
+    """The oriented frame's rotation depends only on the anchor, not on the object's yaw."""
+    ep = random_episode(np.random.default_rng(3))
+    T_tool, T_aff, *rest = ep
+    spun = (T_tool, T_aff @ g.make_pose(g.rot_z(1.0), np.zeros(3)), *rest)
+    for frame, same in (("oriented", True), ("oriented-yaw", True), ("affordance", False)):
+        T0 = F.frame_pose(frame, ep[0], ep[1], ep[6])
+        T1 = F.frame_pose(frame, spun[0], spun[1], spun[6])
+        assert np.allclose(T0, T1) == same, frame
+
+
+def scale_rotation(T, k):
+    T = T.copy()
+    T[..., :3, :3] *= k
+    return T
+
+
+@pytest.mark.parametrize(
+    "mutate, match",
+    [
+        (lambda ep: (ep[0] * np.nan, *ep[1:]), "T_world_tool contains NaN"),
+        (lambda ep: (ep[0], scale_rotation(ep[1], 2.0), *ep[2:]), "T_world_afford.*not orthonormal"),
+        (lambda ep: (ep[0][..., :3, :], *ep[1:]), r"shape \(\.\.\., 4, 4\)"),
+        (lambda ep: (*ep[:6], ep[1][0, :3, 3]), "coincide"),
+    ],
+)
+def test_bad_inputs_raise_clear_errors(mutate, match):
+    ep = mutate(random_episode(np.random.default_rng(4)))
+    with pytest.raises(ValueError, match=match):
+        encode("oriented", ep)
+
+
+def test_unknown_frame_is_named():
+    with pytest.raises(ValueError, match="unknown frame 'camera'"):
+        F.state_dim("camera")
+
+
+def test_action_with_wrong_width_raises():
+    with pytest.raises(ValueError, match=r"action must have shape \(\.\.\., 11\)"):
+        F.decode_action(np.eye(4), np.zeros((16, 10)))
