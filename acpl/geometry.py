@@ -186,3 +186,12 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     R[..., 2, 1] = 2 * (y * z + x * w)
     R[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return R
+
+
+def interpolate_pose(T_a: np.ndarray, T_b: np.ndarray, f: float) -> np.ndarray:
+    """Pose a fraction ``f`` in [0, 1] of the way from ``T_a`` to ``T_b`` (lerp + slerp)."""
+    from scipy.spatial.transform import Rotation
+
+    rv = Rotation.from_matrix(T_a[:3, :3].T @ T_b[:3, :3]).as_rotvec()
+    R = T_a[:3, :3] @ Rotation.from_rotvec(f * rv).as_matrix()
+    return make_pose(R, (1.0 - f) * T_a[:3, 3] + f * T_b[:3, 3])

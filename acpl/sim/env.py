@@ -1,0 +1,106 @@
+"""Gymnasium environment for one sub-task, and episode recording.
+
+``TeaEnv(task, split)`` follows the gymnasium API. An action is a world-frame
+end-effector target: position (3), 6-D rotation (6), gripper command (1), sent
+at 10 Hz; each step runs 5 IK ticks that move the target linearly from the
+previous command. Observations are world-frame poses (the truth source).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import gymnasium as gym
+import numpy as np
+
+from acpl.geometry import interpolate_pose, make_pose, rotation_from_6d, rotation_to_6d
+from acpl.sim.demo import STEP_DT
+from acpl.sim.tasks import SubTask, get_task
+from acpl.sim.world import World
+
+TICKS_PER_STEP = 5  # 10 Hz commands, 50 Hz IK
+
+
+@dataclass
+class Outcome:
+    success: bool
+    failure: str | None  # None, "joint_limit", "out_of_distribution", "tracking_error"
+    steps: int
+
+
+class TeaEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+
+    def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None):
+        self.task = get_task(task) if isinstance(task, str) else task
+        self.split = split
+        self.world = world or World()
+        self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
+        pose = gym.spaces.Box(-np.inf, np.inf, (4, 4), np.float64)
+        self.observation_space = gym.spaces.Dict(
+            {"T_world_tool": pose, "T_world_afford": pose, "gripper": gym.spaces.Box(0.0, 1.0, (), np.float64)}
+        )
+        self._renderer = None
+
+    # ---- gymnasium API ------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        self.start = self.task.sample_start(self.split, self.np_random)
+        self.world.reset(self.start)
+        self.cmd = self.world.robot.tool_pose()
+        self.steps = 0
+        self.p_world_tool_start = self.cmd[:3, 3].copy()
+        self.p_world_reference = self.task.reference_point(self.world)
+        return self.observation(), {}
+
+    def step(self, action: np.ndarray):
+        action = np.asarray(action, dtype=np.float64)
+        target = make_pose(rotation_from_6d(action[3:9]), action[:3])
+        return self.step_pose(target, float(action[9]))
+
+    def step_pose(self, T_world_target: np.ndarray, gripper: float):
+        """Like :meth:`step`, with the target as a 4x4 pose."""
+        robot = self.world.robot
+        ok = True
+        for k in range(1, TICKS_PER_STEP + 1):
+            T = interpolate_pose(self.cmd, T_world_target, k / TICKS_PER_STEP)
+            ok = robot.act(T, gripper) and ok
+        self.cmd = T_world_target
+        self.steps += 1
+        outcome = self.outcome(joint_limit=not ok)
+        terminated = outcome.success or outcome.failure is not None
+        return self.observation(), float(outcome.success), terminated, False, {"outcome": outcome}
+
+    def outcome(self, joint_limit: bool = False) -> Outcome:
+        if joint_limit:
+            return Outcome(False, "joint_limit", self.steps)
+        if self.task.success(self.world):
+            return Outcome(True, None, self.steps)
+        fail = self.task.failure(self.world)
+        if fail is None and self.steps * STEP_DT >= self.task.time_limit:
+            fail = "out_of_distribution"
+        return Outcome(False, fail, self.steps)
+
+    def observation(self) -> dict:
+        return {
+            "T_world_tool": self.world.robot.tool_pose(),
+            "T_world_afford": self.world.site(self.task.afford),
+            "gripper": self.world.robot.gripper_state(),
+        }
+
+    def render(self):
+        import mujoco
+
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.world.model, 480, 640)
+        return self.world.render(self._renderer)
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def pose_to_action(T_world_target: np.ndarray, gripper: float) -> np.ndarray:
+    """A 10-D env action from a 4x4 target and a gripper command."""
+    return np.concatenate([T_world_target[:3, 3], rotation_to_6d(T_world_target[:3, :3]), [gripper]])

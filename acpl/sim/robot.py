@@ -1,0 +1,118 @@
+"""The Panda as a robot interface: end-effector targets in, physics out.
+
+``Panda.act(T_world_target, gripper)`` runs one control tick: differential IK
+with mink (joint position and velocity limits respected) moves the joint
+position targets towards the tool target, then physics runs ``substeps`` steps.
+Tracking is watched: when the tool stays farther than ``JOINT_LIMIT_POS_TOL`` /
+``JOINT_LIMIT_ROT_TOL`` from its target for ``JOINT_LIMIT_TIME`` seconds while
+a joint sits within ``LIMIT_MARGIN`` of its limit, ``joint_limit`` is raised.
+"""
+
+from __future__ import annotations
+
+import mink
+import mujoco
+import numpy as np
+
+from acpl.geometry import make_pose, rotation_angle
+from acpl.sim.scene import ARM_JOINTS, FINGER_JOINTS, build_ik_model
+
+CONTROL_DT = 0.02  # s, 50 Hz IK
+#: Panda joint velocity limits (rad/s, datasheet).
+VELOCITY_LIMITS = (2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61)
+JOINT_LIMIT_POS_TOL = 0.02  # m
+JOINT_LIMIT_ROT_TOL = np.deg2rad(10.0)
+JOINT_LIMIT_TIME = 1.0  # s
+LIMIT_MARGIN = np.deg2rad(2.0)
+FINGER_OPEN = 0.04  # m per finger
+#: Home joint configuration (rad): tool at (0.35, 0, 0.25), pointing down, x forward.
+Q_HOME = np.array([0.219, -0.553, -0.227, -2.77, -0.149, 0.653, 0.117])
+
+
+def site_pose(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> np.ndarray:
+    """``T_world_site`` of a named site, (4, 4)."""
+    sid = model.site(name).id
+    return make_pose(data.site_xmat[sid].reshape(3, 3), data.site_xpos[sid])
+
+
+class Panda:
+    """Drives the Panda in a compiled tea world ``model`` (see :mod:`acpl.sim.scene`)."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, substeps: int | None = None):
+        self.model, self.data = model, data
+        self.substeps = substeps or int(round(CONTROL_DT / model.opt.timestep))
+        self.qadr = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS])
+        self.finger_qadr = np.array([model.joint(j).qposadr[0] for j in FINGER_JOINTS])
+        self.jnt_range = np.array([model.joint(j).range for j in ARM_JOINTS])
+        self.ik_model = build_ik_model()
+        self.config = mink.Configuration(self.ik_model)
+        self.task = mink.FrameTask("grasp", "site", position_cost=1.0, orientation_cost=0.5, lm_damping=1e-3)
+        self.posture = mink.PostureTask(self.ik_model, cost=1e-3)
+        self.limits = [
+            mink.ConfigurationLimit(self.ik_model),
+            mink.VelocityLimit(self.ik_model, dict(zip(ARM_JOINTS, VELOCITY_LIMITS))),
+        ]
+        self.reset_monitor()
+
+    # ---- state -----------------------------------------------------------------
+    def reset(self, q_arm: np.ndarray = Q_HOME, gripper: float = 0.0) -> None:
+        """Put the arm at ``q_arm`` with the gripper open (0) or closed (1), at rest."""
+        self.data.qpos[self.qadr] = q_arm
+        self.data.qpos[self.finger_qadr] = FINGER_OPEN * (1.0 - gripper)
+        self.data.ctrl[:7] = q_arm
+        self.data.ctrl[7:9] = FINGER_OPEN * (1.0 - gripper)
+        q_ik = np.zeros(self.ik_model.nq)
+        q_ik[:7] = q_arm
+        self.posture.set_target(q_ik)
+        self.reset_monitor()
+
+    def reset_monitor(self) -> None:
+        self.bad_time = 0.0
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos[self.qadr].copy()
+
+    def tool_pose(self) -> np.ndarray:
+        """``T_world_tool``: the grasp site between the finger pads."""
+        return site_pose(self.model, self.data, "grasp")
+
+    def gripper_state(self) -> float:
+        """Finger closure in [0, 1]: 0 fully open, 1 fully closed."""
+        return float(1.0 - self.data.qpos[self.finger_qadr].mean() / FINGER_OPEN)
+
+    # ---- control ---------------------------------------------------------------
+    def solve_ik(self, T_world_target: np.ndarray, q: np.ndarray, iterations: int = 1) -> np.ndarray:
+        """Joint targets one control tick towards ``T_world_target`` from ``q``."""
+        q_ik = np.zeros(self.ik_model.nq)
+        q_ik[:7] = q
+        self.config.update(q_ik)
+        self.task.set_target(mink.SE3.from_matrix(T_world_target))
+        for _ in range(iterations):
+            v = mink.solve_ik(self.config, [self.task, self.posture], CONTROL_DT, "daqp", 1e-3, limits=self.limits)
+            self.config.integrate_inplace(v, CONTROL_DT)
+        return self.config.q[:7].copy()
+
+    def act(self, T_world_target: np.ndarray, gripper: float) -> bool:
+        """One control tick. ``gripper`` >= 0.5 closes. Returns True while the
+        tracking monitor sees no joint-limit stall."""
+        self.data.ctrl[:7] = self.solve_ik(T_world_target, self.q)
+        self.data.ctrl[7:9] = 0.0 if gripper >= 0.5 else FINGER_OPEN
+        mujoco.mj_step(self.model, self.data, self.substeps)
+        return self._monitor(T_world_target)
+
+    def _monitor(self, T_world_target: np.ndarray) -> bool:
+        T = self.tool_pose()
+        pos_err = np.linalg.norm(T[:3, 3] - T_world_target[:3, 3])
+        rot_err = rotation_angle(T[:3, :3].T @ T_world_target[:3, :3])
+        q = self.q
+        at_limit = np.any((q - self.jnt_range[:, 0] < LIMIT_MARGIN) | (self.jnt_range[:, 1] - q < LIMIT_MARGIN))
+        if at_limit and (pos_err > JOINT_LIMIT_POS_TOL or rot_err > JOINT_LIMIT_ROT_TOL):
+            self.bad_time += CONTROL_DT
+        else:
+            self.bad_time = 0.0
+        return self.bad_time < JOINT_LIMIT_TIME
+
+    def settle_ik(self, T_world_target: np.ndarray, iterations: int = 300) -> np.ndarray:
+        """Joint configuration reaching ``T_world_target`` from the current one (no physics)."""
+        return self.solve_ik(T_world_target, self.q, iterations)

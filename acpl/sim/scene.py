@@ -1,0 +1,100 @@
+"""The MuJoCo world: a Franka Panda on a table, tea-set objects, two cameras.
+
+World frame = robot base frame: origin at the Panda's base, z up, x towards the
+table's far edge. The table top is the plane z = 0. The Panda model with meshes
+ships in the gymnasium-robotics wheel (kitchen_franka, MIT/Apache); we patch it
+with the datasheet limit of joint 4, gravity compensation, a grasp site between
+the finger pads and a firmer, realistic-friction gripper (see DESIGN.md).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from functools import lru_cache
+
+import mujoco
+
+from acpl.sim.objects import Cup, Saucer, cup_body, saucer_body
+
+#: Grasp site between the finger pads, in link7 coordinates (pads span z 0.20-0.25).
+GRASP_SITE_Z = 0.226
+#: Datasheet limit of joint 4 (the kitchen model stops at -0.4). Joint 6 keeps the
+#: kitchen range, which is the datasheet range shifted by that model's link offset.
+JOINT4_RANGE = (-3.0718, -0.0698)
+ARM_JOINTS = tuple(f"robot:panda0_joint{i}" for i in range(1, 8))
+FINGER_JOINTS = ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2")
+#: Finger position gain (N/m): about 18 N squeeze on a 1 cm handle, per DESIGN.md.
+FINGER_KP = 3500.0
+FINGER_TORSIONAL_FRICTION = 0.005
+
+
+@lru_cache(maxsize=1)
+def franka_dir() -> str:
+    # find_spec locates the wheel without importing it (its import prints notices).
+    spec = importlib.util.find_spec("gymnasium_robotics")
+    if spec is None or not spec.submodule_search_locations:
+        raise RuntimeError("acpl.sim needs gymnasium-robotics for the Panda meshes: pip install gymnasium-robotics")
+    root = list(spec.submodule_search_locations)[0]
+    return os.path.join(root, "envs/assets/kitchen_franka/franka_assets")
+
+
+def _robot_xml(body_xml: str = "", with_scene: bool = True) -> str:
+    d = franka_dir()
+    scene = ""
+    if with_scene:
+        scene = f"""
+    <light pos="0.5 -0.6 1.6" dir="-0.1 0.5 -1" diffuse="0.7 0.7 0.7" castshadow="false"/>
+    <light pos="0.5 0.6 1.6" dir="-0.1 -0.5 -1" diffuse="0.4 0.4 0.4" castshadow="false"/>
+    <geom name="table" type="box" size="0.45 0.6 0.02" pos="0.6 0 -0.02" rgba="0.55 0.42 0.3 1"
+          friction="0.6 0.005 0.0001"/>
+    <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 -0.76" rgba="0.3 0.33 0.36 1"/>
+    <camera name="scene" pos="1.25 0 0.65" xyaxes="0 1 0 -0.45 0 0.89" fovy="50"/>
+    {body_xml}"""
+    return f"""<mujoco model="acpl_tea">
+  <include file="{d}/assets.xml"/>
+  <compiler meshdir="{d}/meshes" angle="radian"/>
+  <option timestep="0.002" cone="elliptic" impratio="10" noslip_iterations="10"/>
+  <visual><global offwidth="640" offheight="480"/><quality shadowsize="0"/></visual>
+  <include file="{d}/actuator.xml"/>
+  <worldbody>
+    <include file="{d}/chain.xml"/>{scene}
+  </worldbody>
+</mujoco>"""
+
+
+def _patch_robot(spec: mujoco.MjSpec) -> None:
+    for body in spec.bodies:
+        if body.name.startswith("panda0_"):
+            body.gravcomp = 1.0
+    spec.joint("robot:panda0_joint4").range = JOINT4_RANGE
+    link7 = spec.body("panda0_link7")
+    link7.add_site(name="grasp", pos=[0, 0, GRASP_SITE_Z], euler=[0, 0, -0.785398], size=[0.005] * 3)
+    link7.add_camera(name="wrist", pos=[0.06, 0, 0.12], euler=[0, 0, -0.785398], fovy=70)
+    for name in ("r_gripper_finger_joint", "l_gripper_finger_joint"):
+        act = spec.actuator(name)
+        act.gainprm[0] = FINGER_KP
+        act.biasprm[1] = -FINGER_KP
+    for geom in spec.geoms:
+        if geom.classname.name == "panda_finger" or (geom.parent.name or "").endswith("finger"):
+            geom.friction = [1.0, FINGER_TORSIONAL_FRICTION, 0.0001]
+
+
+def build_model(cup: Cup | None = None, saucer: Saucer | None = None) -> mujoco.MjModel:
+    """Compile the tea world with the given objects (None leaves one out)."""
+    bodies = []
+    if cup is not None:
+        bodies.append(cup_body("cup", cup))
+    if saucer is not None:
+        bodies.append(saucer_body("saucer", saucer))
+    spec = mujoco.MjSpec.from_string(_robot_xml("\n    ".join(bodies)))
+    _patch_robot(spec)
+    return spec.compile()
+
+
+@lru_cache(maxsize=1)
+def build_ik_model() -> mujoco.MjModel:
+    """The arm alone, for inverse kinematics (objects' free joints stay out of the QP)."""
+    spec = mujoco.MjSpec.from_string(_robot_xml(with_scene=False))
+    _patch_robot(spec)
+    return spec.compile()

@@ -1,0 +1,114 @@
+"""A running tea world: model, data, the Panda, and object state in world terms."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from acpl.geometry import invert_pose, make_pose, quat_to_matrix, rot_z
+from acpl.sim.objects import Cup, Saucer
+from acpl.sim.robot import Panda, site_pose
+from acpl.sim.scene import build_model
+
+#: Tool pose relative to the cup when the handle is grasped from above: tool x
+#: points at the cup's axis, tool z down, fingers closing across the handle bar.
+R_CUP_TOOL = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+@dataclass
+class StartState:
+    """Where everything starts. ``objects`` maps a body to (x, y, yaw) on the table;
+    a ``held`` object starts grasped and its table entry is ignored."""
+
+    T_world_tool: np.ndarray
+    gripper: float
+    objects: dict[str, tuple[float, float, float]]
+    held: str | None = None
+    meta: dict = field(default_factory=dict)
+
+
+class World:
+    """The simulator as both robot and perfect perception (the truth source)."""
+
+    def __init__(self, cup: Cup | None = Cup(), saucer: Saucer | None = Saucer()):
+        self.cup, self.saucer = cup, saucer
+        self.model = build_model(cup, saucer)
+        self.data = mujoco.MjData(self.model)
+        self.robot = Panda(self.model, self.data)
+        self.bodies = [b for b, o in (("cup", cup), ("saucer", saucer)) if o is not None]
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def T_cup_tool_grasp(self) -> np.ndarray:
+        return make_pose(R_CUP_TOOL, self.cup.handle_centre)
+
+    def reset(self, start: StartState, q_arm: np.ndarray | None = None) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        if q_arm is None:
+            self.robot.reset()
+            mujoco.mj_forward(self.model, self.data)
+            q_arm = self.robot.settle_ik(start.T_world_tool)
+        self.robot.reset(q_arm, start.gripper)
+        for name in self.bodies:
+            x, y, yaw = start.objects.get(name, (0.8, 0.5 if name == "cup" else -0.5, 0.0))
+            self.set_object_pose(name, make_pose(rot_z(yaw), [x, y, 0.0]))
+        mujoco.mj_forward(self.model, self.data)
+        if start.held == "cup":
+            T_world_cup = self.robot.tool_pose() @ invert_pose(self.T_cup_tool_grasp())
+            self.set_object_pose("cup", T_world_cup)
+            mujoco.mj_forward(self.model, self.data)
+        # Let contacts and the grip settle before the episode's clock starts.
+        for _ in range(15):
+            self.robot.act(self.robot.tool_pose() if start.held else start.T_world_tool, start.gripper)
+        self.data.time = 0.0
+        self.robot.reset_monitor()
+
+    def set_object_pose(self, name: str, T_world_obj: np.ndarray) -> None:
+        adr = self.model.joint(f"{name}/free").qposadr[0]
+        self.data.qpos[adr : adr + 3] = T_world_obj[:3, 3]
+        q = np.empty(4)
+        mujoco.mju_mat2Quat(q, np.ascontiguousarray(T_world_obj[:3, :3]).ravel())
+        self.data.qpos[adr + 3 : adr + 7] = q
+        vadr = self.model.joint(f"{name}/free").dofadr[0]
+        self.data.qvel[vadr : vadr + 6] = 0.0
+
+    def object_pose(self, name: str) -> np.ndarray:
+        """``T_world_obj``: the object's body frame (origin on its base, z up when upright)."""
+        adr = self.model.joint(f"{name}/free").qposadr[0]
+        q = self.data.qpos[adr : adr + 7]
+        return make_pose(quat_to_matrix(q[3:]), q[:3])
+
+    def site(self, name: str) -> np.ndarray:
+        return site_pose(self.model, self.data, name)
+
+    def affordances(self) -> dict[str, np.ndarray]:
+        """Every affordance frame in the scene, ``T_world_afford`` by site name."""
+        out = {}
+        for i in range(self.model.nsite):
+            name = self.model.site(i).name
+            if "/" in name:
+                out[name] = make_pose(self.data.site_xmat[i].reshape(3, 3), self.data.site_xpos[i])
+        return out
+
+    def tilt(self, name: str) -> float:
+        """Angle in radians between the object's z-axis and world z."""
+        return float(np.arccos(np.clip(self.object_pose(name)[2, 2], -1.0, 1.0)))
+
+    def touching(self, body_a: str, body_b_prefix: str) -> bool:
+        """Whether any geom of body ``body_a`` touches a body whose name starts with the prefix."""
+        m, d = self.model, self.data
+        a = m.body(body_a).id
+        for c in d.contact[: d.ncon]:
+            b1, b2 = m.geom_bodyid[c.geom1], m.geom_bodyid[c.geom2]
+            for x, y in ((b1, b2), (b2, b1)):
+                if x == a and m.body(y).name.startswith(body_b_prefix):
+                    return True
+        return False
+
+    def render(self, renderer: mujoco.Renderer, camera: str = "scene") -> np.ndarray:
+        renderer.update_scene(self.data, camera=camera)
+        return renderer.render()
