@@ -1,24 +1,107 @@
-"""The ``acpl`` command line."""
+"""The ``acpl`` command line: collect | render | train | eval | reproduce."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
+
+
+def _add_collect(sub) -> None:
+    p = sub.add_parser("collect", help="record scripted demonstrations (world frame, zarr)")
+    p.add_argument("task")
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--split", default="train", choices=["train", "ind", "ood"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True)
+
+
+def _add_render(sub) -> None:
+    p = sub.add_parser("render", help="draw a recorded episode (or a fresh demonstration) to MP4/GIF")
+    p.add_argument("task")
+    p.add_argument("--split", default="train", choices=["train", "ind", "ood"])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--policy", help="checkpoint folder: render a rollout instead of a demonstration")
+    p.add_argument("--camera", default="scene", choices=["scene", "wrist"])
+    p.add_argument("--out", required=True, help="file ending in .mp4 or .gif")
+
+
+def _add_train(sub) -> None:
+    p = sub.add_parser("train", help="train a diffusion policy in a task frame")
+    p.add_argument("dataset")
+    p.add_argument("--frame", default="oriented")
+    p.add_argument("--out", required=True)
+    p.add_argument("--steps", type=int)
+    p.add_argument("--seed", type=int, default=0)
+
+
+def _add_eval(sub) -> None:
+    p = sub.add_parser("eval", help="evaluate a checkpoint closed-loop")
+    p.add_argument("checkpoint")
+    p.add_argument("--task", help="sub-task (default: the one the checkpoint was trained on)")
+    p.add_argument("--split", default="ind", choices=["ind", "ood", "train"])
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--out", required=True)
+
+
+def _add_reproduce(sub) -> None:
+    p = sub.add_parser("reproduce", help="rerun the paper's experiments and write a report")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--quick", action="store_true", help="small run, about 15 minutes on 2 cores (default)")
+    mode.add_argument("--full", action="store_true", help="every cell, 50 episodes each; resumes")
+    p.add_argument("--out", default="runs/reproduce", help="report folder")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acpl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    rep = sub.add_parser("reproduce", help="rerun the paper's experiments and write a report")
-    mode = rep.add_mutually_exclusive_group()
-    mode.add_argument("--quick", action="store_true", help="small run (default)")
-    mode.add_argument("--full", action="store_true", help="every cell, >= 50 episodes each")
-    rep.add_argument("--out", default="runs/reproduce", help="report folder")
+    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_reproduce):
+        add(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    try:
+        return _dispatch(args)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"acpl {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+def _dispatch(args) -> int:
+    if args.command == "collect":
+        from acpl.collect import collect
+
+        print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out)))
+        return 0
+    if args.command == "render":
+        from acpl.render import render
+
+        render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera)
+        print(f"wrote {args.out}")
+        return 0
+    if args.command == "train":
+        from acpl.frames import check_frame
+        from acpl.policy import PolicyConfig, train
+
+        cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed)
+        if args.steps is not None:
+            cfg.steps = args.steps
+        hist = train(args.dataset, cfg, args.out)
+        print(f"trained {cfg.steps} steps; final loss {hist['train_loss'][-1]:.4f}; checkpoint in {args.out}")
+        return 0
+    if args.command == "eval":
+        from acpl.evaluate import evaluate_checkpoint
+
+        res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task)
+        print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
+              f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
+        return 0
     if args.command == "reproduce":
         from acpl.reproduce import run
 

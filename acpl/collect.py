@@ -1,0 +1,69 @@
+"""Record scripted demonstrations in the world frame (``acpl collect``)."""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from acpl.data import write_store
+from acpl.sim.demo import DEMONSTRATORS
+from acpl.sim.env import TeaEnv
+
+
+def record_episode(env: TeaEnv, seed: int) -> dict:
+    """Run the task's demonstrator from ``reset(seed)``; return the recording."""
+    obs, _ = env.reset(seed=seed)
+    demo = DEMONSTRATORS[env.task.name](env.task, env.world, np.random.default_rng([seed, 1]))
+    rec: dict[str, list] = {k: [] for k in ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd")}
+    affs: dict[str, list] = {}
+    outcome = env.outcome()
+    for T_cmd, grip in demo.run():
+        rec["T_world_tool"].append(obs["T_world_tool"])
+        rec["T_world_afford"].append(obs["T_world_afford"])
+        rec["gripper"].append(obs["gripper"])
+        rec["T_world_cmd"].append(T_cmd)
+        rec["gripper_cmd"].append(float(grip >= 0.5))
+        for name, T in env.world.affordances().items():
+            affs.setdefault(name, []).append(T)
+        obs, _, _, _, info = env.step_pose(T_cmd, grip)
+        outcome = info["outcome"]
+        if outcome.failure is not None:
+            break
+    success = outcome.success or env.task.success(env.world)
+    n = len(rec["gripper"])
+    ep = {k: np.asarray(v) for k, v in rec.items()}
+    ep["progress"] = np.linspace(0.0, 1.0, n)
+    for name, v in affs.items():
+        ep[f"afford/{name}"] = np.asarray(v)
+    ep["attrs"] = {
+        "task": env.task.name,
+        "split": env.split,
+        "seed": int(seed),
+        "success": bool(success),
+        "failure": outcome.failure,
+        "p_world_tool_start": env.p_world_tool_start.tolist(),
+        "p_world_reference": env.p_world_reference.tolist(),
+        "start": {k: list(map(float, v)) for k, v in env.start.objects.items()},
+    }
+    return ep
+
+
+def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True) -> dict:
+    """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``."""
+    if episodes < 1:
+        raise ValueError("--episodes must be at least 1")
+    env = TeaEnv(task, split)
+    eps = []
+    bar = tqdm(range(seed, seed + episodes), desc=f"collect {task}/{split}", disable=not progress)
+    for s in bar:
+        eps.append(record_episode(env, s))
+        bar.set_postfix(success=f"{np.mean([e['attrs']['success'] for e in eps]):.0%}")
+    summary = {
+        "task": task,
+        "split": split,
+        "episodes": episodes,
+        "seed": seed,
+        "success_rate": float(np.mean([e["attrs"]["success"] for e in eps])),
+    }
+    write_store(out, eps, summary)
+    return summary

@@ -1,0 +1,182 @@
+"""Episode store (zarr), training windows in a task frame, normalisation, augmentation.
+
+An episode is stored once, in the world (robot-base) frame, at 10 Hz:
+
+``T_world_tool``   (T, 4, 4)  tool pose (grasp site)
+``T_world_afford`` (T, 4, 4)  the sub-task's affordance frame
+``T_world_cmd``    (T, 4, 4)  commanded end-effector target (the action)
+``gripper``        (T,)       measured closure 0..1
+``gripper_cmd``    (T,)       commanded 0/1
+``progress``       (T,)       linear 0 -> 1 over the sub-task
+``afford/<site>``  (T, 4, 4)  every affordance frame in the scene
+attributes: task, split, seed, success, p_world_tool_start, p_world_reference.
+
+A store is written to ``DIR.partial`` and renamed when complete, so a reader
+never sees a half-written store.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from dataclasses import dataclass
+
+import numpy as np
+import zarr
+
+from acpl import frames as F
+from acpl.geometry import check_pose
+
+ARRAYS = ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd", "progress")
+
+
+@dataclass
+class Episode:
+    T_world_tool: np.ndarray
+    T_world_afford: np.ndarray
+    T_world_cmd: np.ndarray
+    gripper: np.ndarray
+    gripper_cmd: np.ndarray
+    progress: np.ndarray
+    p_world_tool_start: np.ndarray
+    p_world_reference: np.ndarray
+    attrs: dict
+
+    def __len__(self) -> int:
+        return len(self.progress)
+
+    def anchor(self, frame: str) -> np.ndarray:
+        """World point the oriented frames face: tool start (oriented) or reference (oriented-yaw)."""
+        return self.p_world_reference if frame == "oriented-yaw" else self.p_world_tool_start
+
+
+class DatasetError(ValueError):
+    """A dataset that is missing, empty, corrupt or of the wrong shape."""
+
+
+def write_store(path: str, episodes: list[dict], summary: dict) -> None:
+    """Write episodes (dicts of arrays + ``attrs``) to a zarr store at ``path``,
+    and ``summary.json`` beside the arrays, atomically."""
+    tmp = path.rstrip("/") + ".partial"
+    shutil.rmtree(tmp, ignore_errors=True)
+    root = zarr.open_group(os.path.join(tmp, "episodes.zarr"), mode="w")
+    for i, ep in enumerate(episodes):
+        g = root.create_group(f"{i:04d}")
+        for key, value in ep.items():
+            if key == "attrs":
+                continue
+            g.create_array(key.replace("/", "__"), data=np.asarray(value))
+        g.attrs.update(ep["attrs"])
+    root.attrs["episodes"] = len(episodes)
+    with open(os.path.join(tmp, "summary.json"), "w") as f:
+        json.dump(summary, f, indent=2)
+    if os.path.exists(path):
+        shutil.rmtree(path)
+    os.replace(tmp, path)
+
+
+def load_store(path: str) -> list[Episode]:
+    """Read every episode of a store written by :func:`write_store`, validated."""
+    zpath = os.path.join(path, "episodes.zarr")
+    if not os.path.isdir(zpath):
+        raise DatasetError(f"no dataset at {path!r} (expected {zpath})")
+    try:
+        root = zarr.open_group(zpath, mode="r")
+        names = sorted(root.group_keys())
+    except Exception as e:  # zarr raises several types for damaged metadata
+        raise DatasetError(f"dataset at {path!r} is corrupt: {e}") from e
+    if not names:
+        raise DatasetError(f"dataset at {path!r} holds no episodes")
+    out = []
+    for name in names:
+        g = root[name]
+        try:
+            arr = {k: np.asarray(g[k][...], dtype=np.float64) for k in ARRAYS}
+        except KeyError as e:
+            raise DatasetError(f"episode {name} of {path!r} lacks array {e}") from e
+        except Exception as e:
+            raise DatasetError(f"episode {name} of {path!r} is corrupt: {e}") from e
+        T = len(arr["progress"])
+        for k in ARRAYS:
+            want = (T, 4, 4) if k.startswith("T_") else (T,)
+            if arr[k].shape != want:
+                raise DatasetError(f"episode {name} of {path!r}: {k} has shape {arr[k].shape}, expected {want}")
+        if T < 2:
+            raise DatasetError(f"episode {name} of {path!r} has {T} steps; need at least 2")
+        for k in ("T_world_tool", "T_world_afford", "T_world_cmd"):
+            try:
+                check_pose(arr[k], f"episode {name} {k}")
+            except ValueError as e:
+                raise DatasetError(str(e)) from e
+        attrs = dict(g.attrs)
+        out.append(
+            Episode(
+                **arr,
+                p_world_tool_start=np.asarray(attrs["p_world_tool_start"], dtype=np.float64),
+                p_world_reference=np.asarray(attrs["p_world_reference"], dtype=np.float64),
+                attrs=attrs,
+            )
+        )
+    return out
+
+
+def window_indices(T: int, n_obs: int, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Index arrays (T, n_obs) and (T, horizon): for every step t, the observations
+    t-n_obs+1..t and the actions t..t+horizon-1, clamped at the episode's ends
+    (repeat first observation, repeat last action), as Diffusion Policy pads."""
+    t = np.arange(T)[:, None]
+    obs = np.clip(t + np.arange(-n_obs + 1, 1)[None], 0, T - 1)
+    act = np.clip(t + np.arange(horizon)[None], 0, T - 1)
+    return obs, act
+
+
+def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """States (T, n_obs, D) and actions (T, horizon, 11) of every window in ``frame``."""
+    oi, ai = window_indices(len(ep), n_obs, horizon)
+    anchor = np.broadcast_to(ep.anchor(frame), (len(ep), 3))
+    T_frame = F.frame_pose(frame, ep.T_world_tool[oi], ep.T_world_afford[oi], anchor, check=False)
+    states = F.encode_state(frame, T_frame, ep.T_world_tool[oi], ep.T_world_afford[oi], ep.gripper[oi], check=False)
+    actions = F.encode_action(T_frame, ep.T_world_cmd[ai], ep.gripper_cmd[ai], ep.progress[ai], check=False)
+    return states, actions
+
+
+def augment(states: np.ndarray, copies: int, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    """Noisy copies of states (the authors' augmentation): Gaussian noise of ``sigma``
+    on the tool position and both 6-D rotations; gripper and object position clean.
+    Returns ``(copies + 1) * N`` states, the clean ones first."""
+    if copies <= 0:
+        return states
+    noisy = np.repeat(states[None], copies, axis=0)
+    noisy[..., :15] += rng.normal(scale=sigma, size=noisy[..., :15].shape)
+    return np.concatenate([states[None], noisy]).reshape(-1, *states.shape[1:])
+
+
+@dataclass
+class Normaliser:
+    """Min-max scaling to [-1, 1] per dimension; constant dimensions map to 0."""
+
+    low: np.ndarray
+    high: np.ndarray
+
+    @classmethod
+    def fit(cls, x: np.ndarray) -> "Normaliser":
+        flat = x.reshape(-1, x.shape[-1])
+        return cls(flat.min(0), flat.max(0))
+
+    def _scale(self) -> np.ndarray:
+        span = self.high - self.low
+        return np.where(span > 1e-8, span, 1.0)
+
+    def normalise(self, x):
+        return 2.0 * (x - self.low) / self._scale() - 1.0
+
+    def unnormalise(self, y):
+        return (y + 1.0) / 2.0 * self._scale() + self.low
+
+    def to_dict(self) -> dict:
+        return {"low": self.low.tolist(), "high": self.high.tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Normaliser":
+        return cls(np.asarray(d["low"]), np.asarray(d["high"]))

@@ -1,0 +1,75 @@
+"""Closed-loop evaluation: success rates with Wilson intervals and failure classes."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections import Counter
+
+import numpy as np
+from tqdm import tqdm
+
+from acpl.runtime import run_policy
+from acpl.sim.env import TeaEnv
+
+FAILURE_CLASSES = ("joint_limit", "out_of_distribution", "tracking_error")
+
+
+def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
+    """95% Wilson score interval for a binomial proportion."""
+    if n <= 0:
+        raise ValueError("wilson_interval needs n >= 1")
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must be in [0, {n}], got {successes}")
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
+
+
+def summarise(episodes: list[dict]) -> dict:
+    n = len(episodes)
+    k = sum(e["success"] for e in episodes)
+    lo, hi = wilson_interval(k, n)
+    counts = Counter(e["failure"] for e in episodes if not e["success"])
+    return {
+        "episodes": n,
+        "success_rate": k / n,
+        "ci_low": lo,
+        "ci_high": hi,
+        "failures": {c: counts.get(c, 0) for c in FAILURE_CLASSES},
+        "per_episode": episodes,
+    }
+
+
+def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: bool = True,
+             env: TeaEnv | None = None) -> dict:
+    """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``."""
+    env = env or TeaEnv(task, split)
+    rows = []
+    bar = tqdm(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", disable=not progress)
+    for s in bar:
+        r = run_policy(env, policy, s)
+        rows.append({"seed": s, "success": bool(r.outcome.success), "failure": r.outcome.failure,
+                     "steps": r.outcome.steps})
+        bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
+    out = summarise(rows)
+    out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed})
+    return out
+
+
+def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, out: str,
+                        task: str | None = None) -> dict:
+    from acpl.policy import load
+
+    policy = load(checkpoint)
+    task = task or policy.task
+    if task is None:
+        raise ValueError(f"{checkpoint} does not record its task; pass --task")
+    res = evaluate(policy, task, split, episodes, seed)
+    res["checkpoint"] = checkpoint
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, "results.json"), "w") as f:
+        json.dump(res, f, indent=2)
+    return res

@@ -1,0 +1,331 @@
+"""State-based Diffusion Policy: training, checkpoints, prediction.
+
+A checkpoint is a folder with ``model.safetensors`` (EMA weights), ``config.json``
+(the :class:`PolicyConfig`, the frame, the normalisers, the progress threshold)
+and, while training, ``train_state.safetensors`` + ``train_state.json`` to resume.
+Loading never executes code: tensors from safetensors, the rest from JSON.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import torch
+from diffusers import DDIMScheduler, DDPMScheduler
+from safetensors.torch import load_file, save_file
+from tqdm import tqdm
+
+from acpl import frames as F
+from acpl.data import DatasetError, Episode, Normaliser, augment, episode_windows, load_store
+from acpl.unet import ConditionalUnet1D
+
+
+@dataclass
+class PolicyConfig:
+    """Every setting of a policy and its training. Defaults: DESIGN.md, except the
+    CPU budget (model size, steps, batch), chosen in benchmarks/bench_policy.py."""
+
+    frame: str = "oriented"
+    n_obs: int = 3
+    horizon: int = 16
+    n_action_steps: int = 8
+    down_dims: tuple[int, ...] = (32, 64, 128)
+    step_embed_dim: int = 32
+    kernel: int = 5
+    groups: int = 8
+    train_timesteps: int = 50
+    beta_schedule: str = "squaredcos_cap_v2"
+    sampler: str = "ddim"  # "ddpm" or "ddim"
+    inference_steps: int = 10
+    lr: float = 1e-3
+    weight_decay: float = 1e-6
+    warmup_steps: int = 100
+    steps: int = 1500
+    batch_size: int = 64
+    ema_power: float = 0.75
+    noise_copies: int = 5
+    noise_sigma: float = 0.01
+    val_fraction: float = 0.2
+    seed: int = 0
+    save_every: int = 500
+    threads: int = 2
+    extra: dict = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["down_dims"] = list(self.down_dims)
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict) -> "PolicyConfig":
+        d = dict(d)
+        d["down_dims"] = tuple(d["down_dims"])
+        return cls(**d)
+
+
+def _scheduler(cfg: PolicyConfig, kind: str | None = None):
+    kw = dict(num_train_timesteps=cfg.train_timesteps, beta_schedule=cfg.beta_schedule,
+              clip_sample=True, prediction_type="epsilon")
+    if (kind or cfg.sampler) == "ddim":
+        # "trailing" starts sampling at t = T-1; the default spacing never does with few steps.
+        return DDIMScheduler(**kw, timestep_spacing="trailing", set_alpha_to_one=True)
+    return DDPMScheduler(**kw, variance_type="fixed_small")
+
+
+class EMA:
+    """Exponential moving average of weights with Diffusion Policy's warm-up:
+    decay = 1 - (1 + step)^-power, capped at 0.9999."""
+
+    def __init__(self, model: torch.nn.Module, power: float):
+        self.model = copy.deepcopy(model).eval().requires_grad_(False)
+        self.power, self.step = power, 0
+
+    @torch.no_grad()
+    def update(self, model: torch.nn.Module) -> None:
+        self.step += 1
+        decay = min(0.9999, max(0.0, 1.0 - (1.0 + self.step) ** -self.power))
+        for pe, p in zip(self.model.parameters(), model.parameters()):
+            pe.mul_(decay).add_(p.detach(), alpha=1.0 - decay)
+        for be, b in zip(self.model.buffers(), model.buffers()):
+            be.copy_(b)
+
+
+def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
+    s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon) for ep in episodes))
+    return np.concatenate(s), np.concatenate(a)
+
+
+def split_episodes(episodes: list[Episode], fraction: float, seed: int) -> tuple[list[Episode], list[Episode]]:
+    """Train/validation split by episode (never by window). One episode gives no validation set."""
+    n_val = int(round(len(episodes) * fraction)) if len(episodes) > 1 else 0
+    order = np.random.default_rng(seed).permutation(len(episodes))
+    val = [episodes[i] for i in order[:n_val]]
+    return [episodes[i] for i in order[n_val:]], val
+
+
+class DiffusionPolicy:
+    """A trained (or training) policy in one task frame."""
+
+    def __init__(self, cfg: PolicyConfig, state_norm: Normaliser, action_norm: Normaliser):
+        self.cfg = cfg
+        self.state_dim = F.state_dim(cfg.frame)
+        self.state_norm, self.action_norm = state_norm, action_norm
+        self.model = ConditionalUnet1D(F.ACTION_DIM, cfg.n_obs * self.state_dim, cfg.down_dims,
+                                       cfg.step_embed_dim, cfg.kernel, cfg.groups)
+        self.progress_threshold = 0.9
+        self.task: str | None = None
+
+    # ---- inference -----------------------------------------------------------------
+    @torch.no_grad()
+    def predict(self, states: np.ndarray, seed: int | None = None, sampler: str | None = None,
+                steps: int | None = None) -> np.ndarray:
+        """Action chunk ``(horizon, 11)`` in the frame from states ``(n_obs, D)``
+        (or a batch ``(B, n_obs, D)`` -> ``(B, horizon, 11)``)."""
+        states = np.asarray(states, dtype=np.float64)
+        single = states.ndim == 2
+        if single:
+            states = states[None]
+        if states.shape[1:] != (self.cfg.n_obs, self.state_dim):
+            raise ValueError(f"states must be (n_obs={self.cfg.n_obs}, {self.state_dim}), got {states.shape[1:]}")
+        cond = torch.as_tensor(self.state_norm.normalise(states), dtype=torch.float32).flatten(1)
+        gen = torch.Generator().manual_seed(seed) if seed is not None else None
+        x = torch.randn((len(states), self.cfg.horizon, F.ACTION_DIM), generator=gen)
+        sched = _scheduler(self.cfg, sampler)
+        n = steps or (self.cfg.inference_steps if (sampler or self.cfg.sampler) == "ddim" else self.cfg.train_timesteps)
+        sched.set_timesteps(n)
+        self.model.eval()
+        for t in sched.timesteps:
+            eps = self.model(x, t, cond)
+            x = sched.step(eps, t, x, generator=gen).prev_sample
+        out = self.action_norm.unnormalise(x.double().numpy())
+        return out[0] if single else out
+
+    # ---- persistence ---------------------------------------------------------------
+    def config_json(self) -> dict:
+        return {
+            "format": "acpl-policy-1",
+            "policy": self.cfg.to_json(),
+            "state_dim": self.state_dim,
+            "action_dim": F.ACTION_DIM,
+            "state_norm": self.state_norm.to_dict(),
+            "action_norm": self.action_norm.to_dict(),
+            "progress_threshold": self.progress_threshold,
+            "task": self.task,
+        }
+
+    def save(self, out: str) -> None:
+        os.makedirs(out, exist_ok=True)
+        tmp = os.path.join(out, "model.safetensors.tmp")
+        save_file({k: v.contiguous() for k, v in self.model.state_dict().items()}, tmp)
+        _write_json(os.path.join(out, "config.json"), self.config_json())
+        os.replace(tmp, os.path.join(out, "model.safetensors"))
+
+
+def _write_json(path: str, obj) -> None:
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=2)
+    os.replace(tmp, path)
+
+
+def load(path: str) -> DiffusionPolicy:
+    """Load a checkpoint folder written by :func:`train` (safetensors + JSON only)."""
+    cfg_path, w_path = os.path.join(path, "config.json"), os.path.join(path, "model.safetensors")
+    if not (os.path.isfile(cfg_path) and os.path.isfile(w_path)):
+        raise FileNotFoundError(f"no checkpoint at {path!r} (needs config.json and model.safetensors)")
+    with open(cfg_path) as f:
+        meta = json.load(f)
+    if meta.get("format") != "acpl-policy-1":
+        raise ValueError(f"{cfg_path} is not an acpl policy config")
+    policy = DiffusionPolicy(PolicyConfig.from_json(meta["policy"]), Normaliser.from_dict(meta["state_norm"]),
+                             Normaliser.from_dict(meta["action_norm"]))
+    policy.model.load_state_dict(load_file(w_path))
+    policy.progress_threshold = float(meta.get("progress_threshold", 0.9))
+    policy.task = meta.get("task")
+    policy.model.eval()
+    return policy
+
+
+# ---- training ----------------------------------------------------------------------
+def _lr_factor(step: int, cfg: PolicyConfig) -> float:
+    if step < cfg.warmup_steps:
+        return (step + 1) / cfg.warmup_steps
+    p = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
+    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, p)))
+
+
+def _diffusion_loss(model, sched, states_n, actions_n, gen) -> torch.Tensor:
+    noise = torch.randn(actions_n.shape, generator=gen)
+    t = torch.randint(0, sched.config.num_train_timesteps, (len(actions_n),), generator=gen)
+    noisy = sched.add_noise(actions_n, noise, t)
+    return torch.nn.functional.mse_loss(model(noisy, t, states_n.flatten(1)), noise)
+
+
+def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: bool = True) -> dict:
+    """Train a policy on a store (or episodes) and write a checkpoint to ``out``.
+
+    Resumable: a rerun with the same ``out`` continues from the last saved step.
+    Returns the training history (losses per logged step).
+    """
+    torch.set_num_threads(cfg.threads)
+    episodes = load_store(dataset) if isinstance(dataset, str) else dataset
+    episodes = [e for e in episodes if e.attrs.get("success", True)]
+    if not episodes:
+        raise DatasetError("the dataset holds no successful episodes to learn from")
+    train_eps, val_eps = split_episodes(episodes, cfg.val_fraction, cfg.seed)
+    s_tr, a_tr = build_windows(train_eps, cfg)
+    rng = np.random.default_rng(cfg.seed)
+    s_aug = augment(s_tr, cfg.noise_copies, cfg.noise_sigma, rng)
+    a_aug = np.concatenate([a_tr] * (cfg.noise_copies + 1))
+    state_norm, action_norm = Normaliser.fit(s_aug), Normaliser.fit(a_aug)
+    policy = DiffusionPolicy(cfg, state_norm, action_norm)
+    policy.task = episodes[0].attrs.get("task")
+    S = torch.as_tensor(state_norm.normalise(s_aug), dtype=torch.float32)
+    A = torch.as_tensor(action_norm.normalise(a_aug), dtype=torch.float32)
+    if val_eps:
+        s_va, a_va = build_windows(val_eps, cfg)
+        S_val = torch.as_tensor(state_norm.normalise(s_va), dtype=torch.float32)
+        A_val = torch.as_tensor(action_norm.normalise(a_va), dtype=torch.float32)
+
+    torch.manual_seed(cfg.seed)
+    model = policy.model
+    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    sched = _scheduler(cfg, "ddpm")
+    ema = EMA(model, cfg.ema_power)
+    history = {"step": [], "train_loss": [], "val_step": [], "val_loss": []}
+    start = 0
+    state_path = os.path.join(out, "train_state.safetensors")
+    if os.path.isfile(state_path):
+        start, history = _load_train_state(out, model, ema, opt, cfg)
+    gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + start)
+    bar = tqdm(range(start, cfg.steps), desc=f"train {cfg.frame}", disable=not progress, initial=start, total=cfg.steps)
+    running = None
+    t0 = time.perf_counter()
+    for step in bar:
+        for group in opt.param_groups:
+            group["lr"] = cfg.lr * _lr_factor(step, cfg)
+        idx = torch.randint(0, len(S), (cfg.batch_size,), generator=gen)
+        model.train()
+        loss = _diffusion_loss(model, sched, S[idx], A[idx], gen)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        ema.update(model)
+        running = loss.item() if running is None else 0.98 * running + 0.02 * loss.item()
+        if step % 25 == 0 or step == cfg.steps - 1:
+            history["step"].append(step)
+            history["train_loss"].append(float(loss.item()))
+        if val_eps and (step % 250 == 0 or step == cfg.steps - 1):
+            with torch.no_grad():
+                vgen = torch.Generator().manual_seed(123)
+                vl = _diffusion_loss(ema.model, sched, S_val, A_val, vgen).item()
+            history["val_step"].append(step)
+            history["val_loss"].append(vl)
+        bar.set_postfix(loss=f"{running:.4f}")
+        if (step + 1) % cfg.save_every == 0 or step == cfg.steps - 1:
+            _save_train_state(out, step + 1, model, ema, opt, history, policy, cfg)
+    history["seconds"] = time.perf_counter() - t0
+    policy.model = ema.model
+    if val_eps:
+        policy.progress_threshold = progress_threshold(policy, val_eps)
+    policy.save(out)
+    _write_json(os.path.join(out, "history.json"), history)
+    return history
+
+
+def progress_threshold(policy: DiffusionPolicy, val_eps: list[Episode]) -> float:
+    """Progress level that marks a sub-task as done, from validation episodes: the
+    policy's predicted progress on their last windows, less a margin, in [0.8, 0.94]
+    (the authors' range)."""
+    finals = []
+    for ep in val_eps:
+        s, _ = episode_windows(ep, policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon)
+        finals.append(policy.predict(s[-1], seed=0)[:, 10].max())
+    return float(np.clip(np.min(finals) - 0.05, 0.8, 0.94))
+
+
+def _save_train_state(out, step, model, ema, opt, history, policy, cfg) -> None:
+    os.makedirs(out, exist_ok=True)
+    tensors = {f"model.{k}": v.contiguous() for k, v in model.state_dict().items()}
+    tensors.update({f"ema.{k}": v.contiguous() for k, v in ema.model.state_dict().items()})
+    opt_state = opt.state_dict()
+    for i, st in opt_state["state"].items():
+        for k, v in st.items():
+            if torch.is_tensor(v):
+                tensors[f"opt.{i}.{k}"] = v.contiguous()
+    tmp = os.path.join(out, "train_state.safetensors.tmp")
+    save_file(tensors, tmp)
+    meta = {"step": step, "ema_step": ema.step, "history": history, "config": cfg.to_json()}
+    _write_json(os.path.join(out, "train_state.json"), meta)
+    os.replace(tmp, os.path.join(out, "train_state.safetensors"))
+    policy_snapshot = DiffusionPolicy(cfg, policy.state_norm, policy.action_norm)
+    policy_snapshot.model = ema.model
+    policy_snapshot.task = policy.task
+    policy_snapshot.save(out)
+
+
+def _load_train_state(out, model, ema, opt, cfg) -> tuple[int, dict]:
+    with open(os.path.join(out, "train_state.json")) as f:
+        meta = json.load(f)
+    if meta["config"] != cfg.to_json():
+        raise ValueError(f"{out} holds a run with another configuration; use a new --out or the same settings")
+    t = load_file(os.path.join(out, "train_state.safetensors"))
+    model.load_state_dict({k[6:]: v for k, v in t.items() if k.startswith("model.")})
+    ema.model.load_state_dict({k[4:]: v for k, v in t.items() if k.startswith("ema.")})
+    ema.step = meta["ema_step"]
+    # Rebuild AdamW's per-parameter state from the flat tensors.
+    sd = opt.state_dict()
+    state: dict = {}
+    for k, v in t.items():
+        if k.startswith("opt."):
+            _, i, name = k.split(".", 2)
+            state.setdefault(int(i), {})[name] = v
+    sd["state"] = state
+    opt.load_state_dict(sd)
+    return int(meta["step"]), meta["history"]

@@ -1,0 +1,121 @@
+"""The closed loop: observe -> task frame -> policy -> decode -> safety filter -> robot.
+
+Receding horizon: the policy predicts ``horizon`` (16) actions from the last
+``n_obs`` (3) observations; the first ``n_action_steps`` (8) are executed at
+10 Hz, then it predicts again. Actions are decoded with the frame of the
+observation history they were predicted from.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from acpl import frames as F
+from acpl.sim.demo import step_towards
+from acpl.sim.env import Outcome, TeaEnv
+
+
+class Policy(Protocol):
+    cfg: object
+
+    def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray: ...
+
+
+@dataclass
+class SafetyFilter:
+    """Keeps commands inside the workspace and limits motion per 10 Hz step.
+
+    ``low``/``high`` bound the target position (m, world frame); ``max_step`` and
+    ``max_turn`` bound how far (m, rad) one command may move from the previous
+    one; the gripper command is thresholded at 0.5 to {0, 1}.
+    """
+
+    low: tuple[float, float, float] = (0.15, -0.45, 0.005)
+    high: tuple[float, float, float] = (0.8, 0.45, 0.45)
+    max_step: float = 0.025
+    max_turn: float = np.deg2rad(12.0)
+
+    def __call__(self, T_world_target: np.ndarray, T_world_prev: np.ndarray, gripper: float) -> tuple[np.ndarray, float]:
+        T = step_towards(T_world_prev, T_world_target, self.max_step, self.max_turn)
+        T[:3, 3] = np.clip(T[:3, 3], self.low, self.high)
+        return T, float(gripper >= 0.5)
+
+
+@dataclass
+class Rollout:
+    outcome: Outcome
+    tool_path: np.ndarray  # (T, 3) world positions
+    progress: list[float] = field(default_factory=list)
+    chunks: int = 0
+
+
+def observe(env: TeaEnv) -> tuple[np.ndarray, np.ndarray, float]:
+    obs = env.observation()
+    return obs["T_world_tool"], obs["T_world_afford"], obs["gripper"]
+
+
+def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | None = None,
+               max_steps: int | None = None, progress_stop: float | None = None,
+               reset: bool = True) -> Rollout:
+    """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out.
+
+    ``progress_stop`` ends the loop once the predicted progress passes it (used
+    when chaining sub-policies); the outcome is then judged as it stands.
+    """
+    cfg = policy.cfg
+    safety = safety or SafetyFilter()
+    if reset:
+        env.reset(seed=seed)
+    anchor = env.p_world_reference if cfg.frame == "oriented-yaw" else env.p_world_tool_start
+    hist: deque = deque(maxlen=cfg.n_obs)
+    first = observe(env)
+    for _ in range(cfg.n_obs):
+        hist.append(first)
+    queue: deque = deque()
+    path, progress, chunks = [first[0][:3, 3]], [], 0
+    limit = max_steps or int(env.task.time_limit / 0.1)
+    outcome = env.outcome()
+    for step in range(limit):
+        if not queue:
+            T_tool = np.stack([h[0] for h in hist])
+            T_aff = np.stack([h[1] for h in hist])
+            grip = np.array([h[2] for h in hist])
+            T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
+            states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grip)
+            chunk = policy.predict(states, seed=seed * 7919 + chunks)
+            T_world_ee, g, prog = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
+            queue.extend(zip(T_world_ee, g, prog))
+            chunks += 1
+        T_target, g, prog = queue.popleft()
+        progress.append(float(prog))
+        T_safe, g = safety(T_target, env.cmd, g)
+        _, _, terminated, _, info = env.step_pose(T_safe, g)
+        outcome = info["outcome"]
+        hist.append(observe(env))
+        path.append(hist[-1][0][:3, 3])
+        if terminated or (progress_stop is not None and prog >= progress_stop):
+            break
+    if not outcome.success and outcome.failure is None:
+        outcome = Outcome(False, "out_of_distribution", outcome.steps)
+    return Rollout(outcome, np.array(path), progress, chunks)
+
+
+class ReplayPolicy:
+    """Replays a recorded episode's commands through the loop, in the global frame
+    (where a world target is its own encoding). Tests and sanity checks use it."""
+
+    def __init__(self, episode, n_obs: int = 3, horizon: int = 16, n_action_steps: int = 8):
+        from acpl.policy import PolicyConfig
+
+        self.ep = episode
+        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps)
+        self.t = 0
+
+    def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
+        idx = np.clip(np.arange(self.t, self.t + self.cfg.horizon), 0, len(self.ep) - 1)
+        self.t += self.cfg.n_action_steps
+        return F.encode_action(np.eye(4), self.ep.T_world_cmd[idx], self.ep.gripper_cmd[idx], self.ep.progress[idx])

@@ -1,0 +1,118 @@
+"""Diffusion policy: network shapes, learning, checkpoints, resuming, bad datasets."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from acpl.data import DatasetError, Episode, write_store
+from acpl.geometry import make_pose, rot_z
+from acpl.policy import PolicyConfig, load, train
+from acpl.unet import ConditionalUnet1D
+
+TINY = dict(down_dims=(16, 32), step_embed_dim=16, groups=4, batch_size=32, warmup_steps=10,
+            noise_copies=1, save_every=20, threads=1)
+
+
+def synthetic_episode(seed: int, T: int = 30) -> dict:
+    """A straight reach from the tool's start to a cup-like affordance frame."""
+    rng = np.random.default_rng(seed)
+    p_aff = np.array([0.5, 0.0, 0.05]) + rng.uniform(-0.01, 0.01, 3)
+    R_down = np.diag([1.0, -1.0, -1.0])
+    p0 = np.array([0.35, 0.0, 0.25])
+    s = np.linspace(0, 1, T)[:, None]
+    p = (1 - s) * p0 + s * p_aff
+    T_tool = make_pose(np.broadcast_to(R_down, (T, 3, 3)), p)
+    T_aff = np.broadcast_to(make_pose(rot_z(rng.uniform(-1, 1)), p_aff), (T, 4, 4)).copy()
+    cmd = np.concatenate([T_tool[1:], T_tool[-1:]])
+    grip = (s[:, 0] > 0.8).astype(float)
+    return {"T_world_tool": T_tool, "T_world_afford": T_aff, "T_world_cmd": cmd, "gripper": grip,
+            "gripper_cmd": grip, "progress": s[:, 0],
+            "attrs": {"task": "synthetic", "seed": seed, "success": True,
+                      "p_world_tool_start": p0.tolist(), "p_world_reference": [0.0, 0.0, 0.0]}}
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    path = str(tmp_path_factory.mktemp("data") / "synthetic")
+    write_store(path, [synthetic_episode(i) for i in range(4)], {"task": "synthetic"})
+    return path
+
+
+@pytest.mark.parametrize("down_dims", [(16, 32), (32, 64, 128)])
+def test_unet_output_shape_matches_action_chunk(down_dims):
+    net = ConditionalUnet1D(11, 48, down_dims, 16, groups=4)
+    x = torch.randn(5, 16, 11)
+    out = net(x, torch.randint(0, 50, (5,)), torch.randn(5, 48))
+    assert out.shape == (5, 16, 11)
+
+
+def test_policy_overfits_tiny_dataset(dataset, tmp_path):
+    """Training lowers the denoising loss by at least 3x on a tiny dataset."""
+    cfg = PolicyConfig(frame="oriented", steps=250, lr=2e-3, **TINY)
+    hist = train(dataset, cfg, str(tmp_path / "ck"), progress=False)
+    first, last = np.mean(hist["train_loss"][:2]), np.mean(hist["train_loss"][-3:])
+    assert last < first / 3, (first, last)
+
+
+def test_save_load_gives_identical_actions(dataset, tmp_path):
+    out = str(tmp_path / "ck")
+    cfg = PolicyConfig(frame="global", steps=20, **TINY)
+    train(dataset, cfg, out, progress=False)
+    a, b = load(out), load(out)
+    states = np.random.default_rng(0).normal(size=(3, 19))
+    np.testing.assert_array_equal(a.predict(states, seed=4), b.predict(states, seed=4))
+    assert a.predict(states, seed=4).shape == (16, 11)
+    with open(os.path.join(out, "config.json")) as f:
+        meta = json.load(f)
+    assert meta["task"] == "synthetic" and 0.8 <= meta["progress_threshold"] <= 0.94
+
+
+def test_resumed_run_continues_from_saved_step(dataset, tmp_path):
+    out = str(tmp_path / "ck")
+    cfg = PolicyConfig(frame="affordance", steps=40, **TINY)
+    short = PolicyConfig(frame="affordance", steps=40, **TINY)
+    # Simulate a crash after the first save (step 20) by training a run that stops there.
+    import acpl.policy as P
+
+    calls = {"n": 0}
+    real = P._save_train_state
+
+    def crash_after_first_save(*a, **k):
+        real(*a, **k)
+        calls["n"] += 1
+        raise KeyboardInterrupt
+
+    P._save_train_state = crash_after_first_save
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            train(dataset, cfg, out, progress=False)
+    finally:
+        P._save_train_state = real
+    with open(os.path.join(out, "train_state.json")) as f:
+        assert json.load(f)["step"] == 20
+    hist = train(dataset, short, out, progress=False)
+    assert hist["step"][0] == 0 and hist["step"][-1] == 39  # history kept, run finished
+    assert len([s for s in hist["step"] if s >= 20]) == 1 + 1  # steps 25 and 39 only logged after resume
+
+
+def test_bad_datasets_give_clear_errors(tmp_path):
+    cfg = PolicyConfig(steps=5, **TINY)
+    with pytest.raises(DatasetError, match="no dataset"):
+        train(str(tmp_path / "missing"), cfg, str(tmp_path / "o1"), progress=False)
+    ep = synthetic_episode(0)
+    ep["T_world_tool"] = ep["T_world_tool"][:, :3]  # wrong dimensions
+    write_store(str(tmp_path / "bad"), [ep], {})
+    with pytest.raises(DatasetError, match=r"T_world_tool has shape \(30, 3, 4\)"):
+        train(str(tmp_path / "bad"), cfg, str(tmp_path / "o2"), progress=False)
+    os.makedirs(tmp_path / "corrupt" / "episodes.zarr")
+    (tmp_path / "corrupt" / "episodes.zarr" / "zarr.json").write_text("{not json")
+    with pytest.raises(DatasetError, match="corrupt"):
+        train(str(tmp_path / "corrupt"), cfg, str(tmp_path / "o3"), progress=False)
+
+
+def test_load_rejects_missing_checkpoint(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        load(str(tmp_path))

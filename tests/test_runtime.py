@@ -1,0 +1,77 @@
+"""Closed loop, safety filter, intervals and the report writer."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from acpl.collect import record_episode
+from acpl.data import load_store, write_store
+from acpl.evaluate import summarise, wilson_interval
+from acpl.geometry import make_pose, rot_z
+from acpl.report import write_report
+from acpl.reproduce import PAPER_TABLE1, Plan
+from acpl.runtime import ReplayPolicy, SafetyFilter, run_policy
+from acpl.sim.env import TeaEnv
+
+
+def test_replayed_demonstration_succeeds_through_the_loop(tmp_path):
+    """The runtime loop (frame -> decode -> safety -> IK -> physics) carries a recorded
+    demonstration to success when the 'policy' replays its commands."""
+    env = TeaEnv("place-cup-on-saucer", "train")
+    ep = record_episode(env, seed=11)
+    assert ep["attrs"]["success"]
+    write_store(str(tmp_path / "d"), [ep], {})
+    episode = load_store(str(tmp_path / "d"))[0]
+    r = run_policy(env, ReplayPolicy(episode), seed=11)
+    assert r.outcome.success, r.outcome
+    assert r.chunks >= 2  # receding horizon: more than one prediction
+
+
+def test_safety_filter_limits_motion_and_workspace():
+    f = SafetyFilter(max_step=0.02, max_turn=np.deg2rad(10))
+    prev = make_pose(np.eye(3), [0.4, 0.0, 0.2])
+    far = make_pose(rot_z(1.0), [0.9, 0.0, 0.2])
+    T, g = f(far, prev, 0.7)
+    assert np.linalg.norm(T[:3, 3] - prev[:3, 3]) <= 0.02 + 1e-9
+    assert g == 1.0 and f(far, prev, 0.49)[1] == 0.0
+    yaw = np.arctan2(T[1, 0], T[0, 0])
+    assert abs(yaw) <= np.deg2rad(10) + 1e-9
+    below = make_pose(np.eye(3), [0.4, 0.0, -0.5])
+    T, _ = SafetyFilter(max_step=10.0)(below, prev, 0.0)
+    assert T[2, 3] == pytest.approx(f.low[2])
+
+
+def test_wilson_interval_known_values():
+    lo, hi = wilson_interval(9, 11)
+    assert lo == pytest.approx(0.5230, abs=1e-3) and hi == pytest.approx(0.9486, abs=1e-3)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+
+
+def test_summary_counts_failure_classes():
+    rows = [{"seed": i, "success": i < 2, "failure": None if i < 2 else ("joint_limit" if i == 2 else "out_of_distribution"),
+             "steps": 5} for i in range(5)]
+    s = summarise(rows)
+    assert s["success_rate"] == 0.4
+    assert s["failures"] == {"joint_limit": 1, "out_of_distribution": 2, "tracking_error": 0}
+
+
+def test_report_writer_on_tiny_run(tmp_path):
+    env = TeaEnv("place-cup-on-saucer", "train")
+    write_store(str(tmp_path / "data" / "place-cup-on-saucer"), [record_episode(env, seed=2)], {})
+    rows = []
+    for frame, rate in (("oriented", 1.0), ("global", 0.5)):
+        for split in ("ind", "ood"):
+            s = summarise([{"seed": 0, "success": True, "failure": None, "steps": 1},
+                           {"seed": 1, "success": rate == 1.0, "failure": None if rate == 1.0 else "joint_limit", "steps": 1}])
+            rows.append({"task": "place-cup-on-saucer", "frame": frame, "split": split, **s})
+    plan = Plan(("place-cup-on-saucer",), ("oriented", "global"), 1, 2, 1)
+    write_report(str(tmp_path), rows, plan, PAPER_TABLE1, 1.0, {"x": 1.0})
+    md = (tmp_path / "report.md").read_text()
+    assert "| place-cup-on-saucer | global | 50% [9%, 91%] (n=2)" in md
+    assert "| place-cup-on-saucer | oriented | 100%" in md and "| 9% | 0% |" in md
+    for png in ("fig8_failures.png", "fig3_place-cup-on-saucer.png"):
+        assert os.path.getsize(tmp_path / png) > 1000
