@@ -102,8 +102,8 @@ def test_joint_limit_is_detected(world):
     env = TeaEnv("place-cup-on-saucer", "train", world=world)
     env.reset(seed=0)
     T = env.world.robot.tool_pose().copy()
-    T[:3, 3] = [0.05, -0.05, 0.6]  # behind and above the base: unreachable
+    T[:3, 3] = [0.35, 0.0, -0.3]  # beyond reach: the elbow straightens onto joint 4's limit
     ok = True
-    for _ in range(40):
+    for _ in range(120):
         ok = env.world.robot.act(T, 1.0) and ok
     assert not ok
