@@ -73,3 +73,33 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
     with open(os.path.join(out, "results.json"), "w") as f:
         json.dump(res, f, indent=2)
     return res
+
+
+def start_state_coverage(policy, task: str, split: str, seeds: list[int]) -> dict:
+    """How far the policy's start states lie outside its training range.
+
+    Each start state is normalised with the policy's min-max normaliser, which
+    maps the training data to [-1, 1]; a value beyond that is extrapolation.
+    Returns the median over seeds of the largest |value| and the fraction of
+    seeds with any value beyond 1.1, with the dimensions most often beyond.
+    """
+    from acpl import frames as F
+
+    env = TeaEnv(task, split)
+    cfg = policy.cfg
+    worst, dims = [], Counter()
+    for s in seeds:
+        obs, _ = env.reset(seed=s)
+        anchor = env.p_world_reference if cfg.frame == "oriented-yaw" else env.p_world_tool_start
+        T_tool = np.repeat(obs["T_world_tool"][None], cfg.n_obs, 0)
+        T_aff = np.repeat(obs["T_world_afford"][None], cfg.n_obs, 0)
+        T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
+        x = policy.state_norm.normalise(F.encode_state(cfg.frame, T_frame, T_tool, T_aff, np.full(cfg.n_obs, obs["gripper"])))
+        worst.append(float(np.abs(x).max()))
+        dims.update(int(d) for d in np.flatnonzero(np.abs(x[-1]) > 1.1))
+    names = ["tool x", "tool y", "tool z"] + [f"tool r{i}" for i in range(6)] + [f"afford r{i}" for i in range(6)] + ["gripper", "afford x", "afford y", "afford z"]
+    return {
+        "median_max_abs": float(np.median(worst)),
+        "fraction_beyond": float(np.mean(np.array(worst) > 1.1)),
+        "dims_beyond": {names[d]: c for d, c in dims.most_common(4)},
+    }

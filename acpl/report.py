@@ -35,6 +35,19 @@ def table1_markdown(rows: list[dict], paper: dict) -> str:
     return "\n".join(lines)
 
 
+def coverage_markdown(rows: list[dict]) -> str:
+    lines = ["| sub-task | frame | split | success | median max abs(state) | starts beyond 1.1 | dims most often beyond |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        c = r.get("coverage")
+        if not c:
+            continue
+        dims = ", ".join(f"{k} ({v})" for k, v in c["dims_beyond"].items()) or "none"
+        lines.append(f"| {r['task']} | {r['frame']} | {r['split']} | {_pct(r['success_rate'])} | "
+                     f"{c['median_max_abs']:.2f} | {_pct(c['fraction_beyond'])} | {dims} |")
+    return "\n".join(lines)
+
+
 def plot_failures(rows: list[dict], path: str) -> None:
     """Fig. 8 style: outcome classes per frame and split, summed over sub-tasks."""
     frames = list(dict.fromkeys(r["frame"] for r in rows))
@@ -88,8 +101,37 @@ def plot_trajectories(data_dir: str, path: str, frames: tuple[str, ...] = F.FRAM
     plt.close(fig)
 
 
+def plot_losses(out: str, plan, path: str) -> bool:
+    """Training and validation denoising loss of every trained policy (log scale)."""
+    import json
+
+    fig, axes = plt.subplots(1, len(plan.tasks), figsize=(4.2 * len(plan.tasks), 3.2), squeeze=False)
+    found = False
+    for ax, task in zip(axes[0], plan.tasks):
+        for i, frame in enumerate(plan.frames):
+            hp = os.path.join(out, "checkpoints", task, frame, "history.json")
+            if not os.path.isfile(hp):
+                continue
+            with open(hp) as f:
+                h = json.load(f)
+            found = True
+            ax.plot(h["step"], h["train_loss"], color=f"C{i}", lw=0.8, alpha=0.6, label=f"{frame} train")
+            if h.get("val_step"):
+                ax.plot(h["val_step"], h["val_loss"], color=f"C{i}", lw=1.8, ls="--", label=f"{frame} val")
+        ax.set_yscale("log")
+        ax.set_title(task, fontsize=9)
+        ax.set_xlabel("step")
+        ax.set_ylabel("denoising loss")
+        ax.legend(fontsize=6)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return found
+
+
 def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, timings: dict) -> None:
     plot_failures(rows, os.path.join(out, "fig8_failures.png"))
+    has_losses = plot_losses(out, plan, os.path.join(out, "fig_loss_curves.png"))
     figs3 = []
     for task in plan.tasks:
         data = os.path.join(out, "data", task)
@@ -110,6 +152,13 @@ def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, 
         "",
         "Intervals are 95% Wilson intervals. The paper evaluated 11 trials per cell on a real Franka.",
         "",
+        "## Why cells fail: start-state coverage",
+        "",
+        "Each episode's first state, normalised with the policy's training min-max (training data spans [-1, 1]).",
+        "A value beyond 1.1 means the policy must extrapolate from its 10 demonstrations.",
+        "",
+        coverage_markdown(rows),
+        "",
         "## Failure classes (Fig. 8)",
         "",
         "![failures](fig8_failures.png)",
@@ -118,6 +167,8 @@ def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, 
         "",
     ]
     lines += [f"![{os.path.basename(p)}]({os.path.basename(p)})" for p in figs3]
+    if has_losses:
+        lines += ["", "## Training and validation loss", "", "![losses](fig_loss_curves.png)"]
     if timings:
         lines += ["", "## Stage timings (s)", "", "| stage | seconds |", "|---|---|"]
         lines += [f"| {k} | {v:.0f} |" for k, v in timings.items()]

@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
 def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     from acpl.collect import collect
-    from acpl.evaluate import evaluate
+    from acpl.evaluate import evaluate, start_state_coverage
     from acpl.policy import PolicyConfig, load, train
 
     t0 = time.perf_counter()
@@ -86,8 +86,12 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                     _json(res_path, res)
                 with open(res_path) as f:
                     res = json.load(f)
+                if "coverage" not in res:  # why a cell fails: how far its starts extrapolate
+                    policy = policy or load(ck)
+                    res["coverage"] = start_state_coverage(policy, task, split, [e["seed"] for e in res["per_episode"]])
+                    _json(res_path, res)
                 rows.append({k: res[k] for k in ("task", "frame", "split", "episodes", "success_rate",
-                                                 "ci_low", "ci_high", "failures")})
+                                                 "ci_low", "ci_high", "failures", "coverage")})
     _json(os.path.join(out, "table1.json"), rows)
     from acpl.report import write_report
 
