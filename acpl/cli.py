@@ -51,7 +51,7 @@ def _add_eval(sub) -> None:
 def _add_reproduce(sub) -> None:
     p = sub.add_parser("reproduce", help="rerun the paper's experiments and write a report")
     mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--quick", action="store_true", help="small run, about 15 minutes on 2 cores (default)")
+    mode.add_argument("--quick", action="store_true", help="2 sub-tasks x 3 frames, about 16 minutes on 2 cores (default)")
     mode.add_argument("--full", action="store_true", help="every cell, 50 episodes each; resumes")
     p.add_argument("--out", default="runs/reproduce", help="report folder")
 

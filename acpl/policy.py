@@ -41,7 +41,7 @@ class PolicyConfig:
     groups: int = 8
     train_timesteps: int = 50
     beta_schedule: str = "squaredcos_cap_v2"
-    sampler: str = "ddim"  # "ddpm" or "ddim"
+    sampler: str = "ddpm"  # "ddpm" or "ddim"; DDPM-50 won the rollout comparison (benchmarks/bench_policy.py)
     inference_steps: int = 10
     lr: float = 1e-3
     weight_decay: float = 1e-6

@@ -122,7 +122,8 @@ def plot_losses(out: str, plan, path: str) -> bool:
         ax.set_title(task, fontsize=9)
         ax.set_xlabel("step")
         ax.set_ylabel("denoising loss")
-        ax.legend(fontsize=6)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=6)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

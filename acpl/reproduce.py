@@ -38,7 +38,7 @@ class Plan:
     steps: int
 
 
-QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "end-effector", "global"), 10, 10, 1500)
+QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "oriented-yaw", "global"), 10, 10, 1500)
 FULL = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), F.FRAMES, 10, 50, 3000)
 
 

@@ -62,7 +62,7 @@ def main() -> None:
         opt.step()
         ts.append(time.perf_counter() - t0)
     rows.append({"what": f"train step (batch {cfg.batch_size})", "median_ms": 1e3 * float(np.median(ts[3:]))})
-    rows.append({"what": f"train {cfg.steps} steps (estimate, s)", "median_ms": float(np.median(ts[3:])) * cfg.steps * 1e3})
+    rows.append({"what": f"train {cfg.steps} steps (estimate)", "median_ms": float(np.median(ts[3:])) * cfg.steps * 1e3})
     print(f"model down_dims={list(cfg.down_dims)} params={params / 1e6:.2f}M threads={args.threads}")
     print(f"{'what':<34} {'median ms':>10}")
     for r in rows:
