@@ -18,7 +18,6 @@ import os
 import time
 from dataclasses import dataclass
 
-import numpy as np
 
 from acpl import frames as F
 

@@ -14,7 +14,7 @@ import time
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-import numpy as np  # noqa: E402
+
 from tqdm import tqdm  # noqa: E402
 
 from acpl.collect import record_episode  # noqa: E402

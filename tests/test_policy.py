@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from acpl.data import DatasetError, Episode, write_store
+from acpl.data import DatasetError, write_store
 from acpl.geometry import make_pose, rot_z
 from acpl.policy import PolicyConfig, load, train
 from acpl.unet import ConditionalUnet1D

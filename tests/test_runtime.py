@@ -1,6 +1,5 @@
 """Closed loop, safety filter, intervals and the report writer."""
 
-import json
 import os
 
 import numpy as np
