@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 
 #: Largest |R^T R - I| entry accepted as orthonormal.
 ORTHONORMAL_TOL = 1e-4
@@ -190,8 +191,18 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
 
 def interpolate_pose(T_a: np.ndarray, T_b: np.ndarray, f: float) -> np.ndarray:
     """Pose a fraction ``f`` in [0, 1] of the way from ``T_a`` to ``T_b`` (lerp + slerp)."""
-    from scipy.spatial.transform import Rotation
-
     rv = Rotation.from_matrix(T_a[:3, :3].T @ T_b[:3, :3]).as_rotvec()
     R = T_a[:3, :3] @ Rotation.from_rotvec(f * rv).as_matrix()
     return make_pose(R, (1.0 - f) * T_a[:3, 3] + f * T_b[:3, 3])
+
+
+def step_towards(T_from: np.ndarray, T_to: np.ndarray, max_dist: float, max_angle: float) -> np.ndarray:
+    """Pose at most ``max_dist`` (m) and ``max_angle`` (rad) from ``T_from`` towards ``T_to``."""
+    dp = T_to[:3, 3] - T_from[:3, 3]
+    n = np.linalg.norm(dp)
+    p = T_from[:3, 3] + (dp if n <= max_dist else dp * max_dist / n)
+    rv = Rotation.from_matrix(T_from[:3, :3].T @ T_to[:3, :3]).as_rotvec()
+    a = np.linalg.norm(rv)
+    if a > max_angle:
+        rv *= max_angle / a
+    return make_pose(T_from[:3, :3] @ Rotation.from_rotvec(rv).as_matrix(), p)

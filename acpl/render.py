@@ -36,16 +36,7 @@ def render(task: str, split: str, seed: int, out: str, policy: str | None = None
         from acpl.policy import load
         from acpl.runtime import run_policy
 
-        pol = load(policy)
-        original = env.step_pose
-
-        def step_and_snap(T, g):
-            result = original(T, g)
-            snap()
-            return result
-
-        env.step_pose = step_and_snap  # type: ignore[method-assign]
-        run_policy(env, pol, seed)
+        run_policy(env, load(policy), seed, on_step=lambda _: snap())
     renderer.close()
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     if ext == ".gif":

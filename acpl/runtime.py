@@ -15,7 +15,7 @@ from typing import Protocol
 import numpy as np
 
 from acpl import frames as F
-from acpl.sim.demo import step_towards
+from acpl.geometry import step_towards
 from acpl.sim.env import Outcome, TeaEnv
 
 
@@ -60,11 +60,12 @@ def observe(env: TeaEnv) -> tuple[np.ndarray, np.ndarray, float]:
 
 def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | None = None,
                max_steps: int | None = None, progress_stop: float | None = None,
-               reset: bool = True) -> Rollout:
+               reset: bool = True, on_step=None) -> Rollout:
     """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out.
 
     ``progress_stop`` ends the loop once the predicted progress passes it (used
     when chaining sub-policies); the outcome is then judged as it stands.
+    ``on_step(env)`` is called after every executed step (rendering, logging).
     """
     cfg = policy.cfg
     safety = safety or SafetyFilter()
@@ -96,6 +97,8 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
         _, _, terminated, _, info = env.step_pose(T_safe, g)
         outcome = info["outcome"]
         hist.append(observe(env))
+        if on_step is not None:
+            on_step(env)
         path.append(hist[-1][0][:3, 3])
         if terminated or (progress_stop is not None and prog >= progress_stop):
             break

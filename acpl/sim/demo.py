@@ -12,26 +12,12 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 
 import numpy as np
-from scipy.spatial.transform import Rotation
-
-from acpl.geometry import make_pose, rot_z
+from acpl.geometry import make_pose, rot_z, step_towards
 from acpl.sim.tasks import RotateGraspCup, SubTask
 from acpl.sim.world import R_CUP_TOOL, World
 
 STEP_DT = 0.1  # s, recording / command rate
 Target = tuple[np.ndarray, float]
-
-
-def step_towards(T_from: np.ndarray, T_to: np.ndarray, max_dist: float, max_angle: float) -> np.ndarray:
-    """Pose at most ``max_dist`` (m) and ``max_angle`` (rad) from ``T_from`` towards ``T_to``."""
-    dp = T_to[:3, 3] - T_from[:3, 3]
-    n = np.linalg.norm(dp)
-    p = T_from[:3, 3] + (dp if n <= max_dist else dp * max_dist / n)
-    rv = Rotation.from_matrix(T_from[:3, :3].T @ T_to[:3, :3]).as_rotvec()
-    a = np.linalg.norm(rv)
-    if a > max_angle:
-        rv *= max_angle / a
-    return make_pose(T_from[:3, :3] @ Rotation.from_rotvec(rv).as_matrix(), p)
 
 
 class Demonstrator:
