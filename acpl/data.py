@@ -164,6 +164,27 @@ class Normaliser:
         flat = x.reshape(-1, x.shape[-1])
         return cls(flat.min(0), flat.max(0))
 
+    @classmethod
+    def fit_bounded_state(cls, states: np.ndarray, min_position_span: float = 0.1) -> "Normaliser":
+        """States scaled by what they can take, not by what ten demonstrations showed.
+
+        6-D rotation entries use their natural range [-1, 1] and the gripper [0, 1];
+        positions use min-max with a span of at least ``min_position_span`` m.
+        Min-max on a near-constant rotation entry (a tool that always starts facing
+        the same way) turns a small change at test time into a value far outside
+        [-1, 1]; measured in the reproduction report's coverage table.
+        """
+        n = states.shape[-1]
+        flat = states.reshape(-1, n)
+        low, high = flat.min(0).copy(), flat.max(0).copy()
+        pos = [0, 1, 2] + ([16, 17, 18] if n == 19 else [])
+        centre = (low[pos] + high[pos]) / 2
+        half = np.maximum(high[pos] - low[pos], min_position_span) / 2
+        low[pos], high[pos] = centre - half, centre + half
+        low[3:15], high[3:15] = -1.0, 1.0
+        low[15], high[15] = 0.0, 1.0
+        return cls(low, high)
+
     def _scale(self) -> np.ndarray:
         span = self.high - self.low
         return np.where(span > 1e-8, span, 1.0)

@@ -49,6 +49,7 @@ class PolicyConfig:
     steps: int = 1500
     batch_size: int = 64
     ema_power: float = 0.75
+    state_norm: str = "minmax"  # "minmax" (Diffusion Policy) or "bounded" (Normaliser.fit_bounded_state)
     noise_copies: int = 5
     noise_sigma: float = 0.01
     val_fraction: float = 0.2
@@ -223,7 +224,10 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
     rng = np.random.default_rng(cfg.seed)
     s_aug = augment(s_tr, cfg.noise_copies, cfg.noise_sigma, rng)
     a_aug = np.concatenate([a_tr] * (cfg.noise_copies + 1))
-    state_norm, action_norm = Normaliser.fit(s_aug), Normaliser.fit(a_aug)
+    if cfg.state_norm not in ("minmax", "bounded"):
+        raise ValueError(f"state_norm must be 'minmax' or 'bounded', got {cfg.state_norm!r}")
+    state_norm = Normaliser.fit(s_aug) if cfg.state_norm == "minmax" else Normaliser.fit_bounded_state(s_aug)
+    action_norm = Normaliser.fit(a_aug)
     policy = DiffusionPolicy(cfg, state_norm, action_norm)
     policy.task = episodes[0].attrs.get("task")
     S = torch.as_tensor(state_norm.normalise(s_aug), dtype=torch.float32)

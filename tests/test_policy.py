@@ -116,3 +116,23 @@ def test_bad_datasets_give_clear_errors(tmp_path):
 def test_load_rejects_missing_checkpoint(tmp_path):
     with pytest.raises(FileNotFoundError, match="no checkpoint"):
         load(str(tmp_path))
+
+
+def test_bounded_state_normaliser_keeps_small_rotation_changes_small():
+    """A tool rotation seen only at one value must not turn a 30 degree change into a
+    huge normalised input (the OOD failure measured by the coverage table)."""
+    from acpl.data import Normaliser
+    from acpl.geometry import rotation_to_6d
+
+    rng = np.random.default_rng(0)
+    states = np.zeros((200, 16))
+    states[:, :3] = rng.normal(scale=0.01, size=(200, 3))
+    states[:, 3:9] = rotation_to_6d(rot_z(rng.normal(scale=0.01, size=200)))
+    states[:, 9:15] = rotation_to_6d(rot_z(rng.uniform(-1, 1, 200)))
+    test = states[:1].copy()
+    test[0, 3:9] = rotation_to_6d(rot_z(np.deg2rad(30)))
+    minmax = np.abs(Normaliser.fit(states).normalise(test)).max()
+    bounded = Normaliser.fit_bounded_state(states).normalise(test)
+    assert minmax > 10  # the failure mode
+    assert np.abs(bounded).max() <= 1.0 + 1e-9
+    np.testing.assert_allclose(Normaliser.fit_bounded_state(states).unnormalise(bounded), test)
