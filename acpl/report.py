@@ -130,7 +130,32 @@ def plot_losses(out: str, plan, path: str) -> bool:
     return found
 
 
-def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, timings: dict) -> None:
+def plot_demo_sweep(rows: list[dict], path: str) -> None:
+    """Fig. 6b: success against the number of demonstrations, per frame, IND and OOD."""
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2), sharey=True)
+    for ax, split in zip(axes, ("ind", "ood")):
+        for i, frame in enumerate(dict.fromkeys(r["frame"] for r in rows)):
+            sel = sorted((r for r in rows if r["frame"] == frame and r["split"] == split), key=lambda r: r["demos"])
+            n = [r["demos"] for r in sel]
+            y = np.array([r["success_rate"] for r in sel])
+            # Clip: the Wilson bound at 100% is 1 - 1e-16, which would be a negative bar.
+            lo = np.maximum(0.0, y - np.array([r["ci_low"] for r in sel]))
+            hi = np.maximum(0.0, np.array([r["ci_high"] for r in sel]) - y)
+            ax.errorbar(n, y, yerr=[lo, hi], color=f"C{i}", marker="o", capsize=3, label=frame)
+        ax.set_xscale("log")
+        ax.set_xlabel("demonstrations")
+        ax.set_title(split.upper(), fontsize=9)
+    axes[0].set_ylabel("success rate")
+    axes[0].set_ylim(-0.05, 1.05)
+    axes[1].legend(fontsize=7)
+    fig.suptitle(f"{rows[0]['task']}: success against number of demonstrations (95% Wilson)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, timings: dict,
+                 demo_rows: list[dict] | None = None) -> None:
     plot_failures(rows, os.path.join(out, "fig8_failures.png"))
     has_losses = plot_losses(out, plan, os.path.join(out, "fig_loss_curves.png"))
     figs3 = []
@@ -168,6 +193,13 @@ def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, 
         "",
     ]
     lines += [f"![{os.path.basename(p)}]({os.path.basename(p)})" for p in figs3]
+    if demo_rows:
+        plot_demo_sweep(demo_rows, os.path.join(out, "fig6b_demos.png"))
+        lines += ["", "## Success against number of demonstrations (Fig. 6b)", "",
+                  "![demos](fig6b_demos.png)", "", "| frame | demos | IND | OOD |", "|---|---|---|---|"]
+        cells = {(r["frame"], r["demos"], r["split"]): r["success_rate"] for r in demo_rows}
+        for frame, n in dict.fromkeys((r["frame"], r["demos"]) for r in demo_rows):
+            lines.append(f"| {frame} | {n} | {_pct(cells.get((frame, n, 'ind'), 0))} | {_pct(cells.get((frame, n, 'ood'), 0))} |")
     if has_losses:
         lines += ["", "## Training and validation loss", "", "![losses](fig_loss_curves.png)"]
     if timings:

@@ -16,7 +16,7 @@ import argparse
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 from acpl import frames as F
@@ -35,10 +35,17 @@ class Plan:
     demos: int
     episodes: int
     steps: int
+    # Fig. 6b: success against the number of demonstrations (empty: skipped).
+    demo_counts: tuple[int, ...] = ()
+    demo_task: str = "rotate-grasp-cup"
+    demo_frames: tuple[str, ...] = ("oriented-yaw", "global")
 
 
 QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "oriented-yaw", "global"), 10, 10, 1500)
-FULL = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), F.FRAMES, 10, 50, 3000)
+FULL = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), F.FRAMES, 10, 50, 3000,
+            demo_counts=(1, 3, 5, 10, 20, 30), demo_frames=F.FRAMES)
+#: ``--fig6b`` adds this sweep to the quick plan (about 20 minutes more on 2 cores).
+QUICK_FIG6B = (1, 3, 10, 20)
 
 
 def _json(path: str, obj) -> None:
@@ -51,6 +58,8 @@ def _json(path: str, obj) -> None:
 
 def run(args: argparse.Namespace) -> int:
     plan = FULL if getattr(args, "full", False) else QUICK
+    if getattr(args, "fig6b", False) and not plan.demo_counts:
+        plan = replace(plan, demo_counts=QUICK_FIG6B)
     return reproduce(plan, args.out)
 
 
@@ -92,8 +101,50 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                 rows.append({k: res[k] for k in ("task", "frame", "split", "episodes", "success_rate",
                                                  "ci_low", "ci_high", "failures", "coverage")})
     _json(os.path.join(out, "table1.json"), rows)
+    demo_rows = demo_sweep(plan, out, timings, progress) if plan.demo_counts else []
     from acpl.report import write_report
 
-    write_report(out, rows, plan, PAPER_TABLE1, time.perf_counter() - t0, timings)
+    write_report(out, rows, plan, PAPER_TABLE1, time.perf_counter() - t0, timings, demo_rows)
     print(f"report: {os.path.join(out, 'report.md')}")
     return 0
+
+
+def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
+    """Fig. 6b: train on the first N demonstrations of one store (seeds 0..max N-1)
+    and evaluate IND and OOD. Every demonstration trains (no validation split), so
+    small N is not starved further; the progress threshold keeps its default."""
+    from acpl.collect import collect
+    from acpl.data import load_store
+    from acpl.evaluate import evaluate
+    from acpl.policy import PolicyConfig, load, train
+
+    task, n_max = plan.demo_task, max(plan.demo_counts)
+    data = os.path.join(out, "data_sweep", task)
+    if not os.path.isfile(os.path.join(data, "summary.json")):
+        t = time.perf_counter()
+        collect(task, n_max, "train", 0, data, progress=progress)
+        timings[f"collect sweep {task}"] = time.perf_counter() - t
+    episodes = [e for e in load_store(data) if e.attrs["success"]]
+    rows = []
+    for frame in plan.demo_frames:
+        for n in plan.demo_counts:
+            if n > len(episodes):
+                raise RuntimeError(f"only {len(episodes)} successful demonstrations for the {n}-demo cell")
+            ck = os.path.join(out, "checkpoints_sweep", task, frame, f"n{n:02d}")
+            if not os.path.isfile(os.path.join(ck, "history.json")):
+                t = time.perf_counter()
+                train(episodes[:n], PolicyConfig(frame=frame, steps=plan.steps, val_fraction=0.0), ck, progress=progress)
+                timings[f"train sweep {frame}/n{n}"] = time.perf_counter() - t
+            for split in ("ind", "ood"):
+                res_path = os.path.join(out, "results_sweep", task, frame, f"n{n:02d}_{split}.json")
+                if not os.path.isfile(res_path):
+                    t = time.perf_counter()
+                    res = evaluate(load(ck), task, split, plan.episodes, seed=1000, progress=progress)
+                    timings[f"eval sweep {frame}/n{n}/{split}"] = time.perf_counter() - t
+                    _json(res_path, res)
+                with open(res_path) as f:
+                    res = json.load(f)
+                rows.append({"task": task, "frame": frame, "demos": n, "split": split,
+                             **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high")}})
+    _json(os.path.join(out, "fig6b.json"), rows)
+    return rows

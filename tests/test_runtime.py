@@ -74,3 +74,18 @@ def test_report_writer_on_tiny_run(tmp_path):
     assert "| place-cup-on-saucer | oriented | 100%" in md and "| 9% | 0% |" in md
     for png in ("fig8_failures.png", "fig3_place-cup-on-saucer.png"):
         assert os.path.getsize(tmp_path / png) > 1000
+
+
+def test_report_draws_fig6b_from_demo_sweep_rows(tmp_path):
+    """Fig. 6b: the report plots success against the number of demonstrations and tables it."""
+    rows = [{"task": "rotate-grasp-cup", "frame": f, "demos": n, "split": s, "episodes": 10,
+             "success_rate": k / 10, **dict(zip(("ci_low", "ci_high"), wilson_interval(k, 10)))}
+            for f, base in (("oriented-yaw", 3), ("global", 1)) for n in (1, 3, 10)
+            for s, k in (("ind", min(10, base * n)), ("ood", min(10, base)))]
+    summary = summarise([{"seed": 0, "success": True, "failure": None, "steps": 1}])
+    table = [{"task": "rotate-grasp-cup", "frame": "global", "split": "ind", **summary}]
+    plan = Plan(("rotate-grasp-cup",), ("global",), 1, 1, 1, demo_counts=(1, 3, 10))
+    write_report(str(tmp_path), table, plan, PAPER_TABLE1, 1.0, {}, rows)
+    md = (tmp_path / "report.md").read_text()
+    assert "| oriented-yaw | 3 | 90% | 30% |" in md and "| global | 10 | 100% | 10% |" in md
+    assert os.path.getsize(tmp_path / "fig6b_demos.png") > 1000
