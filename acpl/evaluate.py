@@ -75,19 +75,29 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
     return res
 
 
-def start_state_coverage(policy, task: str, split: str, seeds: list[int]) -> dict:
+def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_episodes=None) -> dict:
     """How far the policy's start states lie outside its training range.
 
     Each start state is normalised with the policy's min-max normaliser, which
     maps the training data to [-1, 1]; a value beyond that is extrapolation.
     Returns the median over seeds of the largest |value| and the fraction of
     seeds with any value beyond 1.1, with the dimensions most often beyond.
+    With ``train_episodes``, also each start's tool rotation in the frame against
+    the nearest training start (degrees): a shift the demonstrations never showed.
     """
     from acpl import frames as F
+    from acpl.geometry import rotation_angle
 
     env = TeaEnv(task, split)
     cfg = policy.cfg
-    worst, dims = [], Counter()
+
+    def R_frame_tool(T_tool, T_aff, anchor):
+        T_frame = F.frame_pose(cfg.frame, T_tool[None], T_aff[None], anchor)
+        return T_frame[:3, :3].T @ T_tool[:3, :3]
+
+    train_R = [R_frame_tool(ep.T_world_tool[0], ep.T_world_afford[0], ep.anchor(cfg.frame))
+               for ep in (train_episodes or [])]
+    worst, dims, shifts = [], Counter(), []
     for s in seeds:
         obs, _ = env.reset(seed=s)
         anchor = env.p_world_reference if cfg.frame == "oriented-yaw" else env.p_world_tool_start
@@ -96,10 +106,14 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int]) -> dic
         T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
         x = policy.state_norm.normalise(F.encode_state(cfg.frame, T_frame, T_tool, T_aff, np.full(cfg.n_obs, obs["gripper"])))
         worst.append(float(np.abs(x).max()))
+        if train_R:
+            R = R_frame_tool(obs["T_world_tool"], obs["T_world_afford"], anchor)
+            shifts.append(float(np.rad2deg(min(rotation_angle(Rt.T @ R) for Rt in train_R))))
         dims.update(int(d) for d in np.flatnonzero(np.abs(x[-1]) > 1.1))
     names = ["tool x", "tool y", "tool z"] + [f"tool r{i}" for i in range(6)] + [f"afford r{i}" for i in range(6)] + ["gripper", "afford x", "afford y", "afford z"]
     return {
         "median_max_abs": float(np.median(worst)),
         "fraction_beyond": float(np.mean(np.array(worst) > 1.1)),
         "dims_beyond": {names[d]: c for d, c in dims.most_common(4)},
+        "rot_shift_deg": shifts,
     }

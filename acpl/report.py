@@ -36,14 +36,16 @@ def table1_markdown(rows: list[dict], paper: dict) -> str:
 
 
 def coverage_markdown(rows: list[dict]) -> str:
-    lines = ["| sub-task | frame | split | success | median max abs(state) | starts beyond 1.1 | dims most often beyond |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| sub-task | frame | split | success | tool rotation shift, median (max) | median max abs(state) "
+             "| starts beyond 1.1 | dims most often beyond |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
         c = r.get("coverage")
         if not c:
             continue
         dims = ", ".join(f"{k} ({v})" for k, v in c["dims_beyond"].items()) or "none"
-        lines.append(f"| {r['task']} | {r['frame']} | {r['split']} | {_pct(r['success_rate'])} | "
+        sh = c.get("rot_shift_deg") or []
+        shift = f"{np.median(sh):.0f} deg ({np.max(sh):.0f})" if sh else "—"
+        lines.append(f"| {r['task']} | {r['frame']} | {r['split']} | {_pct(r['success_rate'])} | {shift} | "
                      f"{c['median_max_abs']:.2f} | {_pct(c['fraction_beyond'])} | {dims} |")
     return "\n".join(lines)
 
@@ -180,8 +182,9 @@ def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, 
         "",
         "## Why cells fail: start-state coverage",
         "",
-        "Each episode's first state, normalised with the policy's training min-max (training data spans [-1, 1]).",
-        "A value beyond 1.1 means the policy must extrapolate from its 10 demonstrations.",
+        "Tool rotation shift: the angle between an episode's starting tool rotation in the policy's frame and the",
+        "nearest training start's. Max abs(state): the first state normalised with the training min-max (training",
+        "data spans [-1, 1]); a value beyond 1.1 means the policy must extrapolate from its 10 demonstrations.",
         "",
         coverage_markdown(rows),
         "",

@@ -66,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
 def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     from acpl.collect import collect
     from acpl.evaluate import evaluate, start_state_coverage
+    from acpl.data import load_store
     from acpl.policy import PolicyConfig, load, train
 
     t0 = time.perf_counter()
@@ -94,9 +95,10 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                     _json(res_path, res)
                 with open(res_path) as f:
                     res = json.load(f)
-                if "coverage" not in res:  # why a cell fails: how far its starts extrapolate
+                if "rot_shift_deg" not in res.get("coverage", {}):  # why a cell fails: how far its starts extrapolate
                     policy = policy or load(ck)
-                    res["coverage"] = start_state_coverage(policy, task, split, [e["seed"] for e in res["per_episode"]])
+                    res["coverage"] = start_state_coverage(policy, task, split, [e["seed"] for e in res["per_episode"]],
+                                                           train_episodes=load_store(data))
                     _json(res_path, res)
                 rows.append({k: res[k] for k in ("task", "frame", "split", "episodes", "success_rate",
                                                  "ci_low", "ci_high", "failures", "coverage")})
