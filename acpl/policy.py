@@ -228,6 +228,7 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
         raise ValueError(f"state_norm must be 'minmax' or 'bounded', got {cfg.state_norm!r}")
     state_norm = Normaliser.fit(s_aug) if cfg.state_norm == "minmax" else Normaliser.fit_bounded_state(s_aug)
     action_norm = Normaliser.fit(a_aug)
+    torch.manual_seed(cfg.seed)  # before the network is built, so its initial weights follow the seed
     policy = DiffusionPolicy(cfg, state_norm, action_norm)
     policy.task = episodes[0].attrs.get("task")
     S = torch.as_tensor(state_norm.normalise(s_aug), dtype=torch.float32)
@@ -237,7 +238,6 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
         S_val = torch.as_tensor(state_norm.normalise(s_va), dtype=torch.float32)
         A_val = torch.as_tensor(action_norm.normalise(a_va), dtype=torch.float32)
 
-    torch.manual_seed(cfg.seed)
     model = policy.model
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = _scheduler(cfg, "ddpm")

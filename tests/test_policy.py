@@ -136,3 +136,14 @@ def test_bounded_state_normaliser_keeps_small_rotation_changes_small():
     assert minmax > 10  # the failure mode
     assert np.abs(bounded).max() <= 1.0 + 1e-9
     np.testing.assert_allclose(Normaliser.fit_bounded_state(states).unnormalise(bounded), test)
+
+
+def test_training_is_reproducible_for_a_seed(dataset, tmp_path):
+    """The same seed and data give the same weights, even after other torch work in the process."""
+    cfg = PolicyConfig(frame="oriented", steps=15, **TINY)
+    train(dataset, cfg, str(tmp_path / "a"), progress=False)
+    torch.randn(100)  # move the global generator on, as an earlier training in `reproduce` would
+    train(dataset, cfg, str(tmp_path / "b"), progress=False)
+    a, b = load(str(tmp_path / "a")), load(str(tmp_path / "b"))
+    for (k, va), vb in zip(a.model.state_dict().items(), b.model.state_dict().values()):
+        assert torch.equal(va, vb), k
