@@ -54,6 +54,7 @@ class World:
             q_arm = self.robot.settle_ik(start.T_world_tool)
         self.robot.reset(q_arm, start.gripper)
         for name in self.bodies:
+            # An object the sub-task does not place is parked at the table's far corner.
             x, y, yaw = start.objects.get(name, (0.8, 0.5 if name == "cup" else -0.5, 0.0))
             self.set_object_pose(name, make_pose(rot_z(yaw), [x, y, 0.0]))
         mujoco.mj_forward(self.model, self.data)

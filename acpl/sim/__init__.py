@@ -1,0 +1,1 @@
+"""MuJoCo tea-serving world: robot, objects, sub-tasks, scripted demonstrator, gymnasium env."""
