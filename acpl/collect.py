@@ -29,7 +29,7 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
         outcome = info["outcome"]
         if outcome.failure is not None:
             break
-    success = outcome.success or env.task.success(env.world)
+    success = outcome.success or env.task.success(env.world, env.memo)
     n = len(rec["gripper"])
     ep = {k: np.asarray(v) for k, v in rec.items()}
     ep["progress"] = np.linspace(0.0, 1.0, n)

@@ -12,12 +12,23 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 
 import numpy as np
-from acpl.geometry import make_pose, rot_z, step_towards
-from acpl.sim.tasks import RotateGraspCup, SubTask
-from acpl.sim.world import R_CUP_TOOL, World
 
-STEP_DT = 0.1  # s, recording / command rate
+from acpl.geometry import invert_pose, make_pose, rot_z, step_towards
+from acpl.sim.objects import GRASP_SITES
+from acpl.sim.tasks import STEP_DT, PourTea, RotateGrasp, SubTask, wrap
+from acpl.sim.world import R_OBJ_TOOL, World
+
 Target = tuple[np.ndarray, float]
+R_DOWN = np.diag([1.0, -1.0, -1.0])  # tool z down, x along world x
+
+
+def vertical_tool(T_world_tool: np.ndarray, z: float | None = None) -> np.ndarray:
+    """The pose with the same heading but the tool exactly vertical (z down), optionally at height ``z``."""
+    yaw = np.arctan2(T_world_tool[1, 0], T_world_tool[0, 0])
+    out = make_pose(rot_z(yaw) @ R_DOWN, T_world_tool[:3, 3])
+    if z is not None:
+        out[2, 3] = z
+    return out
 
 
 class Demonstrator:
@@ -42,112 +53,223 @@ class Demonstrator:
         for _ in range(int(round(seconds / STEP_DT))):
             yield self.cmd, gripper
 
+    def lift(self, dz: float, gripper: float, tol: float = 0.008) -> Iterator[Target]:
+        up = self.cmd.copy()
+        up[2, 3] += dz
+        yield from self.move(up, gripper, tol=tol)
+
     def offset(self, scale: float = 0.003) -> np.ndarray:
         return self.rng.uniform(-scale, scale, 3)
+
+    def T_tool_held(self, name: str) -> np.ndarray:
+        """The held object's pose in the tool frame, as it sits in the fingers now."""
+        return invert_pose(self.world.robot.tool_pose()) @ self.world.object_pose(name)
+
+    def grasp_pose(self, name: str, dz: float = 0.0) -> np.ndarray:
+        """Vertical tool pose grasping ``name`` by its handle, ``dz`` above the grasp point."""
+        T = self.world.site(GRASP_SITES[name]) @ make_pose(R_OBJ_TOOL, np.zeros(3))
+        return vertical_tool(T, T[2, 3] + dz)
 
     def run(self) -> Iterator[Target]:
         raise NotImplementedError
 
 
-class RotateGraspCupDemo(Demonstrator):
-    """Push the handle round with the closed gripper along an arc about the cup's
-    current centre until it faces the robot, then grasp the handle bar and lift."""
+class RotateGraspDemo(Demonstrator):
+    """Push the handle round with the closed gripper along an arc about the object's
+    current centre until it faces the robot, then grasp the handle bar and lift.
 
-    PUSH_Z = 0.045  # tool height while pushing (pads cover the handle)
-    GRASP_Z = 0.038
-    SAFE_Z = 0.13
+    The closed gripper pushes the same whichever way it faces, so for the push
+    the hand takes the one of its two headings (x at the axis or away from it)
+    that keeps the wrist furthest from its limits over the whole arc.
+    """
+
     DONE_TOL = np.deg2rad(6.0)
+    flip = 0.0
 
     def tool_at(self, angle: float, radius: float, z: float) -> np.ndarray:
-        """Tool pose at ``angle`` about the cup's centre, x pointing at its axis."""
-        c = self.world.object_pose("cup")[:3, 3]
+        """Tool pose at ``angle`` about the object's centre, x pointing at its axis (or away, if flipped)."""
+        c = self.world.object_pose(self.task.obj)[:3, 3]
         p = c + np.array([radius * np.cos(angle), radius * np.sin(angle), 0.0])
         p[2] = z
-        return make_pose(rot_z(angle + np.pi) @ np.diag([1.0, -1.0, -1.0]), p)
+        return make_pose(rot_z(angle + np.pi + self.flip) @ R_DOWN, p)
+
+    def choose_flip(self, a_from: float, a_to: float) -> float:
+        """0 or pi: the heading offset whose largest tool yaw over the arc is smallest."""
+        arc = a_from + np.linspace(0.0, 1.0, 9) * wrap(a_to - a_from)
+        worst = [np.max(np.abs([wrap(a + np.pi + f) for a in arc])) for f in (0.0, np.pi)]
+        return float(np.pi * int(np.argmin(worst)))
 
     def handle_angle(self) -> float:
-        T = self.world.object_pose("cup")
+        T = self.world.object_pose(self.task.obj)
         return float(np.arctan2(T[1, 0], T[0, 0]))
 
     def run(self):
-        task: RotateGraspCup = self.task  # type: ignore[assignment]
-        cup = self.world.cup
-        r_push = cup.radius + cup.handle_reach * 0.7
-        beta = (cup.handle_thickness + 0.02) / r_push  # clearance beside the handle
+        task: RotateGrasp = self.task  # type: ignore[assignment]
+        obj = self.world.objects[task.obj]
+        handle_z = obj.handle_centre[2]
+        push_z, grasp_z = handle_z + 0.01, handle_z + 0.003  # pads cover the handle
+        safe_z = max(0.13, obj.height + 0.06)
+        r_push = obj.radius + obj.handle_reach * 0.7
+        beta = (obj.handle_thickness + 0.02) / r_push  # clearance beside the handle
         e = task.handle_error(self.world)
         if abs(e) > self.DONE_TOL:
             s = np.sign(e)
-            start = lambda: self.tool_at(self.handle_angle() + s * (beta + 0.25), r_push, self.SAFE_Z)
+            a0 = self.handle_angle() + s * (beta + 0.25)
+            self.flip = self.choose_flip(a0, a0 - e)
+            start = lambda: self.tool_at(self.handle_angle() + s * (beta + 0.25), r_push, safe_z)
             yield from self.move(start, 1.0, tol=0.01)
-            down = lambda: self.tool_at(self.handle_angle() + s * (beta + 0.25), r_push, self.PUSH_Z)
+            down = lambda: self.tool_at(self.handle_angle() + s * (beta + 0.25), r_push, push_z)
             yield from self.move(down, 1.0, tol=0.006)
             for _ in range(int(20 / STEP_DT)):
                 e = task.handle_error(self.world)
                 if abs(e) < self.DONE_TOL:
                     break
                 lead = min(0.25, abs(e)) * 0.6
-                goal = self.tool_at(self.handle_angle() + s * (beta - lead), r_push, self.PUSH_Z)
+                goal = self.tool_at(self.handle_angle() + s * (beta - lead), r_push, push_z)
                 self.cmd = step_towards(self.cmd, goal, self.speed * STEP_DT, self.turn * STEP_DT)
                 yield self.cmd, 1.0
             up = self.cmd.copy()
-            up[2, 3] = self.SAFE_Z
+            up[2, 3] = safe_z
             yield from self.move(up, 1.0, tol=0.01)
+            self.flip = 0.0
         # Grasp: above the handle bar, fingers open, then down, close, lift.
-        T_grasp = lambda z: self.grasp_pose(z)
-        yield from self.move(lambda: T_grasp(self.SAFE_Z), 0.0, tol=0.006)
-        yield from self.move(lambda: T_grasp(self.GRASP_Z), 0.0, tol=0.004)
+        dz = grasp_z - handle_z
+        yield from self.move(lambda: self.grasp_pose(task.obj, safe_z - handle_z), 0.0, tol=0.006)
+        yield from self.move(lambda: self.grasp_pose(task.obj, dz), 0.0, tol=0.004)
         yield from self.hold(1.0, 0.8 * self.rng.uniform(0.8, 1.2))
-        lift = self.cmd.copy()
-        lift[2, 3] += 0.05
-        yield from self.move(lift, 1.0, tol=0.008)
+        yield from self.lift(0.05, 1.0)
         yield from self.hold(1.0, 0.5)
 
-    def grasp_pose(self, z: float) -> np.ndarray:
-        """Tool pose grasping the handle bar, from the handle's affordance frame."""
-        T_world_handle = self.world.site("cup/handle")
-        T_handle_tool = make_pose(R_CUP_TOOL, np.zeros(3))
-        T = T_world_handle @ T_handle_tool
-        # Keep the tool vertical even if the cup is slightly tilted.
-        yaw = np.arctan2(T[1, 0], T[0, 0])
-        out = make_pose(rot_z(yaw) @ np.diag([1.0, -1.0, -1.0]), T[:3, 3])
-        out[2, 3] = z
-        return out
 
+class PlaceHeldDemo(Demonstrator):
+    """Carry the held object above the target site, lower it onto it, release, retreat."""
 
-class PlaceCupOnSaucerDemo(Demonstrator):
-    """Carry the cup above the saucer's centre, lower it onto it, release, retreat."""
+    def held_over(self, height: float) -> np.ndarray:
+        """Tool pose that puts the held object's base ``height`` above the target site.
 
-    def cup_over(self, height: float) -> np.ndarray:
-        """Tool pose that puts the held cup's base ``height`` above the saucer centre.
-
-        Planned in the saucer's frame: the cup's offset from the tool is the one it
-        has in the gripper now, so a cup that slipped a little still lands centred.
+        Planned in the target's frame: the object's offset from the tool is the one it
+        has in the gripper now, so an object that slipped a little still lands centred.
         """
-        T_world_tool = self.world.robot.tool_pose()
-        T_world_cup = self.world.object_pose("cup")
-        p_cup_in_tool = (np.linalg.inv(T_world_tool) @ T_world_cup)[:3, 3]
-        centre = self.world.site("saucer/centre")[:3, 3]
-        yaw = np.arctan2(T_world_tool[1, 0], T_world_tool[0, 0])
-        R = rot_z(yaw) @ np.diag([1.0, -1.0, -1.0])
-        p_tool = centre + np.array([0, 0, height]) - R @ p_cup_in_tool + self.aim
-        return make_pose(R, p_tool)
+        p_obj_in_tool = self.T_tool_held(self.task.held)[:3, 3]
+        centre = self.world.site(self.task.afford)[:3, 3]
+        R = vertical_tool(self.world.robot.tool_pose())[:3, :3]
+        return make_pose(R, centre + np.array([0, 0, height]) - R @ p_obj_in_tool + self.aim)
 
     def run(self):
         self.aim = np.append(self.offset(0.003)[:2], 0.0)
-        above = self.cup_over(0.06)
-        yield from self.move(above, 1.0, tol=0.008)
-        yield from self.move(self.cup_over(0.006), 1.0, tol=0.004)
+        yield from self.move(self.held_over(0.06), 1.0, tol=0.008)
+        yield from self.move(self.held_over(0.006), 1.0, tol=0.004)
         yield from self.hold(1.0, 0.3)
         yield from self.hold(0.0, 0.8 * self.rng.uniform(0.8, 1.2))
-        up = self.cmd.copy()
-        up[:3, 3] -= 0.04 * up[:3, 0]  # back out along the handle, then up
-        yield from self.move(up, 0.0, tol=0.01)
-        up = up.copy()
-        up[2, 3] += 0.06
-        yield from self.move(up, 0.0, tol=0.01)
+        back = self.cmd.copy()
+        back[:3, 3] -= 0.04 * back[:3, 0]  # back out along the handle, then up
+        yield from self.move(back, 0.0, tol=0.01)
+        yield from self.lift(0.06, 0.0, tol=0.01)
+
+
+class PourTeaDemo(Demonstrator):
+    """Bring the spout tip above the cup's rim, tilt the teapot about the tip, hold, tilt back.
+
+    The hand pours from the side of the cup nearest a comfortable working point
+    15 cm in front of where it starts, so a cup close to the robot is poured
+    into from the side instead of from a folded-up arm.
+    """
+
+    def tool_for(self, tilt: float, height: float) -> np.ndarray:
+        """Tool pose that puts the spout tip ``height`` above the rim centre with the
+        teapot tilted by ``tilt`` (rad, spout down)."""
+        rim = self.world.site("cup/rim")[:3, 3]
+        # Teapot +x (its handle) points back at the hand; tilting about its y lowers the spout.
+        c, s = np.cos(-tilt), np.sin(-tilt)
+        R_world_teapot = rot_z(self.heading + np.pi) @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
+        tip = self.world.objects["teapot"].spout_tip
+        p = rim + np.array([0.0, 0.0, height]) + self.aim - R_world_teapot @ tip
+        return make_pose(R_world_teapot, p) @ self.T_held_tool
+
+    def run(self):
+        task: PourTea = self.task  # type: ignore[assignment]
+        self.aim = np.append(self.offset(0.004)[:2], 0.0)
+        self.T_held_tool = invert_pose(self.T_tool_held("teapot"))
+        comfort = self.world.robot.tool_pose()[:2, 3] + np.array([0.15, 0.0])
+        d = self.world.site("cup/rim")[:2, 3] - comfort
+        self.heading = float(np.arctan2(d[1], d[0])) if np.linalg.norm(d) > 1e-3 else 0.0
+        self.turn *= 0.5  # a full teapot swings in the fingers if turned fast
+        yield from self.move(lambda: self.tool_for(0.0, 0.1), 1.0, tol=0.008)
+        yield from self.move(lambda: self.tool_for(0.0, 0.05), 1.0, tol=0.005)
+        tilt_max = task.POUR_TILT + np.deg2rad(12) * self.rng.uniform(0.8, 1.2)
+        rate = self.turn * 0.6  # the hand swings about the spout tip: turn slowly
+        for tilt in np.arange(rate * STEP_DT, tilt_max, rate * STEP_DT):
+            self.cmd = self.tool_for(tilt, 0.05)
+            yield self.cmd, 1.0
+        yield from self.hold(1.0, task.POUR_TIME + 1.0 * self.rng.uniform(0.8, 1.2))
+        for tilt in np.arange(tilt_max, 0.0, -rate * STEP_DT):
+            self.cmd = self.tool_for(tilt, 0.05)
+            yield self.cmd, 1.0
+        yield from self.move(lambda: self.tool_for(0.0, 0.09), 1.0, tol=0.008)
+        yield from self.hold(1.0, 0.5)
+
+
+class PickSpoonDemo(Demonstrator):
+    """Open above the spoon's handle, go down, close, lift the spoon straight out, slowly."""
+
+    def run(self):
+        yield from self.move(lambda: self.grasp_pose("spoon", 0.08), 0.0, tol=0.006)
+        yield from self.move(lambda: self.grasp_pose("spoon", 0.002), 0.0, tol=0.004)
+        yield from self.hold(1.0, 0.8 * self.rng.uniform(0.8, 1.2))
+        self.speed *= 0.7  # a spoon full of sugar comes out gently
+        yield from self.lift(0.13, 1.0)
+        yield from self.hold(1.0, 0.5)
+
+
+class StirSpoonDemo(Demonstrator):
+    """Lower the bowl into the cup, circle it about the cup's axis 1.3 times, lift it out."""
+
+    RADIUS = 0.01  # m, the bowl's circle about the cup's axis
+
+    def tool_for(self, angle: float | None, height: float) -> np.ndarray:
+        """Tool pose that puts the bowl ``height`` above the cup's floor, at ``angle`` on
+        the stirring circle (None: on the axis); the handle points back at the robot."""
+        cup = self.world.objects["cup"]
+        rim = self.world.site("cup/rim")[:3, 3]
+        heading = np.arctan2(rim[1], rim[0])
+        R = rot_z(heading) @ R_DOWN
+        p_bowl = rim + np.array([0.0, 0.0, height + cup.wall - cup.height])
+        p_bowl[:2] += self.bias
+        if angle is not None:
+            p_bowl[:2] += self.RADIUS * np.array([np.cos(angle), np.sin(angle)])
+        return make_pose(R, p_bowl - R @ self.p_bowl_in_tool)
+
+    def run(self):
+        T_world_tool = self.world.robot.tool_pose()
+        self.p_bowl_in_tool = (invert_pose(T_world_tool) @ self.world.site("spoon/bowl"))[:3, 3]
+        self.bias = np.zeros(2)
+        cup = self.world.objects["cup"]
+        above = cup.height + 0.04
+        yield from self.move(lambda: self.tool_for(None, above), 1.0, tol=0.008)
+        depth = 0.016 + self.rng.uniform(0.0, 0.006)
+        yield from self.move(lambda: self.tool_for(None, depth), 1.0, tol=0.005)
+        yield from self.hold(1.0, 0.3)
+        # Look, then correct the circle's centre for where the bowl really is.
+        self.bias = (self.world.site("cup/rim") - self.world.site("spoon/bowl"))[:2, 3]
+        a0 = self.rng.uniform(-np.pi, np.pi)
+        yield from self.move(lambda: self.tool_for(a0, depth), 1.0, tol=0.004)
+        direction = self.rng.choice([-1.0, 1.0])
+        omega = 2 * np.pi / 4.0 * self.rng.uniform(0.8, 1.25)  # about 4 s a revolution
+        turns = 2 * np.pi * 1.3
+        for a in np.arange(omega * STEP_DT, turns, omega * STEP_DT):
+            self.cmd = self.tool_for(a0 + direction * a, depth)
+            yield self.cmd, 1.0
+        yield from self.move(lambda: self.tool_for(None, depth), 1.0, tol=0.005)
+        yield from self.move(lambda: self.tool_for(None, above), 1.0, tol=0.008)
+        yield from self.hold(1.0, 0.5)
 
 
 DEMONSTRATORS: dict[str, type[Demonstrator]] = {
-    "rotate-grasp-cup": RotateGraspCupDemo,
-    "place-cup-on-saucer": PlaceCupOnSaucerDemo,
+    "rotate-grasp-cup": RotateGraspDemo,
+    "place-cup-on-saucer": PlaceHeldDemo,
+    "rotate-grasp-teapot": RotateGraspDemo,
+    "pour-tea": PourTeaDemo,
+    "place-teapot": PlaceHeldDemo,
+    "pick-spoon": PickSpoonDemo,
+    "stir-spoon": StirSpoonDemo,
 }

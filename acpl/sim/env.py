@@ -14,8 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from acpl.geometry import interpolate_pose, make_pose, rotation_from_6d, rotation_to_6d
-from acpl.sim.demo import STEP_DT
-from acpl.sim.tasks import SubTask, get_task
+from acpl.sim.tasks import STEP_DT, SubTask, get_task
 from acpl.sim.world import World
 
 TICKS_PER_STEP = 5  # 10 Hz commands, 50 Hz IK
@@ -34,7 +33,7 @@ class TeaEnv(gym.Env):
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None):
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
-        self.world = world or World()
+        self.world = world or World(self.task.objects)
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
         pose = gym.spaces.Box(-np.inf, np.inf, (4, 4), np.float64)
         self.observation_space = gym.spaces.Dict(
@@ -49,6 +48,7 @@ class TeaEnv(gym.Env):
         self.world.reset(self.start)
         self.cmd = self.world.robot.tool_pose()
         self.steps = 0
+        self.memo: dict = {}  # what the task remembers during this episode
         self.p_world_tool_start = self.cmd[:3, 3].copy()
         self.p_world_reference = self.task.reference_point(self.world)
         return self.observation(), {}
@@ -67,6 +67,7 @@ class TeaEnv(gym.Env):
             ok = robot.act(T, gripper) and ok
         self.cmd = T_world_target
         self.steps += 1
+        self.task.track(self.world, self.memo)
         outcome = self.outcome(joint_limit=not ok)
         terminated = outcome.success or outcome.failure is not None
         return self.observation(), float(outcome.success), terminated, False, {"outcome": outcome}
@@ -74,7 +75,7 @@ class TeaEnv(gym.Env):
     def outcome(self, joint_limit: bool = False) -> Outcome:
         if joint_limit:
             return Outcome(False, "joint_limit", self.steps)
-        if self.task.success(self.world):
+        if self.task.success(self.world, self.memo):
             return Outcome(True, None, self.steps)
         fail = self.task.failure(self.world)
         if fail is None and self.steps * STEP_DT >= self.task.time_limit:

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import importlib.util
 import os
+from collections.abc import Mapping
 from functools import lru_cache
 
 import mujoco
 
-from acpl.sim.objects import Cup, Saucer, cup_body, saucer_body
+from acpl.sim.objects import TEA_SET
 
 #: Grasp site between the finger pads, in link7 coordinates (pads span z 0.20-0.25).
 GRASP_SITE_Z = 0.226
@@ -55,6 +56,7 @@ def _robot_xml(body_xml: str = "", with_scene: bool = True) -> str:
   <include file="{d}/assets.xml"/>
   <compiler meshdir="{d}/meshes" angle="radian"/>
   <option timestep="0.002" cone="elliptic" impratio="10" noslip_iterations="10"/>
+  <size memory="64M"/>
   <visual><global offwidth="640" offheight="480"/><quality shadowsize="0"/></visual>
   <include file="{d}/actuator.xml"/>
   <worldbody>
@@ -80,13 +82,11 @@ def _patch_robot(spec: mujoco.MjSpec) -> None:
             geom.friction = [1.0, FINGER_TORSIONAL_FRICTION, 0.0001]
 
 
-def build_model(cup: Cup | None = None, saucer: Saucer | None = None) -> mujoco.MjModel:
-    """Compile the tea world with the given objects (None leaves one out)."""
-    bodies = []
-    if cup is not None:
-        bodies.append(cup_body("cup", cup))
-    if saucer is not None:
-        bodies.append(saucer_body("saucer", saucer))
+def build_model(objects: Mapping[str, object] | None = None) -> mujoco.MjModel:
+    """Compile the tea world with ``objects`` (body name -> object from
+    :mod:`acpl.sim.objects`; default: the whole tea set)."""
+    objects = TEA_SET if objects is None else objects
+    bodies = [obj.mjcf(name) for name, obj in objects.items()]
     spec = mujoco.MjSpec.from_string(_robot_xml("\n    ".join(bodies)))
     _patch_robot(spec)
     return spec.compile()

@@ -10,17 +10,27 @@ Splits (a seed makes every episode reproducible):
            yaw range, a few mm of jitter; the tool at home with 1 cm jitter.
 ``ind``    the same distribution (other seeds).
 ``ood``    the object anywhere in the reachable table region at least
-           ``OOD_MIN_DISTANCE`` from the nominal place, any yaw in the range.
+           ``OOD_MIN_DISTANCE`` from the nominal place, any yaw in the range;
+           where a held object is involved its start relative to the placed
+           object varies too.
+
+Success may depend on what happened during the episode (a pour held for a
+second, a full stirring revolution): ``track(world, memo)`` runs after every
+10 Hz step with a dict that lives for one episode, and ``success(world, memo)``
+reads it.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from acpl.geometry import make_pose, rot_z
+from acpl.sim.objects import GRASP_SITES, TEA_SET
 from acpl.sim.world import StartState, World
+
+STEP_DT = 0.1  # s, the rate at which track() is called
 
 SPLITS = ("train", "ind", "ood")
 OOD_MIN_DISTANCE = 0.08  # m from the training place
@@ -59,23 +69,41 @@ def _tool_start(rng: np.random.Generator, yaw: float = 0.0) -> np.ndarray:
 
 @dataclass(frozen=True)
 class SubTask:
+    """One sub-task. ``obj`` is the object the task is about (the one placed at
+    ``nominal`` in training); ``objects`` are all bodies its world needs."""
+
     name: str
     afford: str  # affordance site
     reference: str  # what the oriented-yaw frame faces: "base" or a body name
     time_limit: float  # s
-    nominal: tuple[float, float]  # training place of the task's object (m)
+    nominal: tuple[float, float]  # training place of ``obj`` (m)
+    obj: str
+    objects: tuple[str, ...]
+    held: str | None = None  # the object in the gripper at the start
+    upright: tuple[str, ...] = field(default=())  # objects that must not tip over
 
     def sample_start(self, split: str, rng: np.random.Generator) -> StartState:
         raise NotImplementedError
 
-    def success(self, world: World) -> bool:
+    def success(self, world: World, memo: dict | None = None) -> bool:
         raise NotImplementedError
+
+    def track(self, world: World, memo: dict) -> None:
+        """Update the episode's memory after a step (default: nothing to remember)."""
 
     def failure(self, world: World) -> str | None:
         """A failure that ends the episode early (object dropped or tipped), or None."""
-        if "cup" in world.bodies and world.tilt("cup") > np.deg2rad(60):
+        for name in self.upright:
+            if world.tilt(name) > TIP_ANGLE or world.object_pose(name)[2, 3] < -0.02:
+                return "out_of_distribution"
+        if self.held is not None and self.held_dropped(world):
             return "out_of_distribution"
         return None
+
+    def held_dropped(self, world: World) -> bool:
+        """The held object's grasp point is far from the tool and it rests low: it fell."""
+        gap = np.linalg.norm(world.site(GRASP_SITES[self.held])[:3, 3] - world.robot.tool_pose()[:3, 3])
+        return bool(gap > DROP_DISTANCE and not world.touching(self.held, "panda0_"))
 
     def reference_point(self, world: World) -> np.ndarray:
         """World point the ``oriented-yaw`` frame faces at the episode's start."""
@@ -83,14 +111,32 @@ class SubTask:
             return np.zeros(3)
         return world.object_pose(self.reference)[:3, 3]
 
+    def _held_tool_start(self, split: str, rng: np.random.Generator) -> np.ndarray:
+        tool = _tool_start(rng)
+        if split == "ood":  # the held object's start relative to the placed one varies too
+            tool[:2, 3] += rng.uniform(-0.05, 0.05, 2)
+        return tool
 
-class RotateGraspCup(SubTask):
-    """Push the cup's handle round until it faces the robot, then grasp it and lift.
+
+TIP_ANGLE = np.deg2rad(60.0)  # an object tilted further has fallen over
+DROP_DISTANCE = 0.05  # m between the tool and a held object's grasp point
+
+
+def held_by_gripper(world: World, name: str) -> bool:
+    return world.robot.gripper_state() > 0.5 and world.touching(name, "panda0_")
+
+
+def released(world: World, name: str) -> bool:
+    return world.robot.gripper_state() < 0.5 and not world.touching(name, "panda0_")
+
+
+class RotateGrasp(SubTask):
+    """Push an object's handle round until it faces the robot, then grasp it and lift.
 
     Start: the handle turned by up to ``YAW_RANGE`` from facing the robot, the
-    tool at home. Success: the cup is held by its handle 2 cm or more above the
-    table, the handle within ``FACING_TOL`` of facing the robot, the cup tilted
-    less than 25 degrees.
+    tool at home. Success: the object is held by its handle 2 cm or more above
+    the table, the handle within ``FACING_TOL`` of facing the robot, the object
+    tilted less than 25 degrees.
     """
 
     YAW_RANGE = np.deg2rad(90.0)
@@ -100,63 +146,190 @@ class RotateGraspCup(SubTask):
     def sample_start(self, split, rng):
         xy = _place(split, np.array(self.nominal), rng)
         yaw = facing_yaw(xy) + rng.uniform(-self.YAW_RANGE, self.YAW_RANGE)
-        return StartState(_tool_start(rng), 0.0, {"cup": (xy[0], xy[1], yaw), "saucer": (0.85, 0.45, 0.0)})
+        return StartState(_tool_start(rng), 0.0, {self.obj: (xy[0], xy[1], yaw)})
 
     def handle_error(self, world: World) -> float:
         """Signed angle (rad) from the direction facing the robot to the handle's direction."""
-        T = world.object_pose("cup")
+        T = world.object_pose(self.obj)
         return wrap(np.arctan2(T[1, 0], T[0, 0]) - facing_yaw(T[:2, 3]))
 
-    def success(self, world):
-        z = world.object_pose("cup")[2, 3]
+    def success(self, world, memo=None):
         return bool(
-            z > self.LIFT
+            world.object_pose(self.obj)[2, 3] > self.LIFT
             and abs(self.handle_error(world)) < self.FACING_TOL
-            and world.tilt("cup") < np.deg2rad(25)
-            and world.robot.gripper_state() > 0.5
-            and world.touching("cup", "panda0_")
+            and world.tilt(self.obj) < np.deg2rad(25)
+            and held_by_gripper(world, self.obj)
         )
 
 
-class PlaceCupOnSaucer(SubTask):
-    """Carry the held cup over the saucer, lower it and let go.
+class PlaceHeld(SubTask):
+    """Carry the held object over ``obj`` (a saucer, a coaster), lower it and let go.
 
-    Start: the cup grasped by its handle at the tool's home pose; the saucer on
-    the table. Success: the cup rests upright (tilt < 15 degrees) on the saucer,
-    its centre within 2.5 cm of the saucer centre, released (gripper open, no
-    finger contact).
+    Start: the object grasped by its handle at the tool's home pose; ``obj`` on
+    the table. Success: the held object rests upright (tilt < 15 degrees) on
+    ``obj``, its centre within ``CENTRE_TOL`` of the affordance site, released
+    (gripper open, no finger contact).
     """
 
     CENTRE_TOL = 0.025
 
     def sample_start(self, split, rng):
         xy = _place(split, np.array(self.nominal), rng)
-        tool = _tool_start(rng)
-        if split == "ood":  # the cup's start relative to the saucer varies too
-            tool[:2, 3] += rng.uniform(-0.05, 0.05, 2)
-        return StartState(tool, 1.0, {"saucer": (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held="cup")
+        tool = self._held_tool_start(split, rng)
+        return StartState(tool, 1.0, {self.obj: (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held=self.held)
 
-    def success(self, world):
-        cup, saucer = world.object_pose("cup"), world.site("saucer/centre")
+    def success(self, world, memo=None):
+        held, target = world.object_pose(self.held), world.site(self.afford)
         return bool(
-            np.linalg.norm(cup[:2, 3] - saucer[:2, 3]) < self.CENTRE_TOL
-            and abs(cup[2, 3] - saucer[2, 3]) < 0.012
-            and world.tilt("cup") < np.deg2rad(15)
-            and world.robot.gripper_state() < 0.5
-            and not world.touching("cup", "panda0_")
+            np.linalg.norm(held[:2, 3] - target[:2, 3]) < self.CENTRE_TOL
+            and abs(held[2, 3] - target[2, 3]) < 0.012
+            and world.tilt(self.held) < np.deg2rad(15)
+            and released(world, self.held)
         )
 
     def failure(self, world):
-        if world.object_pose("cup")[2, 3] < -0.01 or world.tilt("cup") > np.deg2rad(60):
+        if world.object_pose(self.held)[2, 3] < -0.01 or world.tilt(self.held) > TIP_ANGLE:
             return "out_of_distribution"
         return None
+
+
+class PourTea(SubTask):
+    """Hold the teapot's spout tip over the cup's opening, tilted, for a second.
+
+    Start: the teapot held by its handle at the tool's home pose; the cup on the
+    table. Pouring is judged geometrically (no fluid): the spout tip within
+    ``TIP_TOL`` of the rim centre horizontally and 0 to ``TIP_HEIGHT`` above it,
+    the teapot tilted ``POUR_TILT`` or more, for ``POUR_TIME`` without a break.
+    Success: that pour happened, the teapot is upright again (tilt < 20 degrees)
+    and still held.
+    """
+
+    TIP_TOL = 0.025
+    TIP_HEIGHT = 0.08
+    POUR_TILT = np.deg2rad(30.0)
+    POUR_TIME = 1.0
+
+    def sample_start(self, split, rng):
+        xy = _place(split, np.array(self.nominal), rng)
+        tool = self._held_tool_start(split, rng)
+        return StartState(tool, 1.0, {"cup": (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held="teapot")
+
+    def pouring(self, world: World) -> bool:
+        tip, rim = world.site("teapot/spout")[:3, 3], world.site("cup/rim")[:3, 3]
+        dz = tip[2] - rim[2]
+        return bool(
+            np.linalg.norm(tip[:2] - rim[:2]) < self.TIP_TOL
+            and 0.0 < dz < self.TIP_HEIGHT
+            and world.tilt("teapot") >= self.POUR_TILT
+        )
+
+    def track(self, world, memo):
+        memo["pour_time"] = memo.get("pour_time", 0.0) + STEP_DT if self.pouring(world) else 0.0
+        if memo["pour_time"] >= self.POUR_TIME - 1e-9:
+            memo["poured"] = True
+
+    def success(self, world, memo=None):
+        return bool(
+            (memo or {}).get("poured", False)
+            and world.tilt("teapot") < np.deg2rad(20)
+            and held_by_gripper(world, "teapot")
+        )
+
+
+class PickSpoon(SubTask):
+    """Lift the teaspoon out of the sugar basin by its handle without tipping its bowl.
+
+    Start: the basin on the table, the spoon in it (bowl on the floor, handle on
+    the rim) with the handle turned up to ``YAW_RANGE`` from pointing at the
+    robot; the tool at home. Success: the spoon is held, its bowl ``CLEAR`` or
+    more above the basin's rim and tilted less than ``BOWL_TILT``. A bowl tilted
+    past ``SPILL_TILT`` spills the sugar: failure.
+    """
+
+    YAW_RANGE = np.deg2rad(60.0)
+    CLEAR = 0.03
+    BOWL_TILT = np.deg2rad(20.0)
+    SPILL_TILT = np.deg2rad(45.0)
+
+    def sample_start(self, split, rng):
+        xy = _place(split, np.array(self.nominal), rng)
+        yaw = facing_yaw(xy) + rng.uniform(-self.YAW_RANGE, self.YAW_RANGE)
+        T_world_spoon = make_pose(rot_z(yaw), [xy[0], xy[1], TEA_SET["basin"].wall])
+        return StartState(_tool_start(rng), 0.0, {"basin": (xy[0], xy[1], 0.0)}, poses={"spoon": T_world_spoon})
+
+    def success(self, world, memo=None):
+        bowl, rim = world.site("spoon/bowl")[:3, 3], world.site("basin/centre")[:3, 3]
+        return bool(bowl[2] > rim[2] + self.CLEAR and world.tilt("spoon") < self.BOWL_TILT and held_by_gripper(world, "spoon"))
+
+    def failure(self, world):
+        if world.tilt("spoon") > self.SPILL_TILT or world.tilt("basin") > TIP_ANGLE:
+            return "out_of_distribution"
+        return None
+
+
+class StirSpoon(SubTask):
+    """Stir: the held spoon's bowl inside the cup, one full revolution about its axis.
+
+    Start: the spoon held by its handle at the tool's home pose; the cup on the
+    table. The bowl counts as inside while it is below the rim and within the
+    cup's inner radius; the angle it turns about the cup's axis while inside is
+    summed (only while the bowl is ``MIN_RADIUS`` or more off the axis, where
+    its angle is well defined). Success: ``REVOLUTION`` or more summed at some
+    moment of the episode, and now the cup
+    tilted less than 15 degrees, the spoon still held.
+    """
+
+    REVOLUTION = 2 * np.pi
+    MIN_RADIUS = 0.005
+
+    def sample_start(self, split, rng):
+        xy = _place(split, np.array(self.nominal), rng)
+        tool = self._held_tool_start(split, rng)
+        return StartState(tool, 1.0, {"cup": (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held="spoon")
+
+    def bowl_in_cup(self, world: World) -> np.ndarray | None:
+        """The bowl's offset from the cup's axis (x, y in m) while inside, else None."""
+        cup = world.objects["cup"]
+        bowl, rim = world.site("spoon/bowl")[:3, 3], world.site("cup/rim")[:3, 3]
+        d = bowl[:2] - rim[:2]
+        inside = np.linalg.norm(d) < cup.radius - cup.wall and bowl[2] < rim[2]
+        return d if inside else None
+
+    def track(self, world, memo):
+        d = self.bowl_in_cup(world)
+        if d is None or np.linalg.norm(d) < self.MIN_RADIUS:
+            memo["last_angle"] = None
+            return
+        a = float(np.arctan2(d[1], d[0]))
+        if memo.get("last_angle") is not None:
+            memo["turned"] = memo.get("turned", 0.0) + wrap(a - memo["last_angle"])
+        memo["last_angle"] = a
+        if abs(memo.get("turned", 0.0)) >= self.REVOLUTION:
+            memo["stirred"] = True
+
+    def success(self, world, memo=None):
+        return bool(
+            (memo or {}).get("stirred", False)
+            and world.tilt("cup") < np.deg2rad(15)
+            and held_by_gripper(world, "spoon")
+        )
 
 
 TASKS: dict[str, SubTask] = {
     t.name: t
     for t in (
-        RotateGraspCup("rotate-grasp-cup", "cup/handle", "base", 30.0, (0.5, 0.0)),
-        PlaceCupOnSaucer("place-cup-on-saucer", "saucer/centre", "cup", 20.0, (0.5, 0.12)),
+        RotateGrasp("rotate-grasp-cup", "cup/handle", "base", 30.0, (0.5, 0.0), "cup", ("cup",), upright=("cup",)),
+        PlaceHeld("place-cup-on-saucer", "saucer/centre", "cup", 20.0, (0.5, 0.12), "saucer", ("cup", "saucer"), held="cup"),
+        RotateGrasp("rotate-grasp-teapot", "teapot/handle", "base", 30.0, (0.52, -0.05), "teapot", ("teapot",),
+                    upright=("teapot",)),
+        PourTea("pour-tea", "cup/rim", "teapot", 25.0, (0.55, 0.1), "cup", ("teapot", "cup"), held="teapot",
+                upright=("cup",)),
+        PlaceHeld("place-teapot", "coaster/centre", "teapot", 20.0, (0.48, -0.15), "coaster", ("teapot", "coaster"),
+                  held="teapot"),
+        PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, (0.5, -0.1), "basin", ("basin", "spoon"),
+                  upright=("basin",)),
+        StirSpoon("stir-spoon", "cup/rim", "spoon", 25.0, (0.5, 0.1), "cup", ("cup", "spoon"), held="spoon",
+                  upright=("cup",)),
     )
 }
 

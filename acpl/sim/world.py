@@ -8,13 +8,16 @@ import mujoco
 import numpy as np
 
 from acpl.geometry import invert_pose, make_pose, quat_to_matrix, rot_z
-from acpl.sim.objects import Cup, Saucer
+from acpl.sim.objects import GRASP_SITES, TEA_SET
 from acpl.sim.robot import Panda, site_pose
 from acpl.sim.scene import build_model
 
-#: Tool pose relative to the cup when the handle is grasped from above: tool x
-#: points at the cup's axis, tool z down, fingers closing across the handle bar.
-R_CUP_TOOL = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+#: Tool orientation relative to an object grasped by its handle from above: tool x
+#: points at the object's origin, tool z down, fingers closing across the handle.
+R_OBJ_TOOL = np.array([[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+#: Where an object that a start state does not place waits: the table's far edge.
+PARKING = {"cup": (0.9, 0.45), "saucer": (0.9, -0.45), "teapot": (0.95, 0.2), "coaster": (0.95, -0.2),
+           "basin": (0.75, 0.5), "spoon": (0.75, -0.5)}
 
 
 @dataclass
@@ -26,25 +29,36 @@ class StartState:
     gripper: float
     objects: dict[str, tuple[float, float, float]]
     held: str | None = None
+    #: full poses ``T_world_obj`` for objects not standing on the table (a spoon in its basin)
+    poses: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
 
 
 class World:
     """The simulator as both robot and perfect perception (the truth source)."""
 
-    def __init__(self, cup: Cup | None = Cup(), saucer: Saucer | None = Saucer()):
-        self.cup, self.saucer = cup, saucer
-        self.model = build_model(cup, saucer)
+    def __init__(self, objects=("cup", "saucer")):
+        """``objects``: body names from the tea set, or a mapping name -> object
+        (other sizes of a category)."""
+        if not isinstance(objects, dict):
+            unknown = [n for n in objects if n not in TEA_SET]
+            if unknown:
+                raise ValueError(f"unknown objects {unknown}; the tea set has {', '.join(TEA_SET)}")
+            objects = {n: TEA_SET[n] for n in objects}
+        self.objects = dict(objects)
+        self.model = build_model(self.objects)
         self.data = mujoco.MjData(self.model)
         self.robot = Panda(self.model, self.data)
-        self.bodies = [b for b, o in (("cup", cup), ("saucer", saucer)) if o is not None]
+        self.bodies = list(self.objects)
 
     @property
     def time(self) -> float:
         return float(self.data.time)
 
-    def T_cup_tool_grasp(self) -> np.ndarray:
-        return make_pose(R_CUP_TOOL, self.cup.handle_centre)
+    def T_obj_tool_grasp(self, name: str) -> np.ndarray:
+        """Tool pose in the object's frame when it is held by its handle."""
+        site = self.model.site(GRASP_SITES[name])
+        return make_pose(R_OBJ_TOOL, site.pos)
 
     def reset(self, start: StartState, q_arm: np.ndarray | None = None) -> None:
         mujoco.mj_resetData(self.model, self.data)
@@ -55,13 +69,16 @@ class World:
         self.robot.reset(q_arm, start.gripper)
         for name in self.bodies:
             # An object the sub-task does not place is parked at the table's far corner.
-            x, y, yaw = start.objects.get(name, (0.8, 0.5 if name == "cup" else -0.5, 0.0))
+            x, y, yaw = start.objects.get(name, (*PARKING[name], 0.0))
             self.set_object_pose(name, make_pose(rot_z(yaw), [x, y, 0.0]))
         mujoco.mj_forward(self.model, self.data)
-        if start.held == "cup":
-            T_world_cup = self.robot.tool_pose() @ invert_pose(self.T_cup_tool_grasp())
-            self.set_object_pose("cup", T_world_cup)
+        if start.held is not None:
+            T_world_obj = self.robot.tool_pose() @ invert_pose(self.T_obj_tool_grasp(start.held))
+            self.set_object_pose(start.held, T_world_obj)
             mujoco.mj_forward(self.model, self.data)
+        for name, T_world_obj in start.poses.items():  # objects placed in or on others
+            self.set_object_pose(name, T_world_obj)
+        mujoco.mj_forward(self.model, self.data)
         # Let contacts and the grip settle before the episode's clock starts.
         for _ in range(15):
             self.robot.act(self.robot.tool_pose() if start.held else start.T_world_tool, start.gripper)
