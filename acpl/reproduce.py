@@ -18,13 +18,18 @@ import os
 import time
 from dataclasses import dataclass, replace
 
-
 from acpl import frames as F
+from acpl.sim.tasks import TASKS
 
 #: The paper's Table 1 (real robot, 10 demonstrations, 11 trials): IND, OOD success.
 PAPER_TABLE1 = {
     "rotate-grasp-cup": {"oriented": (0.818, 0.818), "end-effector": (0.455, 0.455), "global": (0.455, 0.0)},
     "place-cup-on-saucer": {"oriented": (1.0, 1.0), "end-effector": (1.0, 1.0), "global": (0.091, 0.0)},
+    "rotate-grasp-teapot": {"oriented": (0.909, 0.818), "end-effector": (0.273, 0.273), "global": (0.818, 0.0)},
+    "pour-tea": {"oriented": (1.0, 0.818), "end-effector": (0.455, 0.273), "global": (0.545, 0.0)},
+    "place-teapot": {"oriented": (0.909, 0.727), "end-effector": (0.545, 0.545), "global": (0.909, 0.0)},
+    "pick-spoon": {"oriented": (0.818, 0.818), "end-effector": (0.455, 0.273), "global": (0.727, 0.0)},
+    "stir-spoon": {"oriented": (0.909, 0.818), "end-effector": (0.182, 0.091), "global": (0.727, 0.0)},
 }
 
 
@@ -42,7 +47,7 @@ class Plan:
 
 
 QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "oriented-yaw", "global"), 10, 10, 1500)
-FULL = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), F.FRAMES, 10, 50, 3000,
+FULL = Plan(tuple(TASKS), F.FRAMES, 10, 50, 3000,
             demo_counts=(1, 3, 5, 10, 20, 30), demo_frames=F.FRAMES)
 #: ``--fig6b`` adds this sweep to the quick plan (about 20 minutes more on 2 cores).
 QUICK_FIG6B = (1, 3, 10, 20)
@@ -60,6 +65,11 @@ def run(args: argparse.Namespace) -> int:
     plan = FULL if getattr(args, "full", False) else QUICK
     if getattr(args, "fig6b", False) and not plan.demo_counts:
         plan = replace(plan, demo_counts=QUICK_FIG6B)
+    if getattr(args, "tasks", None):
+        unknown = [t for t in args.tasks if t not in TASKS]
+        if unknown:
+            raise ValueError(f"unknown task(s) {', '.join(unknown)}; available: {', '.join(TASKS)}")
+        plan = replace(plan, tasks=tuple(args.tasks))
     return reproduce(plan, args.out)
 
 

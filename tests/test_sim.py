@@ -8,7 +8,9 @@ import pytest
 
 from acpl.collect import collect, record_episode
 from acpl.data import DatasetError, load_store
+from acpl.geometry import make_pose, rot_z
 from acpl.sim.env import TeaEnv
+from acpl.sim.objects import TEA_SET
 from acpl.sim.tasks import OOD_MIN_DISTANCE, TASKS, get_task
 from acpl.sim.world import World
 
@@ -18,15 +20,18 @@ def world():
     return World()
 
 
+def _table_xy(start, task):
+    """Where the task's object was put on the table."""
+    return np.array(start.objects[task.obj][:2])
+
+
 @pytest.mark.parametrize("name", list(TASKS))
 def test_ood_placements_avoid_the_training_place(name):
     """Fig. 7: OOD starts put the object at least 8 cm from the training place."""
     task = get_task(name)
     rng = np.random.default_rng(0)
     for _ in range(200):
-        start = task.sample_start("ood", rng)
-        obj = "cup" if name == "rotate-grasp-cup" else "saucer"
-        xy = np.array(start.objects[obj][:2])
+        xy = _table_xy(task.sample_start("ood", rng), task)
         assert np.linalg.norm(xy - np.array(task.nominal)) >= OOD_MIN_DISTANCE
 
 
@@ -35,9 +40,8 @@ def test_train_placements_stay_at_the_nominal_place(name):
     """Fig. 3/7: training starts rotate the object in place (a few mm of jitter)."""
     task = get_task(name)
     rng = np.random.default_rng(1)
-    obj = "cup" if name == "rotate-grasp-cup" else "saucer"
     for _ in range(50):
-        xy = np.array(task.sample_start("train", rng).objects[obj][:2])
+        xy = _table_xy(task.sample_start("train", rng), task)
         assert np.linalg.norm(xy - np.array(task.nominal)) < 0.01
 
 
@@ -56,10 +60,10 @@ def test_unknown_task_and_split_are_named():
 
 
 @pytest.mark.parametrize("name", list(TASKS))
-def test_scripted_demo_succeeds_and_idle_robot_fails(name, world):
+def test_scripted_demo_succeeds_and_idle_robot_fails(name):
     """Each success predicate accepts a scripted demonstration and rejects a robot
     that holds still until the time limit."""
-    env = TeaEnv(name, "train", world=world)
+    env = TeaEnv(name, "train")
     ep = record_episode(env, seed=3)
     assert ep["attrs"]["success"], f"demonstration of {name} failed: {ep['attrs']['failure']}"
     env.reset(seed=3)
@@ -67,7 +71,7 @@ def test_scripted_demo_succeeds_and_idle_robot_fails(name, world):
     grip = env.start.gripper
     for _ in range(30):
         env.step_pose(T0, grip)
-    assert not env.task.success(env.world)
+    assert not env.task.success(env.world, env.memo)
     env.steps = int(env.task.time_limit / 0.1)
     assert env.outcome().failure == "out_of_distribution"
 
@@ -107,3 +111,108 @@ def test_joint_limit_is_detected(world):
     for _ in range(120):
         ok = env.world.robot.act(T, 1.0) and ok
     assert not ok
+
+
+def test_unknown_object_is_named():
+    with pytest.raises(ValueError, match="unknown objects \\['kettle'\\]"):
+        World(("cup", "kettle"))
+
+
+def test_each_task_world_holds_its_objects_and_affordances():
+    """Fig. 5's affordance frames exist as sites on the objects of each task's world."""
+    expected = {"cup/handle", "cup/rim", "saucer/centre", "teapot/handle", "teapot/spout", "teapot/lid",
+                "spoon/handle", "spoon/bowl", "basin/centre", "coaster/centre"}
+    seen = set()
+    for task in TASKS.values():
+        env = TeaEnv(task, "train")
+        assert set(env.world.bodies) == set(task.objects)
+        env.reset(seed=0)
+        names = set(env.world.affordances())
+        assert task.afford in names
+        seen |= names
+    assert seen == expected
+
+
+def _pose_teapot_pouring(world, tilt_deg, tip_offset=(0.0, 0.0, 0.04)):
+    """Put the teapot (no physics step) so that its spout tip sits at the cup rim + offset."""
+    teapot = TEA_SET["teapot"]
+    t = np.deg2rad(tilt_deg)
+    R = np.array([[np.cos(t), 0, -np.sin(t)], [0, 1, 0], [np.sin(t), 0, np.cos(t)]])  # spout (-x) goes down
+    rim = world.site("cup/rim")[:3, 3]
+    world.set_object_pose("teapot", make_pose(R, rim + np.array(tip_offset) - R @ teapot.spout_tip))
+    import mujoco
+
+    mujoco.mj_forward(world.model, world.data)
+
+
+def test_pour_needs_a_tilted_spout_over_the_cup_for_a_second():
+    task = get_task("pour-tea")
+    env = TeaEnv(task, "train")
+    env.reset(seed=0)
+    w = env.world
+    _pose_teapot_pouring(w, 40)
+    assert task.pouring(w)
+    assert np.rad2deg(w.tilt("teapot")) == pytest.approx(40, abs=0.5)
+    memo = {}
+    for _ in range(9):  # 0.9 s: not yet
+        task.track(w, memo)
+    assert not memo.get("poured")
+    _pose_teapot_pouring(w, 20)  # too little tilt breaks the pour: the clock restarts
+    task.track(w, memo)
+    assert memo["pour_time"] == 0.0
+    _pose_teapot_pouring(w, 40, tip_offset=(0.04, 0.0, 0.04))  # spout beside the cup
+    assert not task.pouring(w)
+    _pose_teapot_pouring(w, 40)
+    for _ in range(10):
+        task.track(w, memo)
+    assert memo["poured"]
+    # Poured, but the teapot is neither upright nor held here: no success yet.
+    assert not task.success(w, memo)
+
+
+def _put_bowl(world, xy, z):
+    """Spoon pose (no physics step) with its bowl site at ``xy`` and height ``z``."""
+    import mujoco
+
+    spoon = TEA_SET["spoon"]
+    world.set_object_pose("spoon", make_pose(np.eye(3), [xy[0], xy[1], z - spoon.bowl_thickness]))
+    mujoco.mj_forward(world.model, world.data)
+
+
+@pytest.mark.parametrize("turns,inside,stirred", [(0.9, True, False), (1.1, True, True), (1.1, False, False)])
+def test_stirring_counts_revolutions_of_the_bowl_inside_the_cup(turns, inside, stirred):
+    task = get_task("stir-spoon")
+    env = TeaEnv(task, "train")
+    env.reset(seed=0)
+    w = env.world
+    rim = w.site("cup/rim")[:3, 3]
+    z = rim[2] - 0.04 if inside else rim[2] + 0.03
+    memo = {}
+    for a in np.linspace(0, 2 * np.pi * turns, 60):
+        _put_bowl(w, rim[:2] + 0.01 * np.array([np.cos(a), np.sin(a)]), z)
+        task.track(w, memo)
+    assert bool(memo.get("stirred")) == stirred
+    if inside:
+        assert abs(memo["turned"]) == pytest.approx(2 * np.pi * turns, rel=0.02)
+
+
+def test_spoon_tipped_past_spill_angle_fails():
+    task = get_task("pick-spoon")
+    env = TeaEnv(task, "train")
+    env.reset(seed=0)
+    assert task.failure(env.world) is None
+    T = env.world.object_pose("spoon")
+    env.world.set_object_pose("spoon", T @ make_pose(rot_z(0.0) @ np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0.0]]), np.zeros(3)))
+    import mujoco
+
+    mujoco.mj_forward(env.world.model, env.world.data)
+    assert task.failure(env.world) == "out_of_distribution"
+
+
+@pytest.mark.parametrize("name", ["pour-tea", "place-teapot", "stir-spoon"])
+def test_held_object_starts_in_the_gripper(name):
+    env = TeaEnv(name, "ood")
+    env.reset(seed=4)
+    task = env.task
+    assert env.world.touching(task.held, "panda0_")
+    assert not task.held_dropped(env.world)

@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
-from acpl.geometry import invert_pose, make_pose, rot_z, step_towards
+from acpl.geometry import invert_pose, make_pose, rot_z, rotation_angle, step_towards
 from acpl.sim.objects import GRASP_SITES
 from acpl.sim.tasks import STEP_DT, PourTea, RotateGrasp, SubTask, wrap
 from acpl.sim.world import R_OBJ_TOOL, World
@@ -40,13 +40,15 @@ class Demonstrator:
 
     def move(self, goal: Callable[[], np.ndarray] | np.ndarray, gripper: float, tol: float = 0.004,
              timeout: float = 10.0) -> Iterator[Target]:
-        """Go to ``goal`` (a pose, or a function giving it, re-read each step)."""
+        """Go to ``goal`` (a pose, or a function giving it, re-read each step); done when
+        the command has reached it in position and rotation and the tool is within ``tol``."""
         for _ in range(int(timeout / STEP_DT)):
             T_goal = goal() if callable(goal) else goal
             self.cmd = step_towards(self.cmd, T_goal, self.speed * STEP_DT, self.turn * STEP_DT)
             yield self.cmd, gripper
             err = np.linalg.norm(self.world.robot.tool_pose()[:3, 3] - T_goal[:3, 3])
-            if np.linalg.norm(self.cmd[:3, 3] - T_goal[:3, 3]) < 1e-6 and err < tol:
+            turned = rotation_angle(self.cmd[:3, :3].T @ T_goal[:3, :3]) < 1e-3
+            if np.linalg.norm(self.cmd[:3, 3] - T_goal[:3, 3]) < 1e-6 and turned and err < tol:
                 return
 
     def hold(self, gripper: float, seconds: float) -> Iterator[Target]:
@@ -84,6 +86,7 @@ class RotateGraspDemo(Demonstrator):
     """
 
     DONE_TOL = np.deg2rad(6.0)
+    GOOD_ENOUGH = np.deg2rad(12.0)  # stop a push that has stalled this close (success allows 20)
     flip = 0.0
 
     def tool_at(self, angle: float, radius: float, z: float) -> np.ndarray:
@@ -120,9 +123,12 @@ class RotateGraspDemo(Demonstrator):
             yield from self.move(start, 1.0, tol=0.01)
             down = lambda: self.tool_at(self.handle_angle() + s * (beta + 0.25), r_push, push_z)
             yield from self.move(down, 1.0, tol=0.006)
+            history = []
             for _ in range(int(20 / STEP_DT)):
                 e = task.handle_error(self.world)
-                if abs(e) < self.DONE_TOL:
+                history.append(abs(e))
+                stalled = len(history) > 10 and history[-11] - abs(e) < np.deg2rad(0.5)
+                if abs(e) < self.DONE_TOL or (stalled and abs(e) < self.GOOD_ENOUGH):
                     break
                 lead = min(0.25, abs(e)) * 0.6
                 goal = self.tool_at(self.handle_angle() + s * (beta - lead), r_push, push_z)
@@ -131,7 +137,12 @@ class RotateGraspDemo(Demonstrator):
             up = self.cmd.copy()
             up[2, 3] = safe_z
             yield from self.move(up, 1.0, tol=0.01)
-            self.flip = 0.0
+            if self.flip:  # turn back through yaw 0, away from the wrist's limits
+                yaw = np.arctan2(up[1, 0], up[0, 0])
+                back = yaw - np.pi if yaw > 0 else yaw + np.pi
+                mid = make_pose(rot_z(0.5 * (yaw + back)) @ R_DOWN, up[:3, 3])
+                yield from self.move(mid, 1.0, tol=0.01)
+                self.flip = 0.0
         # Grasp: above the handle bar, fingers open, then down, close, lift.
         dz = grasp_z - handle_z
         yield from self.move(lambda: self.grasp_pose(task.obj, safe_z - handle_z), 0.0, tol=0.006)

@@ -315,20 +315,32 @@ class StirSpoon(SubTask):
         )
 
 
+#: The training place (x, y in m) of each object: one table layout for all
+#: sub-tasks, so that a composition (Fig. 5) can start with every object at the
+#: place its sub-policies were trained on. The cup is poured into and stirred
+#: where ``place-cup-on-saucer`` leaves it: on the saucer.
+TABLE_LAYOUT = {
+    "cup": (0.45, 0.05),
+    "saucer": (0.45, 0.22),
+    "teapot": (0.62, -0.08),
+    "coaster": (0.6, -0.24),
+    "basin": (0.42, -0.2),
+}
+
 TASKS: dict[str, SubTask] = {
     t.name: t
     for t in (
-        RotateGrasp("rotate-grasp-cup", "cup/handle", "base", 30.0, (0.5, 0.0), "cup", ("cup",), upright=("cup",)),
-        PlaceHeld("place-cup-on-saucer", "saucer/centre", "cup", 20.0, (0.5, 0.12), "saucer", ("cup", "saucer"), held="cup"),
-        RotateGrasp("rotate-grasp-teapot", "teapot/handle", "base", 30.0, (0.52, -0.05), "teapot", ("teapot",),
+        RotateGrasp("rotate-grasp-cup", "cup/handle", "base", 30.0, TABLE_LAYOUT["cup"], "cup", ("cup",), upright=("cup",)),
+        PlaceHeld("place-cup-on-saucer", "saucer/centre", "cup", 20.0, TABLE_LAYOUT["saucer"], "saucer", ("cup", "saucer"), held="cup"),
+        RotateGrasp("rotate-grasp-teapot", "teapot/handle", "base", 30.0, TABLE_LAYOUT["teapot"], "teapot", ("teapot",),
                     upright=("teapot",)),
-        PourTea("pour-tea", "cup/rim", "teapot", 25.0, (0.55, 0.1), "cup", ("teapot", "cup"), held="teapot",
+        PourTea("pour-tea", "cup/rim", "teapot", 25.0, TABLE_LAYOUT["saucer"], "cup", ("teapot", "cup"), held="teapot",
                 upright=("cup",)),
-        PlaceHeld("place-teapot", "coaster/centre", "teapot", 20.0, (0.48, -0.15), "coaster", ("teapot", "coaster"),
+        PlaceHeld("place-teapot", "coaster/centre", "teapot", 20.0, TABLE_LAYOUT["coaster"], "coaster", ("teapot", "coaster"),
                   held="teapot"),
-        PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, (0.5, -0.1), "basin", ("basin", "spoon"),
+        PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, TABLE_LAYOUT["basin"], "basin", ("basin", "spoon"),
                   upright=("basin",)),
-        StirSpoon("stir-spoon", "cup/rim", "spoon", 25.0, (0.5, 0.1), "cup", ("cup", "spoon"), held="spoon",
+        StirSpoon("stir-spoon", "cup/rim", "spoon", 25.0, TABLE_LAYOUT["saucer"], "cup", ("cup", "spoon"), held="spoon",
                   upright=("cup",)),
     )
 }
