@@ -1,4 +1,4 @@
-"""The ``acpl`` command line: collect | render | train | eval | reproduce."""
+"""The ``acpl`` command line: collect | render | train | eval | eval-task | reproduce."""
 
 from __future__ import annotations
 
@@ -48,20 +48,32 @@ def _add_eval(sub) -> None:
     p.add_argument("--out", required=True)
 
 
+def _add_eval_task(sub) -> None:
+    p = sub.add_parser("eval-task", help="evaluate a composition: sub-policies chained by self-progress")
+    p.add_argument("composition", help="cup-rearrangement | utilise-teapot | add-sugar | serve-tea")
+    p.add_argument("--checkpoints", required=True, help="folder laid out as DIR/TASK/FRAME/ (reproduce's checkpoints)")
+    p.add_argument("--frame", default="oriented")
+    p.add_argument("--split", default="ind", choices=["ind", "ood", "train"])
+    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--out", required=True)
+
+
 def _add_reproduce(sub) -> None:
     p = sub.add_parser("reproduce", help="rerun the paper's experiments and write a report")
     mode = p.add_mutually_exclusive_group()
-    mode.add_argument("--quick", action="store_true", help="2 sub-tasks x 3 frames, about 16 minutes on 2 cores (default)")
+    mode.add_argument("--quick", action="store_true", help="2 sub-tasks x 3 frames and their composition, about 20 minutes on 2 cores (default)")
     mode.add_argument("--full", action="store_true", help="every cell, 50 episodes each; resumes")
     p.add_argument("--fig6b", action="store_true", help="add Fig. 6b (success vs number of demos) to --quick")
     p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks (default: the mode's)")
+    p.add_argument("--frames", nargs="+", metavar="FRAME", help="only these frames (default: the mode's)")
     p.add_argument("--out", default="runs/reproduce", help="report folder")
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acpl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_reproduce):
+    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_reproduce):
         add(sub)
     return parser
 
@@ -103,6 +115,23 @@ def _dispatch(args) -> int:
         res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task)
         print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
               f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
+        return 0
+    if args.command == "eval-task":
+        from acpl.chain import evaluate_chain, get_composition, load_chain
+        from acpl.frames import check_frame
+
+        get_composition(args.composition)
+        policies = load_chain(args.checkpoints, args.composition, check_frame(args.frame))
+        res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed)
+        res["frame"] = args.frame
+        os.makedirs(args.out, exist_ok=True)
+        path = os.path.join(args.out, "results.json")
+        with open(path + ".tmp", "w") as f:
+            json.dump(res, f, indent=2)
+        os.replace(path + ".tmp", path)
+        reach = ", ".join(f"{t} {r:.0%}" for t, r in res["reach_rate"].items())
+        print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] reached: {reach}; "
+              f"failures {res['failures']}; wrote {path}")
         return 0
     if args.command == "reproduce":
         from acpl.reproduce import run

@@ -156,8 +156,29 @@ def plot_demo_sweep(rows: list[dict], path: str) -> None:
     plt.close(fig)
 
 
+def table2_markdown(rows: list[dict], paper: dict) -> str:
+    """Compositions: state dimension, IND and OOD per frame, beside the paper's Table 2."""
+    cells = {(r["composition"], r["frame"], r["split"]): r for r in rows}
+    lines = ["| composition | frame | state dim | IND (95% CI) | OOD (95% CI) | paper IND | paper OOD | OOD sub-tasks done |",
+             "|---|---|---|---|---|---|---|---|"]
+    for name, frame in dict.fromkeys((r["composition"], r["frame"]) for r in rows):
+        parts = []
+        for split in ("ind", "ood"):
+            r = cells.get((name, frame, split))
+            parts.append("—" if r is None else
+                         f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] (n={r['episodes']})")
+        p = paper.get(name, {}).get(frame)
+        pin, pood = ("—", "—") if p is None else (_pct(p[0]), _pct(p[1]))
+        ood = cells.get((name, frame, "ood"))
+        done = ", ".join(f"{t} {_pct(v)}" for t, v in ood["done_rate"].items()) if ood else "—"
+        dim = next(r["state_dim"] for r in rows if r["composition"] == name and r["frame"] == frame)
+        lines.append(f"| {name} | {frame} | {dim} | {parts[0]} | {parts[1]} | {pin} | {pood} | {done} |")
+    return "\n".join(lines)
+
+
 def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, timings: dict,
-                 demo_rows: list[dict] | None = None) -> None:
+                 demo_rows: list[dict] | None = None, chain_rows: list[dict] | None = None,
+                 paper2: dict | None = None) -> None:
     plot_failures(rows, os.path.join(out, "fig8_failures.png"))
     has_losses = plot_losses(out, plan, os.path.join(out, "fig_loss_curves.png"))
     figs3 = []
@@ -196,6 +217,12 @@ def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, 
         "",
     ]
     lines += [f"![{os.path.basename(p)}]({os.path.basename(p)})" for p in figs3]
+    if chain_rows:
+        lines += ["", "## Table 2: compositions chained by self-progress", "",
+                  table2_markdown(chain_rows, paper2 or {}), "",
+                  "Each sub-policy hands over when its predicted progress passes the threshold stored with its",
+                  "checkpoint; a sub-task counts as done when its success predicate held during its segment.",
+                  "Failure classes name the sub-task where the chain stopped (see results/compositions/)."]
     if demo_rows:
         plot_demo_sweep(demo_rows, os.path.join(out, "fig6b_demos.png"))
         lines += ["", "## Success against number of demonstrations (Fig. 6b)", "",

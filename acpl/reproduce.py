@@ -5,7 +5,8 @@ Layout of ``--out DIR``::
     data/TASK/                       the 10 training demonstrations (zarr + summary.json)
     checkpoints/TASK/FRAME/          one policy per sub-task and frame (reused on rerun)
     results/TASK/FRAME/SPLIT.json    evaluation of each cell (reused on rerun)
-    table1.json  report.md  fig3_trajectories.png  fig8_failures.png
+    results/compositions/NAME/FRAME/SPLIT.json   chained compositions (Table 2)
+    table1.json  table2.json  report.md  fig3_*.png  fig8_failures.png
 
 Every stage skips work whose output already exists, so an interrupted run resumes.
 """
@@ -21,6 +22,13 @@ from dataclasses import dataclass, replace
 from acpl import frames as F
 from acpl.sim.tasks import TASKS
 
+#: The paper's Table 2 (real robot, 11 trials): (IND, OOD) per frame; state dims 16 / 19 / 19.
+PAPER_TABLE2 = {
+    "cup-rearrangement": {"oriented": (0.818, 0.818), "global": (0.364, 0.0), "end-effector": (0.455, 0.0)},
+    "utilise-teapot": {"oriented": (0.818, 0.633), "global": (0.455, 0.0), "end-effector": (0.182, 0.091)},
+    "add-sugar": {"oriented": (0.722, 0.722), "global": (0.636, 0.0), "end-effector": (0.091, 0.091)},
+    "serve-tea": {"oriented": (0.818, 0.633), "global": (0.0, 0.0), "end-effector": (0.091, 0.091)},
+}
 #: The paper's Table 1 (real robot, 10 demonstrations, 11 trials): IND, OOD success.
 PAPER_TABLE1 = {
     "rotate-grasp-cup": {"oriented": (0.818, 0.818), "end-effector": (0.455, 0.455), "global": (0.455, 0.0)},
@@ -44,11 +52,16 @@ class Plan:
     demo_counts: tuple[int, ...] = ()
     demo_task: str = "rotate-grasp-cup"
     demo_frames: tuple[str, ...] = ("oriented-yaw", "global")
+    # Table 2: compositions chained by self-progress, per frame (those whose sub-tasks are all trained).
+    compositions: tuple[str, ...] = ()
+    composition_frames: tuple[str, ...] = ()  # empty: every frame of the plan
 
 
-QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "oriented-yaw", "global"), 10, 10, 1500)
+QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "oriented-yaw", "global"), 10, 10, 1500,
+             compositions=("cup-rearrangement",), composition_frames=("oriented", "global"))
 FULL = Plan(tuple(TASKS), F.FRAMES, 10, 50, 3000,
-            demo_counts=(1, 3, 5, 10, 20, 30), demo_frames=F.FRAMES)
+            demo_counts=(1, 3, 5, 10, 20, 30), demo_frames=F.FRAMES,
+            compositions=("cup-rearrangement", "utilise-teapot", "add-sugar", "serve-tea"))
 #: ``--fig6b`` adds this sweep to the quick plan (about 20 minutes more on 2 cores).
 QUICK_FIG6B = (1, 3, 10, 20)
 
@@ -70,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
         if unknown:
             raise ValueError(f"unknown task(s) {', '.join(unknown)}; available: {', '.join(TASKS)}")
         plan = replace(plan, tasks=tuple(args.tasks))
+    if getattr(args, "frames", None):
+        frames = tuple(F.check_frame(f) for f in args.frames)
+        plan = replace(plan, frames=frames, composition_frames=tuple(f for f in plan.composition_frames if f in frames),
+                       demo_frames=tuple(f for f in plan.demo_frames if f in frames))
     return reproduce(plan, args.out)
 
 
@@ -114,11 +131,42 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                                                  "ci_low", "ci_high", "failures", "coverage")})
     _json(os.path.join(out, "table1.json"), rows)
     demo_rows = demo_sweep(plan, out, timings, progress) if plan.demo_counts else []
+    chain_rows = table2(plan, out, timings, progress) if plan.compositions else []
     from acpl.report import write_report
 
-    write_report(out, rows, plan, PAPER_TABLE1, time.perf_counter() - t0, timings, demo_rows)
+    write_report(out, rows, plan, PAPER_TABLE1, time.perf_counter() - t0, timings, demo_rows,
+                 chain_rows=chain_rows, paper2=PAPER_TABLE2)
     print(f"report: {os.path.join(out, 'report.md')}")
     return 0
+
+
+def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
+    """Table 2: each composition chained by self-progress, in each frame, IND and OOD.
+    Writes results/compositions/NAME/FRAME/SPLIT.json (reused on rerun) and table2.json."""
+    from acpl.chain import evaluate_chain, get_composition, load_chain
+
+    rows = []
+    for name in plan.compositions:
+        if not set(get_composition(name)) <= set(plan.tasks):
+            continue
+        for frame in plan.composition_frames or plan.frames:
+            policies = None
+            for split in ("ind", "ood"):
+                path = os.path.join(out, "results", "compositions", name, frame, f"{split}.json")
+                if not os.path.isfile(path):
+                    policies = policies or load_chain(os.path.join(out, "checkpoints"), name, frame)
+                    t = time.perf_counter()
+                    res = evaluate_chain(name, policies, split, plan.episodes, seed=1000, progress=progress)
+                    timings[f"eval-task {name}/{frame}/{split}"] = time.perf_counter() - t
+                    res["frame"] = frame
+                    _json(path, res)
+                with open(path) as f:
+                    res = json.load(f)
+                rows.append({"composition": name, "frame": frame, "split": split, "state_dim": F.state_dim(frame),
+                             **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
+                                                    "reach_rate", "done_rate")}})
+    _json(os.path.join(out, "table2.json"), rows)
+    return rows
 
 
 def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:

@@ -51,6 +51,7 @@ class Rollout:
     tool_path: np.ndarray  # (T, 3) world positions
     progress: list[float] = field(default_factory=list)
     chunks: int = 0
+    handed_over: bool = False  # ended because the predicted progress passed progress_stop
 
 
 def observe(env: TeaEnv) -> tuple[np.ndarray, np.ndarray, float]:
@@ -60,11 +61,13 @@ def observe(env: TeaEnv) -> tuple[np.ndarray, np.ndarray, float]:
 
 def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | None = None,
                max_steps: int | None = None, progress_stop: float | None = None,
-               reset: bool = True, on_step=None) -> Rollout:
+               reset: bool = True, on_step=None, stop_on_success: bool = True) -> Rollout:
     """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out.
 
     ``progress_stop`` ends the loop once the predicted progress passes it (used
-    when chaining sub-policies); the outcome is then judged as it stands.
+    when chaining sub-policies); the outcome is then judged as it stands. With
+    ``stop_on_success=False`` the simulator's success check never ends the loop
+    (a chain must hand over on the policy's own progress, not on the oracle's).
     ``on_step(env)`` is called after every executed step (rendering, logging).
     """
     cfg = policy.cfg
@@ -100,8 +103,10 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
         if on_step is not None:
             on_step(env)
         path.append(hist[-1][0][:3, 3])
-        if terminated or (progress_stop is not None and prog >= progress_stop):
+        if terminated and (stop_on_success or outcome.failure is not None):
             break
+        if progress_stop is not None and prog >= progress_stop and outcome.failure is None:
+            return Rollout(outcome, np.array(path), progress, chunks, handed_over=True)
     if not outcome.success and outcome.failure is None:
         outcome = Outcome(False, "out_of_distribution", outcome.steps)
     return Rollout(outcome, np.array(path), progress, chunks)
@@ -122,3 +127,52 @@ class ReplayPolicy:
         idx = np.clip(np.arange(self.t, self.t + self.cfg.horizon), 0, len(self.ep) - 1)
         self.t += self.cfg.n_action_steps
         return F.encode_action(np.eye(4), self.ep.T_world_cmd[idx], self.ep.gripper_cmd[idx], self.ep.progress[idx])
+
+
+class ScriptedPolicy:
+    """A sub-task's scripted demonstrator behind the policy interface (global frame):
+    chains of scripted sub-policies test the chaining runtime without training.
+    Its progress is 0 while the script runs and 1 once it has finished."""
+
+    progress_threshold = 0.5
+
+    def __init__(self, env: TeaEnv, task: str, seed: int = 0, n_obs: int = 3, horizon: int = 16,
+                 n_action_steps: int = 1):  # the script is closed loop: re-read the world every step
+        from acpl.policy import PolicyConfig
+
+        self.env, self.task, self.seed = env, task, seed
+        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps)
+        self.script = None
+
+    def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
+        from acpl.sim.demo import DEMONSTRATORS
+
+        if self.script is None:  # the script reads the world as it is when its turn comes
+            demo = DEMONSTRATORS[self.task](self.env.task, self.env.world, np.random.default_rng([self.seed, 1]))
+            self.script, self.last = demo.run(), (self.env.world.robot.tool_pose(), 0.0)
+        T, g, prog = [], [], []
+        for _ in range(self.cfg.horizon):
+            step = next(self.script, None) if len(T) < self.cfg.n_action_steps else None
+            if step is not None:
+                self.last = step
+            T.append(self.last[0])
+            g.append(self.last[1])
+            prog.append(0.0 if step is not None else 1.0)
+        return F.encode_action(np.eye(4), np.array(T), np.array(g), np.array(prog))
+
+
+class HoldPolicy:
+    """Holds the tool where it is with a fixed gripper command and never makes progress."""
+
+    progress_threshold = 0.9
+
+    def __init__(self, env: TeaEnv, gripper: float, n_obs: int = 3, horizon: int = 16, n_action_steps: int = 8):
+        from acpl.policy import PolicyConfig
+
+        self.env, self.gripper = env, gripper
+        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps)
+
+    def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
+        T = np.repeat(self.env.world.robot.tool_pose()[None], self.cfg.horizon, axis=0)
+        g = np.full(self.cfg.horizon, self.gripper)
+        return F.encode_action(np.eye(4), T, g, np.zeros(self.cfg.horizon))

@@ -89,3 +89,20 @@ def test_report_draws_fig6b_from_demo_sweep_rows(tmp_path):
     md = (tmp_path / "report.md").read_text()
     assert "| oriented-yaw | 3 | 90% | 30% |" in md and "| global | 10 | 100% | 10% |" in md
     assert os.path.getsize(tmp_path / "fig6b_demos.png") > 1000
+
+
+def test_report_has_table2_beside_the_paper(tmp_path):
+    from acpl.reproduce import PAPER_TABLE2
+
+    chain_rows = [{"composition": "cup-rearrangement", "frame": f, "split": s, "state_dim": d, "episodes": 10,
+                   "success_rate": k / 10, **dict(zip(("ci_low", "ci_high"), wilson_interval(k, 10))),
+                   "failures": {}, "reach_rate": {}, "done_rate": {"rotate-grasp-cup": k / 10, "place-cup-on-saucer": 0.0}}
+                  for f, d, ks in (("oriented", 16, (8, 7)), ("global", 19, (4, 0))) for s, k in zip(("ind", "ood"), ks)]
+    summary = summarise([{"seed": 0, "success": True, "failure": None, "steps": 1}])
+    table = [{"task": "rotate-grasp-cup", "frame": "global", "split": "ind", **summary}]
+    plan = Plan(("rotate-grasp-cup",), ("global",), 1, 1, 1)
+    write_report(str(tmp_path), table, plan, PAPER_TABLE1, 1.0, {}, chain_rows=chain_rows, paper2=PAPER_TABLE2)
+    md = (tmp_path / "report.md").read_text()
+    assert "## Table 2" in md
+    assert "| cup-rearrangement | oriented | 16 | 80% [49%, 94%] (n=10) | 70%" in md
+    assert "| cup-rearrangement | global | 19 | 40%" in md and "| 36% | 0% |" in md

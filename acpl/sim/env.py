@@ -43,15 +43,24 @@ class TeaEnv(gym.Env):
 
     # ---- gymnasium API ------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start an episode. ``options={"start": StartState}`` starts from that state
+        instead of sampling the task's split (a composition places all its objects)."""
         super().reset(seed=seed)
-        self.start = self.task.sample_start(self.split, self.np_random)
+        options = options or {}
+        self.start = options.get("start") or self.task.sample_start(self.split, self.np_random)
         self.world.reset(self.start)
         self.cmd = self.world.robot.tool_pose()
+        self.begin(self.task)
+        return self.observation(), {}
+
+    def begin(self, task: SubTask) -> None:
+        """Hand over to ``task`` in the world as it stands (chaining): its own clock,
+        memory and anchors (the tool's position now and the task's reference point)."""
+        self.task = task
         self.steps = 0
         self.memo: dict = {}  # what the task remembers during this episode
-        self.p_world_tool_start = self.cmd[:3, 3].copy()
+        self.p_world_tool_start = self.world.robot.tool_pose()[:3, 3].copy()
         self.p_world_reference = self.task.reference_point(self.world)
-        return self.observation(), {}
 
     def step(self, action: np.ndarray):
         action = np.asarray(action, dtype=np.float64)

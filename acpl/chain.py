@@ -1,0 +1,233 @@
+"""Long-horizon tasks: sub-policies chained by their own predicted progress (Fig. 5).
+
+A composition is an ordered list of sub-tasks. The runtime runs one sub-policy
+until the progress it predicts passes that sub-policy's threshold (chosen from
+validation episodes when it was trained, stored in its config.json), then hands
+over: the observation history is cleared and the next task frame is anchored
+anew (tool position now, the next task's reference point). No key press and no
+pause. The simulator only *judges*: a sub-task counts as done if its success
+predicate held at some step of its segment; it never decides a hand-over.
+
+A sub-policy that does not reach its threshold within its sub-task's time limit,
+or that trips a failure (joint limit, object tipped or dropped), ends the
+episode with the failure class ``CLASS@SUB-TASK``, e.g.
+``out_of_distribution@pour-tea``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from acpl.geometry import make_pose, rot_z
+from acpl.runtime import Policy, SafetyFilter, run_policy
+from acpl.sim.env import TeaEnv
+from acpl.sim.objects import TEA_SET
+from acpl.sim.tasks import (
+    OOD_MIN_DISTANCE,
+    OOD_REGION,
+    SPLITS,
+    TABLE_LAYOUT,
+    TRAIN_JITTER,
+    PickSpoon,
+    RotateGrasp,
+    _tool_start,
+    facing_yaw,
+    get_task,
+)
+from acpl.sim.world import StartState, World
+
+COMPOSITIONS: dict[str, tuple[str, ...]] = {
+    "cup-rearrangement": ("rotate-grasp-cup", "place-cup-on-saucer"),
+    "utilise-teapot": ("rotate-grasp-teapot", "pour-tea", "place-teapot"),
+    "add-sugar": ("pick-spoon", "stir-spoon"),
+    "serve-tea": ("rotate-grasp-cup", "place-cup-on-saucer", "rotate-grasp-teapot", "pour-tea", "place-teapot",
+                  "pick-spoon", "stir-spoon"),
+}
+#: Footprint radius (m) of each object on the table, for OOD placements that do not overlap.
+FOOTPRINT = {"cup": 0.065, "saucer": 0.075, "teapot": 0.09, "coaster": 0.08, "basin": 0.055}
+#: Five objects do not fit apart in the sub-tasks' OOD region: serve-tea spreads wider.
+SERVE_OOD_REGION = ((0.33, 0.66), (-0.32, 0.32))
+
+
+def get_composition(name: str) -> tuple[str, ...]:
+    if name not in COMPOSITIONS:
+        raise ValueError(f"unknown composition {name!r}; available: {', '.join(COMPOSITIONS)}")
+    return COMPOSITIONS[name]
+
+
+def composition_objects(name: str) -> tuple[str, ...]:
+    objs: list[str] = []
+    for t in get_composition(name):
+        objs += [o for o in get_task(t).objects if o not in objs]
+    return tuple(objs)
+
+
+def _table_objects(name: str) -> list[str]:
+    """Objects that stand on the table at the start (the spoon stands in its basin)."""
+    return [o for o in composition_objects(name) if o != "spoon"]
+
+
+def _nominal(name: str, obj: str) -> np.ndarray:
+    # The cup starts where its first sub-task trained it: at the saucer's place when
+    # the composition has no cup rotation (pour and stir trained it there).
+    if obj == "cup" and "rotate-grasp-cup" not in get_composition(name):
+        return np.array(TABLE_LAYOUT["saucer"])
+    return np.array(TABLE_LAYOUT[obj])
+
+
+def sample_start(name: str, split: str, rng: np.random.Generator, max_tries: int = 200) -> StartState:
+    """All of a composition's objects placed, the tool at home, nothing held.
+
+    ``train``/``ind``: every object at its training place (``TABLE_LAYOUT``) with a
+    few mm of jitter, yaws as its sub-tasks sample them. ``ood``: every object
+    anywhere in ``OOD_REGION`` (``SERVE_OOD_REGION`` for more than three) at least ``OOD_MIN_DISTANCE`` from its training place,
+    no two footprints overlapping, so relative placements vary too.
+    """
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r}; choose one of {', '.join(SPLITS)}")
+    tasks = get_composition(name)
+    objs = _table_objects(name)
+    (x0, x1), (y0, y1) = OOD_REGION if len(objs) <= 3 else SERVE_OOD_REGION
+    for _ in range(max_tries):
+        xy: dict[str, np.ndarray] = {}
+        for o in objs:
+            nominal = _nominal(name, o)
+            if split != "ood":
+                xy[o] = nominal + rng.uniform(-TRAIN_JITTER, TRAIN_JITTER, 2)
+                continue
+            for _ in range(200):  # this object anywhere free, far enough from its place
+                p = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
+                if np.linalg.norm(p - nominal) >= OOD_MIN_DISTANCE and all(
+                    np.linalg.norm(p - q) >= FOOTPRINT[o] + FOOTPRINT[k] for k, q in xy.items()
+                ):
+                    xy[o] = p
+                    break
+            else:
+                break  # boxed in: place everything again
+        if len(xy) == len(objs):
+            break
+    else:
+        raise RuntimeError(f"no OOD placement of {objs} found in {max_tries} tries")
+    placed, poses = {}, {}
+    for o, p in xy.items():
+        yaw = rng.uniform(-np.pi, np.pi)
+        grasp = {"cup": "rotate-grasp-cup", "teapot": "rotate-grasp-teapot"}.get(o)
+        if grasp in tasks:  # handle turned away, as its rotate-grasp sub-task samples it
+            yaw = facing_yaw(p) + rng.uniform(-RotateGrasp.YAW_RANGE, RotateGrasp.YAW_RANGE)
+        placed[o] = (float(p[0]), float(p[1]), float(yaw))
+    if "spoon" in composition_objects(name):
+        b = xy["basin"]
+        yaw = facing_yaw(b) + rng.uniform(-PickSpoon.YAW_RANGE, PickSpoon.YAW_RANGE)
+        poses["spoon"] = make_pose(rot_z(yaw), [b[0], b[1], TEA_SET["basin"].wall])
+    return StartState(_tool_start(rng), 0.0, placed, poses=poses, meta={"composition": name, "split": split})
+
+
+def make_env(name: str, split: str) -> TeaEnv:
+    """An environment whose world holds every object of the composition."""
+    tasks = get_composition(name)
+    return TeaEnv(tasks[0], split, world=World(composition_objects(name)))
+
+
+@dataclass
+class ChainResult:
+    success: bool
+    failure: str | None  # None or "CLASS@SUB-TASK"
+    reached: list[str]  # sub-tasks started, in order
+    done: list[str]  # sub-tasks whose success predicate held during their segment
+    steps: int
+
+
+def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
+              safety: SafetyFilter | None = None) -> ChainResult:
+    """Run the composition ``name`` from its start for ``seed``; ``policies[i]``
+    drives sub-task ``i`` and hands over when its progress passes
+    ``policy.progress_threshold``. The last segment ends on success, its
+    threshold or its time limit, as a single sub-task's evaluation does."""
+    tasks = get_composition(name)
+    if len(policies) != len(tasks):
+        raise ValueError(f"{name} has {len(tasks)} sub-tasks, got {len(policies)} policies")
+    rng = np.random.default_rng([seed, 17])
+    env.task = get_task(tasks[0])
+    env.reset(seed=seed, options={"start": sample_start(name, env.split, rng)})
+    reached, done, steps = [], [], 0
+    for i, (task_name, policy) in enumerate(zip(tasks, policies)):
+        last = i == len(tasks) - 1
+        task = get_task(task_name)
+        env.begin(task)
+        reached.append(task_name)
+        seen = {"success": False}
+
+        def watch(e: TeaEnv, seen=seen) -> None:
+            seen["success"] |= e.task.success(e.world, e.memo)
+
+        # The last segment is judged like a single sub-task: it ends on success.
+        r = run_policy(env, policy, seed, safety=safety, reset=False, on_step=watch,
+                       progress_stop=float(policy.progress_threshold), stop_on_success=last)
+        steps += r.outcome.steps
+        if seen["success"]:
+            done.append(task_name)
+        if last and seen["success"]:
+            break
+        if not r.handed_over or not seen["success"]:
+            # Stuck (time out), failed (joint limit, tipped, dropped), or handed over unfinished.
+            failure = r.outcome.failure or "out_of_distribution"
+            return ChainResult(False, f"{failure}@{task_name}", reached, done, steps)
+    return ChainResult(True, None, reached, done, steps)
+
+
+def load_chain(checkpoints: str, name: str, frame: str = "oriented") -> list:
+    """The sub-policies of ``name`` from ``checkpoints/TASK/FRAME/`` (the reproduction's
+    layout), each with the progress threshold stored in its config.json."""
+    import os
+
+    from acpl.policy import load
+
+    policies, missing = [], []
+    for task in get_composition(name):
+        path = os.path.join(checkpoints, task, frame)
+        if not os.path.isfile(os.path.join(path, "config.json")):
+            missing.append(path)
+            continue
+        policies.append(load(path))
+    if missing:
+        raise FileNotFoundError(f"{name} needs a checkpoint per sub-task; missing: {', '.join(missing)}")
+    return policies
+
+
+def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: int, seed: int,
+                   progress: bool = True, env: TeaEnv | None = None) -> dict:
+    """Run a composition on ``episodes`` seeds: success with a Wilson interval, failure
+    classes (``CLASS@SUB-TASK``) and, per sub-task, how often it was reached and done."""
+    from collections import Counter
+
+    from tqdm import tqdm
+
+    from acpl.evaluate import wilson_interval
+
+    env = env or make_env(name, split)
+    rows = []
+    bar = tqdm(range(seed, seed + episodes), desc=f"eval-task {name}/{split}", disable=not progress)
+    for s in bar:
+        r = run_chain(env, name, policies, s)
+        rows.append({"seed": s, "success": r.success, "failure": r.failure, "reached": r.reached,
+                     "done": r.done, "steps": r.steps})
+        bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
+    k = sum(x["success"] for x in rows)
+    lo, hi = wilson_interval(k, episodes)
+    tasks = get_composition(name)
+    return {
+        "composition": name,
+        "split": split,
+        "seed": seed,
+        "episodes": episodes,
+        "success_rate": k / episodes,
+        "ci_low": lo,
+        "ci_high": hi,
+        "failures": dict(Counter(x["failure"] for x in rows if not x["success"])),
+        "reach_rate": {t: float(np.mean([t in x["reached"] for x in rows])) for t in tasks},
+        "done_rate": {t: float(np.mean([t in x["done"] for x in rows])) for t in tasks},
+        "per_episode": rows,
+    }
