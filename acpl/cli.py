@@ -1,4 +1,4 @@
-"""The ``acpl`` command line: collect | render | train | eval | eval-task | reproduce."""
+"""The ``acpl`` command line: collect | render | train | eval | eval-task | bench | reproduce."""
 
 from __future__ import annotations
 
@@ -45,6 +45,8 @@ def _add_eval(sub) -> None:
     p.add_argument("--split", default="ind", choices=["ind", "ood", "train"])
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--perception", default="truth", choices=["truth", "aruco"],
+                   help="affordance frames from the simulator or from ArUco stickers in the loop")
     p.add_argument("--out", required=True)
 
 
@@ -57,6 +59,14 @@ def _add_eval_task(sub) -> None:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--out", required=True)
+
+
+def _add_bench(sub) -> None:
+    p = sub.add_parser("bench", help="benchmarks: perception (tracking rate, pose errors against truth)")
+    p.add_argument("what", choices=["perception"])
+    p.add_argument("--episodes", type=int, default=2, help="scripted episodes per sub-task")
+    p.add_argument("--tasks", nargs="+", metavar="TASK")
+    p.add_argument("--out", required=True, help="JSON file")
 
 
 def _add_reproduce(sub) -> None:
@@ -73,7 +83,7 @@ def _add_reproduce(sub) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acpl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_reproduce):
+    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_bench, _add_reproduce):
         add(sub)
     return parser
 
@@ -112,7 +122,8 @@ def _dispatch(args) -> int:
     if args.command == "eval":
         from acpl.evaluate import evaluate_checkpoint
 
-        res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task)
+        res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
+                                  perception=args.perception)
         print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
               f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
         return 0
@@ -132,6 +143,11 @@ def _dispatch(args) -> int:
         reach = ", ".join(f"{t} {r:.0%}" for t, r in res["reach_rate"].items())
         print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] reached: {reach}; "
               f"failures {res['failures']}; wrote {path}")
+        return 0
+    if args.command == "bench":
+        from acpl.perception.bench import run as bench_perception
+
+        bench_perception(args.out, args.episodes, args.tasks)
         return 0
     if args.command == "reproduce":
         from acpl.reproduce import run

@@ -44,9 +44,10 @@ def summarise(episodes: list[dict]) -> dict:
 
 
 def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: bool = True,
-             env: TeaEnv | None = None) -> dict:
-    """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``."""
-    env = env or TeaEnv(task, split)
+             env: TeaEnv | None = None, perception: str = "truth") -> dict:
+    """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``; the affordance
+    frame comes from ``perception`` (truth or aruco)."""
+    env = env or TeaEnv(task, split, perception=perception)
     rows = []
     bar = tqdm(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", disable=not progress)
     for s in bar:
@@ -55,19 +56,20 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
                      "steps": r.outcome.steps})
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     out = summarise(rows)
-    out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed})
+    out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed,
+                "perception": "truth" if env.tracker is None else env.tracker.name})
     return out
 
 
 def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, out: str,
-                        task: str | None = None) -> dict:
+                        task: str | None = None, perception: str = "truth") -> dict:
     from acpl.policy import load
 
     policy = load(checkpoint)
     task = task or policy.task
     if task is None:
         raise ValueError(f"{checkpoint} does not record its task; pass --task")
-    res = evaluate(policy, task, split, episodes, seed)
+    res = evaluate(policy, task, split, episodes, seed, perception=perception)
     res["checkpoint"] = checkpoint
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "results.json"), "w") as f:

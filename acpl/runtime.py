@@ -16,6 +16,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.geometry import step_towards
+from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT
 from acpl.sim.env import Outcome, TeaEnv
 
 
@@ -76,14 +77,31 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
         env.reset(seed=seed)
     anchor = env.p_world_reference if cfg.frame == "oriented-yaw" else env.p_world_tool_start
     hist: deque = deque(maxlen=cfg.n_obs)
-    first = observe(env)
-    for _ in range(cfg.n_obs):
-        hist.append(first)
     queue: deque = deque()
-    path, progress, chunks = [first[0][:3, 3]], [], 0
+    path, progress, chunks = [env.world.robot.tool_pose()[:3, 3]], [], 0
     limit = max_steps or int(env.task.time_limit / 0.1)
     outcome = env.outcome()
+    grip = float(env.world.robot.gripper_state() >= 0.5)
     for step in range(limit):
+        age = env.tracking_age()
+        if age > LOST_TIMEOUT:
+            outcome = Outcome(False, "tracking_error", env.steps)
+            break
+        if age > HOLD_AFTER or observe(env)[1] is None:
+            # Tracking lost: hold still on the last command and wait for the object.
+            queue.clear()
+            _, _, terminated, _, info = env.step_pose(env.cmd, grip)
+            outcome = info["outcome"]
+            path.append(env.world.robot.tool_pose()[:3, 3])
+            if on_step is not None:
+                on_step(env)
+            if terminated and (stop_on_success or outcome.failure is not None):
+                break
+            continue
+        if not hist:
+            first = observe(env)
+            for _ in range(cfg.n_obs):
+                hist.append(first)
         if not queue:
             T_tool = np.stack([h[0] for h in hist])
             T_aff = np.stack([h[1] for h in hist])
@@ -97,6 +115,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
         T_target, g, prog = queue.popleft()
         progress.append(float(prog))
         T_safe, g = safety(T_target, env.cmd, g)
+        grip = g
         _, _, terminated, _, info = env.step_pose(T_safe, g)
         outcome = info["outcome"]
         hist.append(observe(env))

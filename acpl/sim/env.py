@@ -30,10 +30,21 @@ class Outcome:
 class TeaEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None):
+    def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
+                 perception: str = "truth"):
+        """``perception``: where the affordance frame in the observations comes from:
+        ``truth`` (the simulator) or ``aruco`` (stickers seen by the perception camera;
+        the world is then built with markers)."""
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
-        self.world = world or World(self.task.objects)
+        if perception not in ("truth", "aruco"):
+            raise ValueError(f"unknown perception {perception!r}; choose truth or aruco")
+        self.world = world or World(self.task.objects, markers=perception == "aruco")
+        self.tracker = None
+        if perception == "aruco":
+            from acpl.perception.tracking import ArucoTracker
+
+            self.tracker = ArucoTracker(self.world)
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
         pose = gym.spaces.Box(-np.inf, np.inf, (4, 4), np.float64)
         self.observation_space = gym.spaces.Dict(
@@ -51,6 +62,9 @@ class TeaEnv(gym.Env):
         self.world.reset(self.start)
         self.cmd = self.world.robot.tool_pose()
         self.begin(self.task)
+        if self.tracker is not None:
+            self.tracker.reset()
+            self.tracker.update()
         return self.observation(), {}
 
     def begin(self, task: SubTask) -> None:
@@ -77,6 +91,8 @@ class TeaEnv(gym.Env):
         self.cmd = T_world_target
         self.steps += 1
         self.task.track(self.world, self.memo)
+        if self.tracker is not None:
+            self.tracker.update()
         outcome = self.outcome(joint_limit=not ok)
         terminated = outcome.success or outcome.failure is not None
         return self.observation(), float(outcome.success), terminated, False, {"outcome": outcome}
@@ -92,11 +108,25 @@ class TeaEnv(gym.Env):
         return Outcome(False, fail, self.steps)
 
     def observation(self) -> dict:
+        """Tool pose and gripper from the robot; the affordance frame from the perception
+        source (None until it is first seen)."""
+        if self.tracker is None:
+            T_world_afford = self.world.site(self.task.afford)
+        else:
+            T_world_afford = self.tracker.affordance(self.task.afford)
         return {
             "T_world_tool": self.world.robot.tool_pose(),
-            "T_world_afford": self.world.site(self.task.afford),
+            "T_world_afford": T_world_afford,
             "gripper": self.world.robot.gripper_state(),
         }
+
+    def tracking_age(self) -> float:
+        """Seconds since the task's affordance was last seen (0 with the truth source,
+        and for a static target once it has been seen: see ``SubTask.afford_moves``)."""
+        if self.tracker is None:
+            return 0.0
+        age = self.tracker.age(self.tracker.object_of(self.task.afford))
+        return age if self.task.afford_moves or not np.isfinite(age) else 0.0
 
     def render(self):
         import mujoco

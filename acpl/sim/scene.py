@@ -1,4 +1,5 @@
-"""The MuJoCo world: a Franka Panda on a table, tea-set objects, two cameras.
+"""The MuJoCo world: a Franka Panda on a table, tea-set objects, three cameras
+(``scene`` for viewing, ``perception`` for pose tracking, ``wrist`` on the hand).
 
 World frame = robot base frame: origin at the Panda's base, z up, x towards the
 table's far edge. The table top is the plane z = 0. The Panda model with meshes
@@ -51,6 +52,7 @@ def _robot_xml(body_xml: str = "", with_scene: bool = True) -> str:
           friction="0.6 0.005 0.0001"/>
     <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 -0.76" rgba="0.3 0.33 0.36 1"/>
     <camera name="scene" pos="1.25 0 0.65" xyaxes="0 1 0 -0.45 0 0.89" fovy="50"/>
+    <camera name="perception" pos="0.78 0 0.48" xyaxes="0 1 0 -0.829 0 0.559" fovy="45"/>
     {body_xml}"""
     return f"""<mujoco model="acpl_tea">
   <include file="{d}/assets.xml"/>
@@ -82,13 +84,18 @@ def _patch_robot(spec: mujoco.MjSpec) -> None:
             geom.friction = [1.0, FINGER_TORSIONAL_FRICTION, 0.0001]
 
 
-def build_model(objects: Mapping[str, object] | None = None) -> mujoco.MjModel:
+def build_model(objects: Mapping[str, object] | None = None, markers: bool = False) -> mujoco.MjModel:
     """Compile the tea world with ``objects`` (body name -> object from
-    :mod:`acpl.sim.objects`; default: the whole tea set)."""
+    :mod:`acpl.sim.objects`; default: the whole tea set). ``markers`` puts an
+    ArUco sticker on each object (visual only; see :mod:`acpl.perception.markers`)."""
     objects = TEA_SET if objects is None else objects
     bodies = [obj.mjcf(name) for name, obj in objects.items()]
     spec = mujoco.MjSpec.from_string(_robot_xml("\n    ".join(bodies)))
     _patch_robot(spec)
+    if markers:
+        from acpl.perception.markers import add_markers
+
+        add_markers(spec, dict(objects))
     return spec.compile()
 
 

@@ -81,6 +81,9 @@ class SubTask:
     objects: tuple[str, ...]
     held: str | None = None  # the object in the gripper at the start
     upright: tuple[str, ...] = field(default=())  # objects that must not tip over
+    #: whether the task moves its affordance's object (perception must then keep seeing it;
+    #: a static target's last pose stands while the robot's own arm occludes it)
+    afford_moves: bool = False
 
     def sample_start(self, split: str, rng: np.random.Generator) -> StartState:
         raise NotImplementedError
@@ -330,16 +333,17 @@ TABLE_LAYOUT = {
 TASKS: dict[str, SubTask] = {
     t.name: t
     for t in (
-        RotateGrasp("rotate-grasp-cup", "cup/handle", "base", 30.0, TABLE_LAYOUT["cup"], "cup", ("cup",), upright=("cup",)),
+        RotateGrasp("rotate-grasp-cup", "cup/handle", "base", 30.0, TABLE_LAYOUT["cup"], "cup", ("cup",), upright=("cup",),
+                    afford_moves=True),
         PlaceHeld("place-cup-on-saucer", "saucer/centre", "cup", 20.0, TABLE_LAYOUT["saucer"], "saucer", ("cup", "saucer"), held="cup"),
         RotateGrasp("rotate-grasp-teapot", "teapot/handle", "base", 30.0, TABLE_LAYOUT["teapot"], "teapot", ("teapot",),
-                    upright=("teapot",)),
+                    upright=("teapot",), afford_moves=True),
         PourTea("pour-tea", "cup/rim", "teapot", 25.0, TABLE_LAYOUT["saucer"], "cup", ("teapot", "cup"), held="teapot",
                 upright=("cup",)),
         PlaceHeld("place-teapot", "coaster/centre", "teapot", 20.0, TABLE_LAYOUT["coaster"], "coaster", ("teapot", "coaster"),
                   held="teapot"),
         PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, TABLE_LAYOUT["basin"], "basin", ("basin", "spoon"),
-                  upright=("basin",)),
+                  upright=("basin",), afford_moves=True),
         StirSpoon("stir-spoon", "cup/rim", "spoon", 25.0, TABLE_LAYOUT["saucer"], "cup", ("cup", "spoon"), held="spoon",
                   upright=("cup",)),
     )

@@ -37,16 +37,16 @@ class StartState:
 class World:
     """The simulator as both robot and perfect perception (the truth source)."""
 
-    def __init__(self, objects=("cup", "saucer")):
+    def __init__(self, objects=("cup", "saucer"), markers: bool = False):
         """``objects``: body names from the tea set, or a mapping name -> object
-        (other sizes of a category)."""
+        (other sizes of a category). ``markers``: ArUco stickers on the objects."""
         if not isinstance(objects, dict):
             unknown = [n for n in objects if n not in TEA_SET]
             if unknown:
                 raise ValueError(f"unknown objects {unknown}; the tea set has {', '.join(TEA_SET)}")
             objects = {n: TEA_SET[n] for n in objects}
         self.objects = dict(objects)
-        self.model = build_model(self.objects)
+        self.model = build_model(self.objects, markers=markers)
         self.data = mujoco.MjData(self.model)
         self.robot = Panda(self.model, self.data)
         self.bodies = list(self.objects)

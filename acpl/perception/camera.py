@@ -1,0 +1,58 @@
+"""Pinhole cameras of the MuJoCo world, in OpenCV's convention.
+
+``T_world_cam`` here is the OpenCV camera frame (x right, y down, z along the
+optical axis); MuJoCo's camera frame looks along its -z with y up, so the two
+differ by diag(1, -1, -1).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from acpl.geometry import make_pose
+
+R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
+
+
+def intrinsics(model: mujoco.MjModel, camera: str, width: int, height: int) -> np.ndarray:
+    """3x3 camera matrix K (pixels) of a MuJoCo camera rendered at ``width`` x ``height``."""
+    fovy = np.deg2rad(model.cam_fovy[model.camera(camera).id])
+    f = 0.5 * height / np.tan(0.5 * fovy)
+    return np.array([[f, 0.0, 0.5 * width], [0.0, f, 0.5 * height], [0.0, 0.0, 1.0]])
+
+
+def camera_pose(model: mujoco.MjModel, data: mujoco.MjData, camera: str) -> np.ndarray:
+    """``T_world_cam`` (OpenCV convention) of a MuJoCo camera now."""
+    cid = model.camera(camera).id
+    return make_pose(data.cam_xmat[cid].reshape(3, 3) @ R_MJCAM_CV, data.cam_xpos[cid])
+
+
+class Camera:
+    """Renders RGB images of one named camera (shadows off: perception loops need speed)."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, name: str = "perception",
+                 width: int = 640, height: int = 480):
+        self.model, self.data, self.name = model, data, name
+        self.width, self.height = width, height
+        self.K = intrinsics(model, name, width, height)
+        self._renderer = mujoco.Renderer(model, height, width)
+
+    def rgb(self) -> np.ndarray:
+        self._renderer.update_scene(self.data, camera=self.name)
+        return self._renderer.render()
+
+    def depth(self) -> np.ndarray:
+        """Metric depth along the optical axis (m), as an RGB-D camera gives it."""
+        self._renderer.enable_depth_rendering()
+        try:
+            self._renderer.update_scene(self.data, camera=self.name)
+            return self._renderer.render().copy()
+        finally:
+            self._renderer.disable_depth_rendering()
+
+    def T_world_cam(self) -> np.ndarray:
+        return camera_pose(self.model, self.data, self.name)
+
+    def close(self) -> None:
+        self._renderer.close()

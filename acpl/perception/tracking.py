@@ -1,0 +1,82 @@
+"""Tracking affordance frames in the loop, and what happens when tracking is lost.
+
+:class:`ArucoTracker` renders the ``perception`` camera (RGB and depth, 640x480),
+detects the objects' stickers and keeps the latest ``T_world_obj`` of each
+object with the time it was seen. An affordance frame is the object's estimate
+times the site's fixed offset in the object (read from the model).
+
+Tracking loss: when the task's object has not been seen for ``HOLD_AFTER``
+seconds the runtime holds the robot still (no wild motion on a stale pose); if
+it is still not seen after ``LOST_TIMEOUT`` seconds the episode ends with the
+failure class ``tracking_error``. An object seen again before that resumes the
+policy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from acpl.geometry import invert_pose, make_pose, quat_to_matrix
+from acpl.perception.camera import Camera
+from acpl.perception.markers import ArucoDetector
+
+HOLD_AFTER = 0.25  # s unseen: hold still
+LOST_TIMEOUT = 1.5  # s unseen: tracking_error
+
+
+class ArucoTracker:
+    """Object poses from ArUco stickers seen by one camera of a world built with markers."""
+
+    name = "aruco"
+
+    def __init__(self, world, camera: str = "perception", width: int = 640, height: int = 480):
+        if not any(world.model.geom(i).name.endswith(f"marker{k}") for i in range(world.model.ngeom) for k in range(1, 8)):
+            raise ValueError("ArucoTracker needs a world built with markers=True (World(..., markers=True))")
+        self.world = world
+        self.camera = Camera(world.model, world.data, camera, width, height)
+        self.detector = ArucoDetector(world.objects, self.camera.K)
+        self.reset()
+
+    def reset(self) -> None:
+        self.T_world_obj: dict[str, np.ndarray] = {}
+        self.seen_at: dict[str, float] = {}
+
+    def update(self) -> dict[str, np.ndarray]:
+        """Render, detect, and store the poses seen now (world frame)."""
+        T_world_cam = self.camera.T_world_cam()
+        up = T_world_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+        seen = self.detector.detect(self.camera.rgb(), self.camera.depth(), up)
+        t = self.world.time
+        for name, T_cam_obj in seen.items():
+            self.T_world_obj[name] = T_world_cam @ T_cam_obj
+            self.seen_at[name] = t
+        return seen
+
+    def age(self, obj: str) -> float:
+        """Seconds since ``obj`` was last seen (inf: never)."""
+        return self.world.time - self.seen_at[obj] if obj in self.seen_at else float("inf")
+
+    def affordance(self, site: str) -> np.ndarray | None:
+        """``T_world_afford`` of a site from its object's latest estimate (None: never seen)."""
+        m = self.world.model
+        sid = m.site(site).id
+        obj = m.body(m.site_bodyid[sid]).name
+        if obj not in self.T_world_obj:
+            return None
+        T_obj_site = make_pose(quat_to_matrix(m.site_quat[sid]), m.site_pos[sid])
+        return self.T_world_obj[obj] @ T_obj_site
+
+    def object_of(self, site: str) -> str:
+        m = self.world.model
+        return m.body(m.site_bodyid[m.site(site).id]).name
+
+    def close(self) -> None:
+        self.camera.close()
+
+
+def pose_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
+    """(position error in mm, rotation error in degrees) between two poses."""
+    from acpl.geometry import rotation_angle
+
+    d = invert_pose(T_true) @ T_est
+    return float(1000 * np.linalg.norm(d[:3, 3])), float(np.rad2deg(rotation_angle(d[:3, :3])))
