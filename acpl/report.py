@@ -178,7 +178,7 @@ def table2_markdown(rows: list[dict], paper: dict) -> str:
 
 def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, timings: dict,
                  demo_rows: list[dict] | None = None, chain_rows: list[dict] | None = None,
-                 paper2: dict | None = None) -> None:
+                 paper2: dict | None = None, perception_rows: list[dict] | None = None) -> None:
     plot_failures(rows, os.path.join(out, "fig8_failures.png"))
     has_losses = plot_losses(out, plan, os.path.join(out, "fig_loss_curves.png"))
     figs3 = []
@@ -223,6 +223,17 @@ def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, 
                   "Each sub-policy hands over when its predicted progress passes the threshold stored with its",
                   "checkpoint; a sub-task counts as done when its success predicate held during its segment.",
                   "Failure classes name the sub-task where the chain stopped (see results/compositions/)."]
+    if perception_rows:
+        plot_failures(perception_rows, os.path.join(out, "fig8_perception.png"))
+        lines += ["", "## Perception ablation (Fig. 8): true poses against ArUco in the loop", "",
+                  "![perception](fig8_perception.png)", "",
+                  "| sub-task | source | split | success (95% CI) | joint_limit | out_of_distribution | tracking_error |",
+                  "|---|---|---|---|---|---|---|"]
+        for r in perception_rows:
+            f = r["failures"]
+            lines.append(f"| {r['task']} | {r['frame'].split('+')[1]} | {r['split']} | {_pct(r['success_rate'])} "
+                         f"[{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] (n={r['episodes']}) | {f.get('joint_limit', 0)} | "
+                         f"{f.get('out_of_distribution', 0)} | {f.get('tracking_error', 0)} |")
     if demo_rows:
         plot_demo_sweep(demo_rows, os.path.join(out, "fig6b_demos.png"))
         lines += ["", "## Success against number of demonstrations (Fig. 6b)", "",

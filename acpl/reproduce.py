@@ -55,13 +55,15 @@ class Plan:
     # Table 2: compositions chained by self-progress, per frame (those whose sub-tasks are all trained).
     compositions: tuple[str, ...] = ()
     composition_frames: tuple[str, ...] = ()  # empty: every frame of the plan
+    # Fig. 8 perception ablation: the oriented policies with true poses against ArUco in the loop.
+    perception_ablation: bool = False
 
 
 QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "oriented-yaw", "global"), 10, 10, 1500,
              compositions=("cup-rearrangement",), composition_frames=("oriented", "global"))
 FULL = Plan(tuple(TASKS), F.FRAMES, 10, 50, 3000,
             demo_counts=(1, 3, 5, 10, 20, 30), demo_frames=F.FRAMES,
-            compositions=("cup-rearrangement", "utilise-teapot", "add-sugar", "serve-tea"))
+            compositions=("cup-rearrangement", "utilise-teapot", "add-sugar", "serve-tea"), perception_ablation=True)
 #: ``--fig6b`` adds this sweep to the quick plan (about 20 minutes more on 2 cores).
 QUICK_FIG6B = (1, 3, 10, 20)
 
@@ -78,6 +80,8 @@ def run(args: argparse.Namespace) -> int:
     plan = FULL if getattr(args, "full", False) else QUICK
     if getattr(args, "fig6b", False) and not plan.demo_counts:
         plan = replace(plan, demo_counts=QUICK_FIG6B)
+    if getattr(args, "aruco", False):
+        plan = replace(plan, perception_ablation=True)
     if getattr(args, "tasks", None):
         unknown = [t for t in args.tasks if t not in TASKS]
         if unknown:
@@ -132,12 +136,40 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     _json(os.path.join(out, "table1.json"), rows)
     demo_rows = demo_sweep(plan, out, timings, progress) if plan.demo_counts else []
     chain_rows = table2(plan, out, timings, progress) if plan.compositions else []
+    perception_rows = perception_ablation(plan, out, timings, progress) if plan.perception_ablation else []
     from acpl.report import write_report
 
     write_report(out, rows, plan, PAPER_TABLE1, time.perf_counter() - t0, timings, demo_rows,
-                 chain_rows=chain_rows, paper2=PAPER_TABLE2)
+                 chain_rows=chain_rows, paper2=PAPER_TABLE2, perception_rows=perception_rows)
     print(f"report: {os.path.join(out, 'report.md')}")
     return 0
+
+
+def perception_ablation(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
+    """Fig. 8's perception ablation: each sub-task's oriented policy with the simulator's
+    poses and with ArUco tracking in the loop (results/TASK/oriented/SPLIT-aruco.json)."""
+    from acpl.evaluate import evaluate
+    from acpl.policy import load
+
+    rows = []
+    for task in plan.tasks:
+        ck = os.path.join(out, "checkpoints", task, "oriented")
+        if not os.path.isfile(os.path.join(ck, "config.json")):
+            continue
+        for source in ("truth", "aruco"):
+            for split in ("ind", "ood"):
+                name = f"{split}.json" if source == "truth" else f"{split}-aruco.json"
+                path = os.path.join(out, "results", task, "oriented", name)
+                if not os.path.isfile(path):
+                    t = time.perf_counter()
+                    res = evaluate(load(ck), task, split, plan.episodes, seed=1000, progress=progress, perception=source)
+                    timings[f"eval {task}/oriented/{split}/{source}"] = time.perf_counter() - t
+                    _json(path, res)
+                with open(path) as f:
+                    res = json.load(f)
+                rows.append({"task": task, "frame": f"oriented+{source}", "split": split,
+                             **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures")}})
+    return rows
 
 
 def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:

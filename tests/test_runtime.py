@@ -106,3 +106,17 @@ def test_report_has_table2_beside_the_paper(tmp_path):
     assert "## Table 2" in md
     assert "| cup-rearrangement | oriented | 16 | 80% [49%, 94%] (n=10) | 70%" in md
     assert "| cup-rearrangement | global | 19 | 40%" in md and "| 36% | 0% |" in md
+
+
+def test_report_has_the_perception_ablation(tmp_path):
+    rows = [{"task": "place-cup-on-saucer", "frame": f"oriented+{src}", "split": "ood", "episodes": 10,
+             "success_rate": k / 10, **dict(zip(("ci_low", "ci_high"), wilson_interval(k, 10))),
+             "failures": {"joint_limit": 0, "out_of_distribution": 10 - k - t, "tracking_error": t}}
+            for src, k, t in (("truth", 9, 0), ("aruco", 6, 3))]
+    summary = summarise([{"seed": 0, "success": True, "failure": None, "steps": 1}])
+    table = [{"task": "place-cup-on-saucer", "frame": "oriented", "split": "ind", **summary}]
+    plan = Plan(("place-cup-on-saucer",), ("oriented",), 1, 1, 1)
+    write_report(str(tmp_path), table, plan, PAPER_TABLE1, 1.0, {}, perception_rows=rows)
+    md = (tmp_path / "report.md").read_text()
+    assert "| place-cup-on-saucer | aruco | ood | 60% [31%, 83%] (n=10) | 0 | 1 | 3 |" in md
+    assert os.path.getsize(tmp_path / "fig8_perception.png") > 1000
