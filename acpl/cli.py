@@ -78,6 +78,8 @@ def _add_reproduce(sub) -> None:
     p.add_argument("--aruco", action="store_true", help="add the perception ablation (ArUco in the loop) to --quick")
     p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks (default: the mode's)")
     p.add_argument("--frames", nargs="+", metavar="FRAME", help="only these frames (default: the mode's)")
+    p.add_argument("--compositions", nargs="+", metavar="NAME",
+                   help="Table 2 compositions to chain (those whose sub-tasks are all in the run)")
     p.add_argument("--out", default="runs/reproduce", help="report folder")
 
 

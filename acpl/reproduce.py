@@ -87,6 +87,12 @@ def run(args: argparse.Namespace) -> int:
         if unknown:
             raise ValueError(f"unknown task(s) {', '.join(unknown)}; available: {', '.join(TASKS)}")
         plan = replace(plan, tasks=tuple(args.tasks))
+    if getattr(args, "compositions", None):
+        from acpl.chain import get_composition
+
+        for name in args.compositions:
+            get_composition(name)
+        plan = replace(plan, compositions=tuple(args.compositions))
     if getattr(args, "frames", None):
         frames = tuple(F.check_frame(f) for f in args.frames)
         plan = replace(plan, frames=frames, composition_frames=tuple(f for f in plan.composition_frames if f in frames),
