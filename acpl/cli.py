@@ -75,6 +75,7 @@ def _add_reproduce(sub) -> None:
     mode.add_argument("--quick", action="store_true", help="2 sub-tasks x 3 frames and their composition, about 20 minutes on 2 cores (default)")
     mode.add_argument("--full", action="store_true", help="every cell, 50 episodes each; resumes")
     p.add_argument("--fig6b", action="store_true", help="add Fig. 6b (success vs number of demos) to --quick")
+    p.add_argument("--jobs", type=int, help="evaluation processes side by side (default 2)")
     p.add_argument("--aruco", action="store_true", help="add the perception ablation (ArUco in the loop) to --quick")
     p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks (default: the mode's)")
     p.add_argument("--frames", nargs="+", metavar="FRAME", help="only these frames (default: the mode's)")

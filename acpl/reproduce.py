@@ -57,6 +57,7 @@ class Plan:
     composition_frames: tuple[str, ...] = ()  # empty: every frame of the plan
     # Fig. 8 perception ablation: the oriented policies with true poses against ArUco in the loop.
     perception_ablation: bool = False
+    jobs: int = 2  # evaluation cells run side by side (one process per core)
 
 
 QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "oriented-yaw", "global"), 10, 10, 1500,
@@ -80,6 +81,8 @@ def run(args: argparse.Namespace) -> int:
     plan = FULL if getattr(args, "full", False) else QUICK
     if getattr(args, "fig6b", False) and not plan.demo_counts:
         plan = replace(plan, demo_counts=QUICK_FIG6B)
+    if getattr(args, "jobs", None):
+        plan = replace(plan, jobs=max(1, int(args.jobs)))
     if getattr(args, "aruco", False):
         plan = replace(plan, perception_ablation=True)
     if getattr(args, "tasks", None):
@@ -100,15 +103,61 @@ def run(args: argparse.Namespace) -> int:
     return reproduce(plan, args.out)
 
 
+def _run_job(job: tuple) -> tuple[str, float]:
+    """One evaluation in a worker process: ``("eval", ck, task, split, episodes, path, perception)``
+    or ``("chain", ck_root, name, frame, split, episodes, path)``. Writes its JSON."""
+    import torch
+
+    torch.set_num_threads(1)  # at batch 1 a chunk is no faster on two threads; two cells run side by side
+    t = time.perf_counter()
+    if job[0] == "eval":
+        from acpl.evaluate import evaluate
+        from acpl.policy import load
+
+        _, ck, task, split, episodes, path, perception = job
+        res = evaluate(load(ck), task, split, episodes, seed=1000, progress=False, perception=perception)
+        key = f"eval {task}/{os.path.basename(ck)}/{split}" + ("" if perception == "truth" else f"/{perception}")
+    else:
+        from acpl.chain import evaluate_chain, load_chain
+
+        _, ck_root, name, frame, split, episodes, path = job
+        res = evaluate_chain(name, load_chain(ck_root, name, frame), split, episodes, seed=1000, progress=False)
+        res["frame"] = frame
+        key = f"eval-task {name}/{frame}/{split}"
+    _json(path, res)
+    return key, time.perf_counter() - t
+
+
+def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = True, desc: str = "evaluate") -> None:
+    """Run evaluation jobs, ``n_jobs`` processes at a time (each cell is independent)."""
+    if not jobs:
+        return
+    from tqdm import tqdm
+
+    if n_jobs <= 1:
+        results = map(_run_job, jobs)
+    else:
+        import multiprocessing as mp
+
+        pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)))
+        results = pool.imap_unordered(_run_job, jobs)
+    try:
+        for key, seconds in tqdm(results, total=len(jobs), desc=f"{desc} ({n_jobs} at a time)", disable=not progress):
+            timings[key] = seconds
+    finally:
+        if n_jobs > 1:
+            pool.close()
+            pool.join()
+
+
 def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     from acpl.collect import collect
-    from acpl.evaluate import evaluate, start_state_coverage
+    from acpl.evaluate import start_state_coverage
     from acpl.data import load_store
     from acpl.policy import PolicyConfig, load, train
 
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
-    rows = []
     for task in plan.tasks:
         data = os.path.join(out, "data", task)
         if not os.path.isfile(os.path.join(data, "summary.json")):
@@ -121,15 +170,18 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                 t = time.perf_counter()
                 train(data, PolicyConfig(frame=frame, steps=plan.steps), ck, progress=progress)
                 timings[f"train {task}/{frame}"] = time.perf_counter() - t
+    jobs = [("eval", os.path.join(out, "checkpoints", task, frame), task, split, plan.episodes, path, "truth")
+            for task in plan.tasks for frame in plan.frames for split in ("ind", "ood")
+            if not os.path.isfile(path := os.path.join(out, "results", task, frame, f"{split}.json"))]
+    run_jobs(jobs, plan.jobs, timings, progress)
+    rows = []
+    for task in plan.tasks:
+        data = os.path.join(out, "data", task)
+        for frame in plan.frames:
+            ck = os.path.join(out, "checkpoints", task, frame)
             policy = None
             for split in ("ind", "ood"):
                 res_path = os.path.join(out, "results", task, frame, f"{split}.json")
-                if not os.path.isfile(res_path):
-                    policy = policy or load(ck)
-                    t = time.perf_counter()
-                    res = evaluate(policy, task, split, plan.episodes, seed=1000, progress=progress)
-                    timings[f"eval {task}/{frame}/{split}"] = time.perf_counter() - t
-                    _json(res_path, res)
                 with open(res_path) as f:
                     res = json.load(f)
                 if "rot_shift_deg" not in res.get("coverage", {}):  # why a cell fails: how far its starts extrapolate
@@ -154,24 +206,17 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
 def perception_ablation(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
     """Fig. 8's perception ablation: each sub-task's oriented policy with the simulator's
     poses and with ArUco tracking in the loop (results/TASK/oriented/SPLIT-aruco.json)."""
-    from acpl.evaluate import evaluate
-    from acpl.policy import load
-
+    tasks = [t for t in plan.tasks if os.path.isfile(os.path.join(out, "checkpoints", t, "oriented", "config.json"))]
+    name = lambda source, split: f"{split}.json" if source == "truth" else f"{split}-{source}.json"  # noqa: E731
+    jobs = [("eval", os.path.join(out, "checkpoints", task, "oriented"), task, split, plan.episodes, path, source)
+            for task in tasks for source in ("truth", "aruco") for split in ("ind", "ood")
+            if not os.path.isfile(path := os.path.join(out, "results", task, "oriented", name(source, split)))]
+    run_jobs(jobs, plan.jobs, timings, progress, desc="perception ablation")
     rows = []
-    for task in plan.tasks:
-        ck = os.path.join(out, "checkpoints", task, "oriented")
-        if not os.path.isfile(os.path.join(ck, "config.json")):
-            continue
+    for task in tasks:
         for source in ("truth", "aruco"):
             for split in ("ind", "ood"):
-                name = f"{split}.json" if source == "truth" else f"{split}-aruco.json"
-                path = os.path.join(out, "results", task, "oriented", name)
-                if not os.path.isfile(path):
-                    t = time.perf_counter()
-                    res = evaluate(load(ck), task, split, plan.episodes, seed=1000, progress=progress, perception=source)
-                    timings[f"eval {task}/oriented/{split}/{source}"] = time.perf_counter() - t
-                    _json(path, res)
-                with open(path) as f:
+                with open(os.path.join(out, "results", task, "oriented", name(source, split))) as f:
                     res = json.load(f)
                 rows.append({"task": task, "frame": f"oriented+{source}", "split": split,
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures")}})
@@ -181,26 +226,21 @@ def perception_ablation(plan: Plan, out: str, timings: dict, progress: bool = Tr
 def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
     """Table 2: each composition chained by self-progress, in each frame, IND and OOD.
     Writes results/compositions/NAME/FRAME/SPLIT.json (reused on rerun) and table2.json."""
-    from acpl.chain import evaluate_chain, get_composition, load_chain
+    from acpl.chain import get_composition
 
+    names = [n for n in plan.compositions if set(get_composition(n)) <= set(plan.tasks)]
+    frames = plan.composition_frames or plan.frames
+    path = lambda n, f, s: os.path.join(out, "results", "compositions", n, f, f"{s}.json")  # noqa: E731
+    jobs = [("chain", os.path.join(out, "checkpoints"), n, f, s, plan.episodes, path(n, f, s))
+            for n in names for f in frames for s in ("ind", "ood") if not os.path.isfile(path(n, f, s))]
+    run_jobs(jobs, plan.jobs, timings, progress, desc="compositions")
     rows = []
-    for name in plan.compositions:
-        if not set(get_composition(name)) <= set(plan.tasks):
-            continue
-        for frame in plan.composition_frames or plan.frames:
-            policies = None
-            for split in ("ind", "ood"):
-                path = os.path.join(out, "results", "compositions", name, frame, f"{split}.json")
-                if not os.path.isfile(path):
-                    policies = policies or load_chain(os.path.join(out, "checkpoints"), name, frame)
-                    t = time.perf_counter()
-                    res = evaluate_chain(name, policies, split, plan.episodes, seed=1000, progress=progress)
-                    timings[f"eval-task {name}/{frame}/{split}"] = time.perf_counter() - t
-                    res["frame"] = frame
-                    _json(path, res)
-                with open(path) as f:
-                    res = json.load(f)
-                rows.append({"composition": name, "frame": frame, "split": split, "state_dim": F.state_dim(frame),
+    for n in names:
+        for f in frames:
+            for s in ("ind", "ood"):
+                with open(path(n, f, s)) as fh:
+                    res = json.load(fh)
+                rows.append({"composition": n, "frame": f, "split": s, "state_dim": F.state_dim(f),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})
     _json(os.path.join(out, "table2.json"), rows)
