@@ -17,6 +17,20 @@ def _pct(x: float) -> str:
     return f"{100 * x:.0f}%"
 
 
+def _split_cells(cells: dict, key: tuple) -> list[str]:
+    """'rate [low, high] (n=N)' for the IND and OOD rows of ``cells[(*key, split)]``."""
+    out = []
+    for split in ("ind", "ood"):
+        r = cells.get((*key, split))
+        out.append("—" if r is None else f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] (n={r['episodes']})")
+    return out
+
+
+def _paper_cells(paper: dict, name: str, frame: str) -> tuple[str, str]:
+    p = paper.get(name, {}).get(frame)
+    return ("—", "—") if p is None else (_pct(p[0]), _pct(p[1]))
+
+
 def table1_markdown(rows: list[dict], paper: dict) -> str:
     cells = {(r["task"], r["frame"], r["split"]): r for r in rows}
     tasks = list(dict.fromkeys(r["task"] for r in rows))
@@ -24,13 +38,7 @@ def table1_markdown(rows: list[dict], paper: dict) -> str:
     lines = ["| sub-task | frame | IND (95% CI) | OOD (95% CI) | paper IND | paper OOD |", "|---|---|---|---|---|---|"]
     for task in tasks:
         for frame in frames:
-            parts = []
-            for split in ("ind", "ood"):
-                r = cells.get((task, frame, split))
-                parts.append("—" if r is None else
-                             f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] (n={r['episodes']})")
-            p = paper.get(task, {}).get(frame)
-            pin, pood = ("—", "—") if p is None else (_pct(p[0]), _pct(p[1]))
+            parts, (pin, pood) = _split_cells(cells, (task, frame)), _paper_cells(paper, task, frame)
             lines.append(f"| {task} | {frame} | {parts[0]} | {parts[1]} | {pin} | {pood} |")
     return "\n".join(lines)
 
@@ -162,13 +170,7 @@ def table2_markdown(rows: list[dict], paper: dict) -> str:
     lines = ["| composition | frame | state dim | IND (95% CI) | OOD (95% CI) | paper IND | paper OOD | OOD sub-tasks done |",
              "|---|---|---|---|---|---|---|---|"]
     for name, frame in dict.fromkeys((r["composition"], r["frame"]) for r in rows):
-        parts = []
-        for split in ("ind", "ood"):
-            r = cells.get((name, frame, split))
-            parts.append("—" if r is None else
-                         f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] (n={r['episodes']})")
-        p = paper.get(name, {}).get(frame)
-        pin, pood = ("—", "—") if p is None else (_pct(p[0]), _pct(p[1]))
+        parts, (pin, pood) = _split_cells(cells, (name, frame)), _paper_cells(paper, name, frame)
         ood = cells.get((name, frame, "ood"))
         done = ", ".join(f"{t} {_pct(v)}" for t, v in ood["done_rate"].items()) if ood else "—"
         dim = next(r["state_dim"] for r in rows if r["composition"] == name and r["frame"] == frame)
