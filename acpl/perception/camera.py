@@ -37,16 +37,19 @@ class Camera:
         self.width, self.height = width, height
         self.K = intrinsics(model, name, width, height)
         self._renderer = mujoco.Renderer(model, height, width)
+        # A real camera sees no sites: hide the affordance markers drawn for people.
+        self._option = mujoco.MjvOption()
+        self._option.sitegroup[:] = 0
 
     def rgb(self) -> np.ndarray:
-        self._renderer.update_scene(self.data, camera=self.name)
+        self._renderer.update_scene(self.data, camera=self.name, scene_option=self._option)
         return self._renderer.render()
 
     def depth(self) -> np.ndarray:
         """Metric depth along the optical axis (m), as an RGB-D camera gives it."""
         self._renderer.enable_depth_rendering()
         try:
-            self._renderer.update_scene(self.data, camera=self.name)
+            self._renderer.update_scene(self.data, camera=self.name, scene_option=self._option)
             return self._renderer.render().copy()
         finally:
             self._renderer.disable_depth_rendering()
