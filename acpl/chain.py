@@ -16,15 +16,14 @@ episode with the failure class ``CLASS@SUB-TASK``, e.g.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from acpl.geometry import make_pose, rot_z
 from acpl.runtime import Policy, SafetyFilter, run_policy
 from acpl.sim.env import TeaEnv
-from acpl.sim.objects import TEA_SET
 from acpl.sim.tasks import (
     OOD_MIN_DISTANCE,
     OOD_REGION,
@@ -36,6 +35,7 @@ from acpl.sim.tasks import (
     _tool_start,
     facing_yaw,
     get_task,
+    spoon_in_basin,
 )
 from acpl.sim.world import StartState, World
 
@@ -120,8 +120,7 @@ def sample_start(name: str, split: str, rng: np.random.Generator, max_tries: int
         placed[o] = (float(p[0]), float(p[1]), float(yaw))
     if "spoon" in composition_objects(name):
         b = xy["basin"]
-        yaw = facing_yaw(b) + rng.uniform(-PickSpoon.YAW_RANGE, PickSpoon.YAW_RANGE)
-        poses["spoon"] = make_pose(rot_z(yaw), [b[0], b[1], TEA_SET["basin"].wall])
+        poses["spoon"] = spoon_in_basin(b, facing_yaw(b) + rng.uniform(-PickSpoon.YAW_RANGE, PickSpoon.YAW_RANGE))
     return StartState(_tool_start(rng), 0.0, placed, poses=poses, meta={"composition": name, "split": split})
 
 
@@ -181,8 +180,6 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
 def load_chain(checkpoints: str, name: str, frame: str = "oriented") -> list:
     """The sub-policies of ``name`` from ``checkpoints/TASK/FRAME/`` (the reproduction's
     layout), each with the progress threshold stored in its config.json."""
-    import os
-
     from acpl.policy import load
 
     policies, missing = [], []

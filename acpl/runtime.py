@@ -82,49 +82,43 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     limit = max_steps or int(env.task.time_limit / 0.1)
     outcome = env.outcome()
     grip = float(env.world.robot.gripper_state() >= 0.5)
+    obs = observe(env)
     for step in range(limit):
         age = env.tracking_age()
         if age > LOST_TIMEOUT:
             outcome = Outcome(False, "tracking_error", env.steps)
             break
-        if age > HOLD_AFTER or observe(env)[1] is None:
-            # Tracking lost: hold still on the last command and wait for the object.
+        holding = age > HOLD_AFTER or obs[1] is None
+        if holding:  # tracking lost: hold still on the last command and wait for the object
             queue.clear()
-            _, _, terminated, _, info = env.step_pose(env.cmd, grip)
-            outcome = info["outcome"]
-            path.append(env.world.robot.tool_pose()[:3, 3])
-            if on_step is not None:
-                on_step(env)
-            if terminated and (stop_on_success or outcome.failure is not None):
-                break
-            continue
-        if not hist:
-            first = observe(env)
-            for _ in range(cfg.n_obs):
-                hist.append(first)
-        if not queue:
-            T_tool = np.stack([h[0] for h in hist])
-            T_aff = np.stack([h[1] for h in hist])
-            grip = np.array([h[2] for h in hist])
-            T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
-            states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grip)
-            chunk = policy.predict(states, seed=seed * 7919 + chunks)
-            T_world_ee, g, prog = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
-            queue.extend(zip(T_world_ee, g, prog))
-            chunks += 1
-        T_target, g, prog = queue.popleft()
-        progress.append(float(prog))
-        T_safe, g = safety(T_target, env.cmd, g)
-        grip = g
-        _, _, terminated, _, info = env.step_pose(T_safe, g)
+            T_safe, prog = env.cmd, None
+        else:
+            if not hist:
+                hist.extend([obs] * cfg.n_obs)
+            if not queue:
+                T_tool = np.stack([h[0] for h in hist])
+                T_aff = np.stack([h[1] for h in hist])
+                grips = np.array([h[2] for h in hist])
+                T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
+                states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips)
+                chunk = policy.predict(states, seed=seed * 7919 + chunks)
+                T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
+                queue.extend(zip(T_world_ee, g, p))
+                chunks += 1
+            T_target, g, prog = queue.popleft()
+            progress.append(float(prog))
+            T_safe, grip = safety(T_target, env.cmd, g)
+        _, _, terminated, _, info = env.step_pose(T_safe, grip)
         outcome = info["outcome"]
-        hist.append(observe(env))
+        obs = observe(env)
+        if not holding:
+            hist.append(obs)
         if on_step is not None:
             on_step(env)
-        path.append(hist[-1][0][:3, 3])
+        path.append(obs[0][:3, 3])
         if terminated and (stop_on_success or outcome.failure is not None):
             break
-        if progress_stop is not None and prog >= progress_stop and outcome.failure is None:
+        if prog is not None and progress_stop is not None and prog >= progress_stop and outcome.failure is None:
             return Rollout(outcome, np.array(path), progress, chunks, handed_over=True)
     if not outcome.success and outcome.failure is None:
         outcome = Outcome(False, "out_of_distribution", outcome.steps)

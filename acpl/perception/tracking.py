@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from acpl.geometry import invert_pose, make_pose, quat_to_matrix
+from acpl.geometry import invert_pose, make_pose, quat_to_matrix, rotation_angle
 from acpl.perception.camera import Camera
 from acpl.perception.markers import ArucoDetector
 
@@ -30,7 +30,7 @@ class ArucoTracker:
     name = "aruco"
 
     def __init__(self, world, camera: str = "perception", width: int = 640, height: int = 480):
-        if not any(world.model.geom(i).name.endswith(f"marker{k}") for i in range(world.model.ngeom) for k in range(1, 8)):
+        if not any("/marker" in world.model.geom(i).name for i in range(world.model.ngeom)):
             raise ValueError("ArucoTracker needs a world built with markers=True (World(..., markers=True))")
         self.world = world
         self.camera = Camera(world.model, world.data, camera, width, height)
@@ -76,7 +76,5 @@ class ArucoTracker:
 
 def pose_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
     """(position error in mm, rotation error in degrees) between two poses."""
-    from acpl.geometry import rotation_angle
-
     d = invert_pose(T_true) @ T_est
     return float(1000 * np.linalg.norm(d[:3, 3])), float(np.rad2deg(rotation_angle(d[:3, :3])))

@@ -86,7 +86,13 @@ class SubTask:
     afford_moves: bool = False
 
     def sample_start(self, split: str, rng: np.random.Generator) -> StartState:
-        raise NotImplementedError
+        """Default for a task that starts holding something: ``obj`` on the table at
+        its split's place with any yaw, ``held`` in the gripper at the tool's start."""
+        if self.held is None:
+            raise NotImplementedError(f"{self.name} must define its start states")
+        xy = _place(split, np.array(self.nominal), rng)
+        tool = self._held_tool_start(split, rng)
+        return StartState(tool, 1.0, {self.obj: (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held=self.held)
 
     def success(self, world: World, memo: dict | None = None) -> bool:
         raise NotImplementedError
@@ -176,11 +182,6 @@ class PlaceHeld(SubTask):
 
     CENTRE_TOL = 0.025
 
-    def sample_start(self, split, rng):
-        xy = _place(split, np.array(self.nominal), rng)
-        tool = self._held_tool_start(split, rng)
-        return StartState(tool, 1.0, {self.obj: (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held=self.held)
-
     def success(self, world, memo=None):
         held, target = world.object_pose(self.held), world.site(self.afford)
         return bool(
@@ -212,11 +213,6 @@ class PourTea(SubTask):
     POUR_TILT = np.deg2rad(30.0)
     POUR_TIME = 1.0
 
-    def sample_start(self, split, rng):
-        xy = _place(split, np.array(self.nominal), rng)
-        tool = self._held_tool_start(split, rng)
-        return StartState(tool, 1.0, {"cup": (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held="teapot")
-
     def pouring(self, world: World) -> bool:
         tip, rim = world.site("teapot/spout")[:3, 3], world.site("cup/rim")[:3, 3]
         dz = tip[2] - rim[2]
@@ -239,6 +235,12 @@ class PourTea(SubTask):
         )
 
 
+def spoon_in_basin(xy: np.ndarray, yaw: float) -> np.ndarray:
+    """``T_world_spoon`` for the spoon standing in a basin at ``xy``: bowl on the floor,
+    handle along ``yaw`` resting on the rim (the world settles it at reset)."""
+    return make_pose(rot_z(yaw), [xy[0], xy[1], TEA_SET["basin"].wall])
+
+
 class PickSpoon(SubTask):
     """Lift the teaspoon out of the sugar basin by its handle without tipping its bowl.
 
@@ -257,8 +259,7 @@ class PickSpoon(SubTask):
     def sample_start(self, split, rng):
         xy = _place(split, np.array(self.nominal), rng)
         yaw = facing_yaw(xy) + rng.uniform(-self.YAW_RANGE, self.YAW_RANGE)
-        T_world_spoon = make_pose(rot_z(yaw), [xy[0], xy[1], TEA_SET["basin"].wall])
-        return StartState(_tool_start(rng), 0.0, {"basin": (xy[0], xy[1], 0.0)}, poses={"spoon": T_world_spoon})
+        return StartState(_tool_start(rng), 0.0, {"basin": (xy[0], xy[1], 0.0)}, poses={"spoon": spoon_in_basin(xy, yaw)})
 
     def success(self, world, memo=None):
         bowl, rim = world.site("spoon/bowl")[:3, 3], world.site("basin/centre")[:3, 3]
@@ -284,11 +285,6 @@ class StirSpoon(SubTask):
 
     REVOLUTION = 2 * np.pi
     MIN_RADIUS = 0.005
-
-    def sample_start(self, split, rng):
-        xy = _place(split, np.array(self.nominal), rng)
-        tool = self._held_tool_start(split, rng)
-        return StartState(tool, 1.0, {"cup": (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held="spoon")
 
     def bowl_in_cup(self, world: World) -> np.ndarray | None:
         """The bowl's offset from the cup's axis (x, y in m) while inside, else None."""
