@@ -45,8 +45,9 @@ def _add_eval(sub) -> None:
     p.add_argument("--split", default="ind", choices=["ind", "ood", "train"])
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
-    p.add_argument("--perception", default="truth", choices=["truth", "aruco"],
-                   help="affordance frames from the simulator or from ArUco stickers in the loop")
+    p.add_argument("--perception", default="truth", choices=["truth", "aruco", "vision", "vision-oracle"],
+                   help="affordance frames from the simulator, ArUco stickers, the foundation-model pipeline "
+                        "(needs its weights), or mesh registration on the simulator's masks")
     p.add_argument("--out", required=True)
 
 
@@ -61,9 +62,18 @@ def _add_eval_task(sub) -> None:
     p.add_argument("--out", required=True)
 
 
+def _add_meshes(sub) -> None:
+    p = sub.add_parser("meshes", help="export the tea set's object meshes (object frames, metres) for registration")
+    p.add_argument("--objects", nargs="+", metavar="NAME", help="default: the whole tea set")
+    p.add_argument("--format", default="obj", choices=["obj", "stl", "glb"])
+    p.add_argument("--out", required=True, help="folder")
+
+
 def _add_bench(sub) -> None:
     p = sub.add_parser("bench", help="benchmarks: perception (tracking rate, pose errors against truth)")
     p.add_argument("what", choices=["perception"])
+    p.add_argument("--sources", nargs="+", default=["aruco", "vision-oracle", "vision"],
+                   choices=["aruco", "vision-oracle", "vision"], help="trackers to measure")
     p.add_argument("--episodes", type=int, default=2, help="scripted episodes per sub-task")
     p.add_argument("--tasks", nargs="+", metavar="TASK")
     p.add_argument("--out", required=True, help="JSON file")
@@ -76,7 +86,8 @@ def _add_reproduce(sub) -> None:
     mode.add_argument("--full", action="store_true", help="every cell, 50 episodes each; resumes")
     p.add_argument("--fig6b", action="store_true", help="add Fig. 6b (success vs number of demos) to --quick")
     p.add_argument("--jobs", type=int, help="evaluation processes side by side (default 2)")
-    p.add_argument("--aruco", action="store_true", help="add the perception ablation (ArUco in the loop) to --quick")
+    p.add_argument("--perception", "--aruco", action="store_true", dest="perception",
+                   help="add the perception ablation (Fig. 8: ArUco and vision tracking in the loop) to --quick")
     p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks (default: the mode's)")
     p.add_argument("--frames", nargs="+", metavar="FRAME", help="only these frames (default: the mode's)")
     p.add_argument("--compositions", nargs="+", metavar="NAME",
@@ -87,7 +98,7 @@ def _add_reproduce(sub) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acpl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_bench, _add_reproduce):
+    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_meshes, _add_bench, _add_reproduce):
         add(sub)
     return parser
 
@@ -148,10 +159,19 @@ def _dispatch(args) -> int:
         print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] reached: {reach}; "
               f"failures {res['failures']}; wrote {path}")
         return 0
+    if args.command == "meshes":
+        from acpl.perception.meshes import export_meshes
+        from acpl.sim.objects import TEA_SET
+        from acpl.sim.world import World
+
+        world = World(args.objects or list(TEA_SET))
+        for body, path in export_meshes(world.model, world.bodies, args.out, args.format).items():
+            print(f"{body}: {path}")
+        return 0
     if args.command == "bench":
         from acpl.perception.bench import run as bench_perception
 
-        bench_perception(args.out, args.episodes, args.tasks)
+        bench_perception(args.out, args.episodes, args.tasks, sources=tuple(args.sources))
         return 0
     if args.command == "reproduce":
         from acpl.reproduce import run

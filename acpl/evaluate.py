@@ -46,7 +46,7 @@ def summarise(episodes: list[dict]) -> dict:
 def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: bool = True,
              env: TeaEnv | None = None, perception: str = "truth") -> dict:
     """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``; the affordance
-    frame comes from ``perception`` (truth or aruco)."""
+    frame comes from ``perception`` (truth, aruco, vision, vision-oracle; see TeaEnv)."""
     env = env or TeaEnv(task, split, perception=perception)
     rows = []
     bar = tqdm(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", disable=not progress)

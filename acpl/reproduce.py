@@ -55,8 +55,10 @@ class Plan:
     # Table 2: compositions chained by self-progress, per frame (those whose sub-tasks are all trained).
     compositions: tuple[str, ...] = ()
     composition_frames: tuple[str, ...] = ()  # empty: every frame of the plan
-    # Fig. 8 perception ablation: the oriented policies with true poses against ArUco in the loop.
+    # Fig. 8 perception ablation: the oriented policies with true poses against tracked ones in the loop
+    # (ArUco, mesh registration on the simulator's masks, and the foundation models where their weights load).
     perception_ablation: bool = False
+    perception_sources: tuple[str, ...] = ("truth", "aruco", "vision-oracle", "vision")
     jobs: int = 2  # evaluation cells run side by side (one process per core)
 
 
@@ -83,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         plan = replace(plan, demo_counts=QUICK_FIG6B)
     if getattr(args, "jobs", None):
         plan = replace(plan, jobs=max(1, int(args.jobs)))
-    if getattr(args, "aruco", False):
+    if getattr(args, "perception", False):
         plan = replace(plan, perception_ablation=True)
     if getattr(args, "tasks", None):
         unknown = [t for t in args.tasks if t not in TASKS]
@@ -205,16 +207,22 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
 
 def perception_ablation(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
     """Fig. 8's perception ablation: each sub-task's oriented policy with the simulator's
-    poses and with ArUco tracking in the loop (results/TASK/oriented/SPLIT-aruco.json)."""
+    poses and with each tracker in the loop (results/TASK/oriented/SPLIT-SOURCE.json).
+    ``vision`` runs only where the foundation models' weights load (see acpl.perception.models)."""
+    from acpl.perception.models import weights_available
+
+    sources = [s for s in plan.perception_sources if s != "vision" or weights_available()]
+    if len(sources) < len(plan.perception_sources):
+        print("perception ablation: vision skipped (no Grounding DINO / SAM / DINOv2 weights on this machine)")
     tasks = [t for t in plan.tasks if os.path.isfile(os.path.join(out, "checkpoints", t, "oriented", "config.json"))]
     name = lambda source, split: f"{split}.json" if source == "truth" else f"{split}-{source}.json"  # noqa: E731
     jobs = [("eval", os.path.join(out, "checkpoints", task, "oriented"), task, split, plan.episodes, path, source)
-            for task in tasks for source in ("truth", "aruco") for split in ("ind", "ood")
+            for task in tasks for source in sources for split in ("ind", "ood")
             if not os.path.isfile(path := os.path.join(out, "results", task, "oriented", name(source, split)))]
     run_jobs(jobs, plan.jobs, timings, progress, desc="perception ablation")
     rows = []
     for task in tasks:
-        for source in ("truth", "aruco"):
+        for source in sources:
             for split in ("ind", "ood"):
                 with open(os.path.join(out, "results", task, "oriented", name(source, split))) as f:
                     res = json.load(f)

@@ -29,7 +29,7 @@ def camera_pose(model: mujoco.MjModel, data: mujoco.MjData, camera: str) -> np.n
 
 
 class Camera:
-    """Renders RGB images of one named camera (shadows off: perception loops need speed)."""
+    """Renders RGB, depth and segmentation images of one named camera (shadows off: perception loops need speed)."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, name: str = "perception",
                  width: int = 640, height: int = 480):
@@ -53,6 +53,18 @@ class Camera:
             return self._renderer.render().copy()
         finally:
             self._renderer.disable_depth_rendering()
+
+    def segmentation(self) -> np.ndarray:
+        """Geom id seen at each pixel (-1: background), the simulator's own labels."""
+        self._renderer.enable_segmentation_rendering()
+        try:
+            self._renderer.update_scene(self.data, camera=self.name, scene_option=self._option)
+            seg = self._renderer.render()
+        finally:
+            self._renderer.disable_segmentation_rendering()
+        ids = seg[..., 0].copy()
+        ids[seg[..., 1] != int(mujoco.mjtObj.mjOBJ_GEOM)] = -1  # an int: comparing to the enum is 100x slower
+        return ids
 
     def T_world_cam(self) -> np.ndarray:
         return camera_pose(self.model, self.data, self.name)

@@ -27,24 +27,35 @@ class Outcome:
     steps: int
 
 
+PERCEPTION = ("truth", "aruco", "vision", "vision-oracle")
+
+
 class TeaEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
                  perception: str = "truth"):
         """``perception``: where the affordance frame in the observations comes from:
-        ``truth`` (the simulator) or ``aruco`` (stickers seen by the perception camera;
-        the world is then built with markers)."""
+        ``truth`` (the simulator), ``aruco`` (stickers seen by the perception camera;
+        the world is then built with markers), ``vision`` (Grounding DINO, SAM, DINOv2
+        and mesh registration), ``vision-oracle`` (mesh registration on the
+        simulator's masks), or a callable ``world -> tracker`` (a tracker of one's own)."""
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
-        if perception not in ("truth", "aruco"):
-            raise ValueError(f"unknown perception {perception!r}; choose truth or aruco")
+        if not callable(perception) and perception not in PERCEPTION:
+            raise ValueError(f"unknown perception {perception!r}; choose one of {', '.join(PERCEPTION)}")
         self.world = world or World(self.task.objects, markers=perception == "aruco")
         self.tracker = None
-        if perception == "aruco":
+        if callable(perception):
+            self.tracker = perception(self.world)
+        elif perception == "aruco":
             from acpl.perception.tracking import ArucoTracker
 
             self.tracker = ArucoTracker(self.world)
+        elif perception.startswith("vision"):
+            from acpl.perception.vision import make_tracker
+
+            self.tracker = make_tracker(self.world, perception)
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
         pose = gym.spaces.Box(-np.inf, np.inf, (4, 4), np.float64)
         self.observation_space = gym.spaces.Dict(

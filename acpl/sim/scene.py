@@ -1,5 +1,6 @@
-"""The MuJoCo world: a Franka Panda on a table, tea-set objects, three cameras
-(``scene`` for viewing, ``perception`` for pose tracking, ``wrist`` on the hand).
+"""The MuJoCo world: a Franka Panda on a table, tea-set objects, four cameras
+(``scene`` for viewing, ``perception`` for pose tracking, ``perception_side``
+at the robot's left for the vision pipeline's second view, ``wrist`` on the hand).
 
 World frame = robot base frame: origin at the Panda's base, z up, x towards the
 table's far edge. The table top is the plane z = 0. The Panda model with meshes
@@ -53,6 +54,7 @@ def _robot_xml(body_xml: str = "", with_scene: bool = True) -> str:
     <geom name="floor" type="plane" size="3 3 0.1" pos="0 0 -0.76" rgba="0.3 0.33 0.36 1"/>
     <camera name="scene" pos="1.25 0 0.65" xyaxes="0 1 0 -0.45 0 0.89" fovy="50"/>
     <camera name="perception" pos="0.78 0 0.48" xyaxes="0 1 0 -0.829 0 0.559" fovy="45"/>
+    <camera name="perception_side" pos="0.48 0.5 0.42" xyaxes="-0.999 -0.040 0 0.024 -0.594 0.804" fovy="60"/>
     {body_xml}"""
     return f"""<mujoco model="acpl_tea">
   <include file="{d}/assets.xml"/>
