@@ -63,7 +63,8 @@ def plot_failures(rows: list[dict], path: str) -> None:
     frames = list(dict.fromkeys(r["frame"] for r in rows))
     classes = ("success", "joint_limit", "out_of_distribution", "tracking_error")
     colours = ("#3a7d44", "#c0392b", "#e67e22", "#7f8c8d")
-    fig, ax = plt.subplots(figsize=(1.8 + 1.4 * len(frames), 3.4))
+    bars = len({(r["frame"], r["split"]) for r in rows})
+    fig, ax = plt.subplots(figsize=(2.4 + 0.9 * bars, 3.4))
     labels, x = [], 0
     for frame in frames:
         for split in ("ind", "ood"):
@@ -77,7 +78,7 @@ def plot_failures(rows: list[dict], path: str) -> None:
             for c, k, col in zip(classes, counts, colours):
                 ax.bar(x, k / n, bottom=bottom, color=col, label=c if x == 0 else None)
                 bottom += k / n
-            labels.append(f"{frame}\n{split}")
+            labels.append(f"{frame.replace('+', chr(10))}\n{split}")  # 'oriented+aruco' on two lines
             x += 1
     ax.set_xticks(range(len(labels)), labels, fontsize=7)
     ax.set_ylabel("fraction of episodes")
@@ -227,7 +228,7 @@ def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, 
                   "Failure classes name the sub-task where the chain stopped (see results/compositions/)."]
     if perception_rows:
         plot_failures(perception_rows, os.path.join(out, "fig8_perception.png"))
-        lines += ["", "## Perception ablation (Fig. 8): true poses against ArUco in the loop", "",
+        lines += ["", "## Perception ablation (Fig. 8): true poses against tracked ones in the loop", "",
                   "![perception](fig8_perception.png)", "",
                   "| sub-task | source | split | success (95% CI) | joint_limit | out_of_distribution | tracking_error |",
                   "|---|---|---|---|---|---|---|"]

@@ -16,10 +16,12 @@ R_MJCAM_CV = np.diag([1.0, -1.0, -1.0])
 
 
 def intrinsics(model: mujoco.MjModel, camera: str, width: int, height: int) -> np.ndarray:
-    """3x3 camera matrix K (pixels) of a MuJoCo camera rendered at ``width`` x ``height``."""
+    """3x3 camera matrix K (pixels) of a MuJoCo camera rendered at ``width`` x ``height``, in
+    OpenCV's convention: pixel (u, v) has its centre at (u, v), so the optical axis passes
+    through ((width - 1) / 2, (height - 1) / 2) (half a pixel off is 1 mm at 0.55 m, 320x240)."""
     fovy = np.deg2rad(model.cam_fovy[model.camera(camera).id])
     f = 0.5 * height / np.tan(0.5 * fovy)
-    return np.array([[f, 0.0, 0.5 * width], [0.0, f, 0.5 * height], [0.0, 0.0, 1.0]])
+    return np.array([[f, 0.0, 0.5 * (width - 1)], [0.0, f, 0.5 * (height - 1)], [0.0, 0.0, 1.0]])
 
 
 def camera_pose(model: mujoco.MjModel, data: mujoco.MjData, camera: str) -> np.ndarray:

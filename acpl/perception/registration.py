@@ -24,6 +24,7 @@ from acpl.perception.meshes import surface_points
 
 VOXEL = 0.003  # m, observed points are thinned to one per voxel
 INLIER_DIST = 0.004  # m, a point this near the mesh counts as explained
+MIN_FIT_POINTS = 20
 FACING_REUSE_M, FACING_REUSE_RAD = 0.02, np.deg2rad(10.0)  # the camera-facing surface changes slowly
 
 
@@ -141,7 +142,7 @@ def detect_pose(model: MeshModel, points_world: np.ndarray, yaws: int = 12,
     explains most points (then the lowest rmse) is kept and refined on the surface facing
     ``cameras`` (positions, world frame)."""
     points_world = thin(points_world)
-    if len(points_world) < 10:
+    if len(points_world) < MIN_FIT_POINTS:
         raise ValueError(f"too few points to register a mesh ({len(points_world)})")
     centre = points_world.mean(axis=0)
     best = None
@@ -159,6 +160,6 @@ def track_pose(model: MeshModel, points_world: np.ndarray, T_world_obj_prev: np.
                cameras: list[np.ndarray] | None = None) -> Fit:
     """Pose now from the previous one (objects move a few mm between frames)."""
     points_world = thin(points_world)
-    if len(points_world) < 10:
+    if len(points_world) < MIN_FIT_POINTS:  # too few to fit (small_gicp warns below its own minimum)
         return Fit(T_world_obj_prev, 0.0, float("inf"), len(points_world))
     return refine(model, points_world, T_world_obj_prev, cameras=cameras)
