@@ -74,6 +74,8 @@ def _add_bench(sub) -> None:
     p.add_argument("what", choices=["perception"])
     p.add_argument("--sources", nargs="+", default=["aruco", "vision-oracle", "vision"],
                    choices=["aruco", "vision-oracle", "vision"], help="trackers to measure")
+    p.add_argument("--depth-noise", type=float, default=0.0,
+                   help="vision: Gaussian depth noise, m of standard deviation at 1 m (grows with distance squared)")
     p.add_argument("--episodes", type=int, default=2, help="scripted episodes per sub-task")
     p.add_argument("--tasks", nargs="+", metavar="TASK")
     p.add_argument("--out", required=True, help="JSON file")
@@ -171,7 +173,7 @@ def _dispatch(args) -> int:
     if args.command == "bench":
         from acpl.perception.bench import run as bench_perception
 
-        bench_perception(args.out, args.episodes, args.tasks, sources=tuple(args.sources))
+        bench_perception(args.out, args.episodes, args.tasks, sources=tuple(args.sources), depth_noise=args.depth_noise)
         return 0
     if args.command == "reproduce":
         from acpl.reproduce import run

@@ -6,8 +6,8 @@ import pytest
 from acpl.geometry import invert_pose, make_pose, rot_z
 from acpl.perception.meshes import export_meshes, load_mesh, object_mesh
 from acpl.perception.registration import MeshModel, back_project, detect_pose, refine
-from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT, pose_error
-from acpl.perception.vision import PROMPTS, Reference, SimulatorMasks, VisionTracker, site_in_object, vote_affordance
+from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT, pose_error, site_in_object
+from acpl.perception.vision import PROMPTS, Reference, SimulatorMasks, VisionTracker, vote_affordance
 from acpl.runtime import ScriptedPolicy, run_policy
 from acpl.sim.env import TeaEnv
 from acpl.sim.world import World
@@ -66,6 +66,19 @@ def test_detected_objects_on_rendered_scenes_are_within_stated_errors(task):
             tilt = np.rad2deg(np.arccos(np.clip(T_est[:3, 2] @ T_true[:3, 2], -1, 1)))
             deg = tilt if body == "basin" else pose_error(T_est, T_true)[1]
             assert mm < 3.0 and deg < 3.0, (task, seed, body, mm, deg)
+    env.tracker.close()
+
+
+def test_detection_tolerates_depth_noise():
+    """3 mm of depth noise at 1 m (about 1 mm at the table): poses still within 3 mm and 3 degrees."""
+    from acpl.perception.vision import make_tracker
+
+    env = TeaEnv("rotate-grasp-cup", "ood", perception=lambda w: make_tracker(w, "vision-oracle", depth_noise=0.003))
+    env.reset(seed=4)
+    mm, deg = pose_error(env.tracker.T_world_obj["cup"], env.world.object_pose("cup"))
+    assert mm < 3.0 and deg < 3.0, (mm, deg)
+    depth = env.tracker.cameras[0].depth()
+    assert np.std(depth - env.tracker.cameras[0].depth()) > 1e-4  # the noise is really there
     env.tracker.close()
 
 
@@ -136,6 +149,20 @@ def test_reference_votes_find_the_affordance_point():
     tracker.close()
 
 
+def test_every_affordance_site_gets_reference_points():
+    """Reference views see every site's surroundings, a rim's centre (off the surface) included."""
+    from acpl.perception.features import SiftFeatures
+    from acpl.perception.vision import build_references
+    from acpl.sim.objects import TEA_SET
+
+    refs = build_references(dict(TEA_SET), SiftFeatures())
+    sites = {"cup/handle", "cup/rim", "saucer/centre", "teapot/handle", "teapot/spout", "teapot/lid",
+             "coaster/centre", "basin/centre", "spoon/bowl", "spoon/handle"}
+    assert set(refs) == sites
+    for r in refs.values():
+        assert r.descriptors.shape == (len(r.p_point_site), 128) and len(r.p_point_site) >= 3
+
+
 def _look_away(env, away: bool):
     for name in ("perception", "perception_side"):
         cid = env.world.model.camera(name).id
@@ -155,6 +182,27 @@ def test_lost_registration_holds_still_then_reports_tracking_error():
     held = r.tool_path[int(np.ceil(HOLD_AFTER / 0.1)) + 1:]
     assert len(held) >= 10 and np.abs(held - held[0]).max() < 0.005
     env.tracker.close()
+
+
+def test_an_object_moved_while_unseen_is_found_again():
+    """Lost, moved beyond ICP's reach, seen again: detection runs again and the pose is right."""
+    env = TeaEnv("rotate-grasp-cup", "train", perception="vision-oracle")
+    env.reset(seed=0)
+    tracker, world = env.tracker, env.world
+    _look_away(env, True)
+    T = world.object_pose("cup")
+    T[:2, 3] += [0.0, 0.08]
+    world.set_object_pose("cup", T)
+    for _ in range(5):  # 0.5 s of unseen steps
+        env.step_pose(env.cmd, 1.0)
+    assert tracker.age("cup") > 0.3
+    _look_away(env, False)
+    for _ in range(6):
+        env.step_pose(env.cmd, 1.0)
+    assert tracker.age("cup") < 0.15
+    mm, deg = pose_error(tracker.T_world_obj["cup"], world.object_pose("cup"))
+    assert mm < 3.0 and deg < 3.0, (mm, deg)
+    tracker.close()
 
 
 def test_unknown_perception_is_refused():

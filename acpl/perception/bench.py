@@ -83,14 +83,14 @@ def _summary(values: list[float]) -> tuple[float | None, float | None]:
 
 
 def bench_vision(tasks: list[str], episodes: int, kind: str = "vision-oracle", split: str = "ood", seed: int = 500,
-                 progress: bool = True) -> dict:
+                 progress: bool = True, depth_noise: float = 0.0) -> dict:
     """Detection and tracking by mesh registration; the SIFT feature stage measured at each detection."""
     from acpl.perception.features import SiftFeatures
-    from acpl.perception.vision import build_references, vote_affordance
+    from acpl.perception.vision import build_references, make_tracker, vote_affordance
 
     rows, t_update, t_detect = [], [], []
     for task in tasks:
-        env = TeaEnv(task, split, perception=kind)
+        env = TeaEnv(task, split, perception=lambda world: make_tracker(world, kind, depth_noise))
         tracker = env.tracker
         site, obj = env.task.afford, tracker.object_of(env.task.afford)
         symmetric = type(env.world.objects[obj]).__name__ in SYMMETRIC
@@ -131,6 +131,7 @@ def bench_vision(tasks: list[str], episodes: int, kind: str = "vision-oracle", s
                      "sift_affordance_found": f"{f_found}/{episodes}" if refs is not None else None,
                      "sift_affordance_mm_median": fm})
     return {"source": kind, "resolution": [320, 240], "detect_resolution": [640, 480], "cameras": 2,
+            "depth_noise_m_at_1m": depth_noise,
             "split": split, "episodes_per_task": episodes,
             "update_hz_median": float(1.0 / np.median(t_update)), "update_ms_median": float(1000 * np.median(t_update)),
             "detect_s_median": float(np.median(t_detect)), "tasks": rows}
@@ -149,7 +150,7 @@ def _print_rows(rows: list[dict]) -> None:
 
 
 def run(out: str, episodes: int = 2, tasks: list[str] | None = None, progress: bool = True,
-        sources: tuple[str, ...] = ("aruco", "vision-oracle", "vision")) -> dict:
+        sources: tuple[str, ...] = ("aruco", "vision-oracle", "vision"), depth_noise: float = 0.0) -> dict:
     tasks = tasks or list(TASKS)
     res = {"benchmark": "perception",
            "sources": [{"source": "truth", "note": "the simulator's sites: zero error by construction"}]}
@@ -160,7 +161,7 @@ def run(out: str, episodes: int = 2, tasks: list[str] | None = None, progress: b
         if kind not in sources:
             continue
         try:
-            v = bench_vision(tasks, episodes, kind, progress=progress)
+            v = bench_vision(tasks, episodes, kind, progress=progress, depth_noise=depth_noise)
         except OSError as e:  # the foundation models' weights are not on this machine
             res["sources"].append({"source": kind, "skipped": str(e).splitlines()[0]})
             print(f"{kind}: skipped ({str(e).splitlines()[0]})")

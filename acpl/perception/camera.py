@@ -34,8 +34,12 @@ class Camera:
     """Renders RGB, depth and segmentation images of one named camera (shadows off: perception loops need speed)."""
 
     def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, name: str = "perception",
-                 width: int = 640, height: int = 480):
+                 width: int = 640, height: int = 480, depth_noise: float = 0.0, seed: int = 0):
+        """``depth_noise``: standard deviation (m) of Gaussian depth noise at 1 m, growing with the
+        square of the distance as a stereo depth camera's does (0: the exact depth)."""
         self.model, self.data, self.name = model, data, name
+        self.depth_noise = depth_noise
+        self._rng = np.random.default_rng(seed)
         self.width, self.height = width, height
         self.K = intrinsics(model, name, width, height)
         self._renderer = mujoco.Renderer(model, height, width)
@@ -52,9 +56,12 @@ class Camera:
         self._renderer.enable_depth_rendering()
         try:
             self._renderer.update_scene(self.data, camera=self.name, scene_option=self._option)
-            return self._renderer.render().copy()
+            depth = self._renderer.render().copy()
         finally:
             self._renderer.disable_depth_rendering()
+        if self.depth_noise > 0:
+            depth += (self.depth_noise * depth**2 * self._rng.standard_normal(depth.shape)).astype(depth.dtype)
+        return depth
 
     def segmentation(self) -> np.ndarray:
         """Geom id seen at each pixel (-1: background), the simulator's own labels."""

@@ -58,20 +58,31 @@ class ArucoTracker:
 
     def affordance(self, site: str) -> np.ndarray | None:
         """``T_world_afford`` of a site from its object's latest estimate (None: never seen)."""
-        m = self.world.model
-        sid = m.site(site).id
-        obj = m.body(m.site_bodyid[sid]).name
+        obj = self.object_of(site)
         if obj not in self.T_world_obj:
             return None
-        T_obj_site = make_pose(quat_to_matrix(m.site_quat[sid]), m.site_pos[sid])
-        return self.T_world_obj[obj] @ T_obj_site
+        return self.T_world_obj[obj] @ site_in_object(self.world.model, site)
 
     def object_of(self, site: str) -> str:
-        m = self.world.model
-        return m.body(m.site_bodyid[m.site(site).id]).name
+        return body_of_site(self.world.model, site)
 
     def close(self) -> None:
         self.camera.close()
+
+
+def site_in_object(model, site: str) -> np.ndarray:
+    """``T_obj_site``: an affordance site's fixed pose in its object's frame (from the model)."""
+    sid = model.site(site).id
+    return make_pose(quat_to_matrix(model.site_quat[sid]), model.site_pos[sid])
+
+
+def body_of_site(model, site: str) -> str:
+    return model.body(model.site_bodyid[model.site(site).id]).name
+
+
+def object_sites(model, body: str) -> list[str]:
+    bid = model.body(body).id
+    return [model.site(i).name for i in range(model.nsite) if model.site_bodyid[i] == bid]
 
 
 def pose_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:

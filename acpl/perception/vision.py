@@ -19,7 +19,8 @@ The paper's pipeline (Sec. 4.1) with maintained parts:
    as a real system's self-filter does.
 
 A fit with too few points or too few inliers is refused: the object's pose is
-then stale and the runtime's tracking-loss rule applies (hold after
+then stale, detection is tried again every ``REDETECT_EVERY`` s once it has been
+stale for ``REDETECT_AFTER`` s, and the runtime's tracking-loss rule applies (hold after
 ``HOLD_AFTER`` s, ``tracking_error`` after ``LOST_TIMEOUT`` s; see
 :mod:`acpl.perception.tracking`). Rotationally symmetric objects (saucer,
 coaster, basin) have no observable yaw; only their position and tilt mean anything.
@@ -32,11 +33,12 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from acpl.geometry import invert_pose, make_pose, quat_to_matrix
+from acpl.geometry import invert_pose, make_pose
 from acpl.perception.camera import Camera
 from acpl.perception.features import Features
 from acpl.perception.meshes import object_mesh
 from acpl.perception.registration import MeshModel, back_project, detect_pose, sphere_roi, thin, track_pose
+from acpl.perception.tracking import body_of_site, object_sites, site_in_object
 
 CAMERAS = ("perception", "perception_side")
 #: What the segmenter is asked for, by object class.
@@ -46,9 +48,11 @@ TABLE_CLEARANCE = 0.003  # m, points lower than this are the table
 MIN_POINTS = 30  # thinned points a fit needs
 GATE_MARGIN = 0.01  # m beyond the object's radius: where its points may be now
 MIN_INLIERS = 0.6  # fraction of them it must explain
-REFERENCE_RADIUS = 0.02  # m, reference points lie this near the affordance site
+REFERENCE_RADIUS = 0.02  # m, reference points lie this near the affordance site (or its nearest surface)
 VOTE_RADIUS = 0.015  # m, votes this near the median are kept
 MIN_VOTES = 3
+REDETECT_AFTER = 0.25  # s unregistered before detection is tried again
+REDETECT_EVERY = 0.5  # s between detection attempts (each costs about a second of CPU)
 
 
 @dataclass
@@ -88,17 +92,6 @@ class Reference:
     R_obj_site: np.ndarray  # (3, 3)
 
 
-def object_sites(model: mujoco.MjModel, body: str) -> list[str]:
-    bid = model.body(body).id
-    return [model.site(i).name for i in range(model.nsite) if model.site_bodyid[i] == bid]
-
-
-def site_in_object(model: mujoco.MjModel, site: str) -> np.ndarray:
-    """``T_obj_site`` from the model."""
-    sid = model.site(site).id
-    return make_pose(quat_to_matrix(model.site_quat[sid]), model.site_pos[sid])
-
-
 def build_references(objects: dict, features: Features, camera: str = "perception") -> dict[str, Reference]:
     """Reference points for every affordance site of ``objects``, from one rendered view each:
     the object alone at (0.5, 0) on the table, turned so that the site faces the camera."""
@@ -122,9 +115,11 @@ def build_references(objects: dict, features: Features, camera: str = "perceptio
                 p_world = back_project(depth, cam.K, cam.T_world_cam(), mask)
                 T_obj_world = invert_pose(world.object_pose(body))
                 p_obj = p_world @ T_obj_world[:3, :3].T + T_obj_world[:3, 3]
-                near = np.flatnonzero(np.linalg.norm(p_obj - p_obj_site, axis=1) < REFERENCE_RADIUS)
-                if len(near) < MIN_VOTES:
-                    continue  # not visible from the reference view (e.g. a centre inside a vessel)
+                dist = np.linalg.norm(p_obj - p_obj_site, axis=1)
+                if len(dist) < MIN_VOTES:
+                    continue
+                # a site off the surface (a rim's centre) takes the surface nearest to it
+                near = np.flatnonzero(dist < max(REFERENCE_RADIUS, dist.min() + 0.01))
                 near = near[np.linspace(0, len(near) - 1, min(64, len(near))).astype(int)]
                 desc = features.describe(rgb, np.stack([u[near], v[near]], axis=1))
                 refs[site] = Reference(desc, p_obj_site - p_obj[near], site_in_object(m, site)[:3, :3])
@@ -177,7 +172,8 @@ class VisionTracker:
     affordance point by matching ``references`` (site -> :class:`Reference`;
     default: built from rendered views with ``features``), the paper's way;
     ``"mesh"`` takes it from the site offsets marked on the mesh (here: the
-    model's sites), which skips the feature stage.
+    model's sites), which skips the feature stage. ``depth_noise``: see
+    :class:`~acpl.perception.camera.Camera` (m at 1 m).
     """
 
     name = "vision"
@@ -185,15 +181,16 @@ class VisionTracker:
     def __init__(self, world, segmenter, features: Features, cameras=CAMERAS, width: int = 320, height: int = 240,
                  detect_size: tuple[int, int] = (640, 480),
                  meshes: dict | None = None, references: dict[str, Reference] | None = None,
-                 affordance: str = "features"):
+                 affordance: str = "features", depth_noise: float = 0.0):
         if affordance not in ("features", "mesh"):
             raise ValueError(f"unknown affordance source {affordance!r}; choose features or mesh")
         self.world, self.segmenter, self.features = world, segmenter, features
         self.affordance_source = affordance
         m = world.model
         # detection looks once, closely; tracking looks every step, at a lower resolution
-        self.cameras = [Camera(m, world.data, c, width, height) for c in cameras]
-        self.detect_cameras = [Camera(m, world.data, c, *detect_size) for c in cameras]
+        self.cameras = [Camera(m, world.data, c, width, height, depth_noise, seed=i) for i, c in enumerate(cameras)]
+        self.detect_cameras = [Camera(m, world.data, c, *detect_size, depth_noise, seed=10 + i)
+                               for i, c in enumerate(cameras)]
         meshes = meshes or {b: object_mesh(m, b) for b in world.bodies}
         self.models = {b: MeshModel(meshes[b]) for b in world.bodies}
         self.prompts = {b: PROMPTS.get(type(o).__name__, b) for b, o in world.objects.items()}
@@ -210,6 +207,7 @@ class VisionTracker:
         self.T_obj_afford: dict[str, np.ndarray] = {}
         self.seen_at: dict[str, float] = {}
         self.fits: dict[str, object] = {}
+        self.tried_at: dict[str, float] = {}  # sim time of the last detection attempt
 
     def views(self, detect: bool) -> list[View]:
         """What every camera shows now (RGB only when detecting, at the detection resolution)."""
@@ -222,21 +220,25 @@ class VisionTracker:
 
     def update(self) -> dict[str, np.ndarray]:
         """Detect objects not yet found, track the others; returns the poses updated now."""
-        missing = [b for b in self.world.bodies if b not in self.T_world_obj]
         done = {}
-        if missing:
-            views = self.views(detect=True)
-            for b in missing:
-                T = self._detect(b, views)
-                if T is not None:
-                    done[b] = T
-        if len(done) < len(self.T_world_obj):
+        if any(b in self.T_world_obj for b in self.world.bodies):
             views = self.views(detect=False)
             for b in self.world.bodies:
-                if b in self.T_world_obj and b not in done:
+                if b in self.T_world_obj:
                     T = self._track(b, views)
                     if T is not None:
                         done[b] = T
+        # never found, or lost for a while (it may have moved beyond ICP's reach): look again
+        t = self.world.time
+        again = [b for b in self.world.bodies if b not in done and t - self.tried_at.get(b, -np.inf) >= REDETECT_EVERY
+                 and (b not in self.T_world_obj or self.age(b) >= REDETECT_AFTER)]
+        if again:
+            views = self.views(detect=True)
+            for b in again:
+                self.tried_at[b] = t
+                T = self._detect(b, views)
+                if T is not None:
+                    done[b] = T
         return done
 
     def _points_near(self, body: str, view: View, T_world_obj: np.ndarray) -> np.ndarray:
@@ -314,15 +316,14 @@ class VisionTracker:
         return self.T_world_obj[obj] @ self.T_obj_afford[site]
 
     def object_of(self, site: str) -> str:
-        m = self.world.model
-        return m.body(m.site_bodyid[m.site(site).id]).name
+        return body_of_site(self.world.model, site)
 
     def close(self) -> None:
         for cam in self.cameras + self.detect_cameras:
             cam.close()
 
 
-def make_tracker(world, kind: str):
+def make_tracker(world, kind: str, depth_noise: float = 0.0):
     """The trackers behind ``--perception``: ``vision`` (Grounding DINO + SAM masks,
     DINOv2 reference points; needs the weights, see :mod:`acpl.perception.models`)
     or ``vision-oracle`` (the simulator's masks, affordance offsets from the mesh:
@@ -331,8 +332,9 @@ def make_tracker(world, kind: str):
         from acpl.perception.features import Dinov2Features
         from acpl.perception.models import GroundedSam
 
-        return VisionTracker(world, GroundedSam(), Dinov2Features())
+        return VisionTracker(world, GroundedSam(), Dinov2Features(), depth_noise=depth_noise)
     if kind == "vision-oracle":
         prompts = {b: PROMPTS.get(type(o).__name__, b) for b, o in world.objects.items()}
-        return VisionTracker(world, SimulatorMasks(world.model, prompts), None, affordance="mesh")
+        return VisionTracker(world, SimulatorMasks(world.model, prompts), None, affordance="mesh",
+                             depth_noise=depth_noise)
     raise ValueError(f"unknown vision tracker {kind!r}; choose vision or vision-oracle")

@@ -86,6 +86,7 @@ class TeaEnv(gym.Env):
         self.memo: dict = {}  # what the task remembers during this episode
         self.p_world_tool_start = self.world.robot.tool_pose()[:3, 3].copy()
         self.p_world_reference = self.task.reference_point(self.world)
+        self.t_begin = self.world.time
 
     def step(self, action: np.ndarray):
         action = np.asarray(action, dtype=np.float64)
@@ -133,11 +134,14 @@ class TeaEnv(gym.Env):
 
     def tracking_age(self) -> float:
         """Seconds since the task's affordance was last seen (0 with the truth source,
-        and for a static target once it has been seen: see ``SubTask.afford_moves``)."""
+        and for a static target once it has been seen: see ``SubTask.afford_moves``);
+        for one not seen yet, the seconds since the sub-task began."""
         if self.tracker is None:
             return 0.0
         age = self.tracker.age(self.tracker.object_of(self.task.afford))
-        return age if self.task.afford_moves or not np.isfinite(age) else 0.0
+        if not np.isfinite(age):  # never seen: the tracker has had since the sub-task began to find it
+            return self.world.time - self.t_begin
+        return age if self.task.afford_moves else 0.0
 
     def render(self):
         import mujoco
