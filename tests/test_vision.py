@@ -69,6 +69,19 @@ def test_detected_objects_on_rendered_scenes_are_within_stated_errors(task):
     env.tracker.close()
 
 
+def test_a_mesh_file_serves_registration(tmp_path):
+    """The user's way in: a mesh file (here the cup exported as STL and read back) for one object."""
+    env = TeaEnv("rotate-grasp-cup", "ood")
+    path = export_meshes(env.world.model, ["cup"], tmp_path, "stl")["cup"]
+    prompts = {b: PROMPTS[type(o).__name__] for b, o in env.world.objects.items()}
+    env.tracker = VisionTracker(env.world, SimulatorMasks(env.world.model, prompts), None,
+                                meshes={"cup": load_mesh(path)}, affordance="mesh")
+    env.reset(seed=2)
+    mm, deg = pose_error(env.tracker.T_world_obj["cup"], env.world.object_pose("cup"))
+    assert mm < 3.0 and deg < 3.0, (mm, deg)
+    env.tracker.close()
+
+
 def test_detection_tolerates_depth_noise():
     """3 mm of depth noise at 1 m (about 1 mm at the table): poses still within 3 mm and 3 degrees."""
     from acpl.perception.vision import make_tracker

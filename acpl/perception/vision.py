@@ -167,8 +167,9 @@ class VisionTracker:
     ``segmenter``: has ``segment(view, prompt) -> mask | None`` (GroundedSam or
     SimulatorMasks). ``features``: a :class:`~acpl.perception.features.Features`
     (unused with ``affordance="mesh"``).
-    ``meshes``: body -> trimesh mesh in the object frame (default: exported from
-    the world's own objects). ``affordance``: ``"features"`` finds each
+    ``meshes``: body -> trimesh mesh in the object frame (e.g. from
+    :func:`~acpl.perception.meshes.load_mesh`; default: exported from the
+    world's objects). ``affordance``: ``"features"`` finds each
     affordance point by matching ``references`` (site -> :class:`Reference`;
     default: built from rendered views with ``features``), the paper's way;
     ``"mesh"`` takes it from the site offsets marked on the mesh (here: the
@@ -191,8 +192,8 @@ class VisionTracker:
         self.cameras = [Camera(m, world.data, c, width, height, depth_noise, seed=i) for i, c in enumerate(cameras)]
         self.detect_cameras = [Camera(m, world.data, c, *detect_size, depth_noise, seed=10 + i)
                                for i, c in enumerate(cameras)]
-        meshes = meshes or {b: object_mesh(m, b) for b in world.bodies}
-        self.models = {b: MeshModel(meshes[b]) for b in world.bodies}
+        meshes = meshes or {}  # a body without a given mesh uses the one exported from the simulator
+        self.models = {b: MeshModel(meshes[b] if b in meshes else object_mesh(m, b)) for b in world.bodies}
         self.prompts = {b: PROMPTS.get(type(o).__name__, b) for b, o in world.objects.items()}
         if affordance == "features" and references is None:
             references = build_references(world.objects, features)
