@@ -107,9 +107,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from acpl.perception.models import WeightsNotFound
+
     try:
         return _dispatch(args)
-    except (ValueError, FileNotFoundError) as e:
+    except (ValueError, FileNotFoundError, WeightsNotFound) as e:
         print(f"acpl {args.command}: error: {e}", file=sys.stderr)
         return 2
 

@@ -22,6 +22,10 @@ SAM = os.environ.get("ACPL_SAM", "facebook/sam-vit-base")
 DINOV2 = os.environ.get("ACPL_DINOV2", "facebook/dinov2-small")
 
 
+class WeightsNotFound(OSError):
+    """A model's weights are neither on this machine nor reachable on the hub."""
+
+
 def hub_reachable(host: str = "huggingface.co", timeout: float = 3.0) -> bool:
     """Whether the model hub answers at all (transformers retries for minutes when it does not)."""
     import socket
@@ -42,12 +46,12 @@ def load_pretrained(cls, source: str | Path, **kwargs):
         return cls.from_pretrained(str(source), local_files_only=True, **kwargs)
     except OSError as local_error:
         if Path(str(source)).exists() or os.environ.get("HF_HUB_OFFLINE") == "1" or not hub_reachable():
-            raise OSError(f"could not load {cls.__name__} from {source!r}: not on this machine and the hub "
+            raise WeightsNotFound(f"could not load {cls.__name__} from {source!r}: not on this machine and the hub "
                           f"is out of reach ({local_error.__class__.__name__}). {hint}") from local_error
     try:
         return cls.from_pretrained(str(source), **kwargs)
     except OSError as e:
-        raise OSError(f"could not load {cls.__name__} from {source!r}: {e}\n{hint}") from e
+        raise WeightsNotFound(f"could not load {cls.__name__} from {source!r}: {e}\n{hint}") from e
 
 
 def weights_available() -> bool:
