@@ -5,9 +5,10 @@ import pytest
 
 from acpl.geometry import invert_pose, make_pose, rot_z
 from acpl.perception.meshes import export_meshes, load_mesh, object_mesh
-from acpl.perception.registration import MeshModel, back_project, detect_pose, refine
+from acpl.perception.registration import MeshModel, back_project, detect_pose, refine, thin
 from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT, pose_error, site_in_object
-from acpl.perception.vision import PROMPTS, Reference, SimulatorMasks, VisionTracker, vote_affordance
+from acpl.perception.vision import (PROMPTS, Reference, SimulatorMasks, VisionTracker, object_prompts,
+                                   vote_affordance)
 from acpl.runtime import ScriptedPolicy, run_policy
 from acpl.sim.env import TeaEnv
 from acpl.sim.world import World
@@ -43,7 +44,7 @@ def test_registration_recovers_a_known_pose_from_a_partial_view(tea_world):
     R, t = T_world_obj[:3, :3], T_world_obj[:3, 3]
     p_world, n_world = model.points @ R.T + t, model.normals @ R.T
     pts = p_world[((p_cam - p_world) * n_world).sum(axis=1) > 0]
-    pts += np.random.default_rng(0).normal(0.0, 0.0005, pts.shape)  # 0.5 mm depth noise
+    pts = thin(pts + np.random.default_rng(0).normal(0.0, 0.0005, pts.shape))  # 0.5 mm depth noise
     fit = detect_pose(model, pts, cameras=[p_cam])
     mm, deg = pose_error(fit.T_world_obj, T_world_obj)
     assert mm < 2.0 and deg < 2.0, (mm, deg)
@@ -73,8 +74,7 @@ def test_a_mesh_file_serves_registration(tmp_path):
     """The user's way in: a mesh file (here the cup exported as STL and read back) for one object."""
     env = TeaEnv("rotate-grasp-cup", "ood")
     path = export_meshes(env.world.model, ["cup"], tmp_path, "stl")["cup"]
-    prompts = {b: PROMPTS[type(o).__name__] for b, o in env.world.objects.items()}
-    env.tracker = VisionTracker(env.world, SimulatorMasks(env.world.model, prompts), None,
+    env.tracker = VisionTracker(env.world, SimulatorMasks(env.world.model, object_prompts(env.world.objects)), None,
                                 meshes={"cup": load_mesh(path)}, affordance="mesh")
     env.reset(seed=2)
     mm, deg = pose_error(env.tracker.T_world_obj["cup"], env.world.object_pose("cup"))
@@ -286,5 +286,5 @@ def test_vision_pipeline_runs_end_to_end_with_tiny_models(tiny):
 
 
 def test_simulator_masks_are_the_prompted_object(tea_world):
-    seg = SimulatorMasks(tea_world.model, {b: PROMPTS[type(o).__name__] for b, o in tea_world.objects.items()})
+    seg = SimulatorMasks(tea_world.model, object_prompts(tea_world.objects))
     assert set(seg.body_of_prompt) == set(PROMPTS.values())

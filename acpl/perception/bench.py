@@ -97,10 +97,20 @@ def bench_vision(tasks: list[str], episodes: int, kind: str = "vision-oracle", s
         sift = SiftFeatures()
         refs = build_references({obj: env.world.objects[obj]}, sift) if kind == "vision-oracle" else None
         pos, rot, seen, n, f_pos, f_found = [], [], 0, 0, [], 0
+        untimed = tracker.update
+
+        def timed_update(log: list[float]):
+            def update():
+                t0 = time.perf_counter()
+                out = untimed()
+                log.append(time.perf_counter() - t0)
+                return out
+            return update
+
         for s in tqdm(range(seed, seed + episodes), desc=f"{kind} {task}", disable=not progress):
-            t0 = time.perf_counter()
-            env.reset(seed=s)  # detects every object
-            t_detect.append(time.perf_counter() - t0)
+            tracker.update = timed_update(t_detect)  # at reset: detection of every object
+            env.reset(seed=s)
+            tracker.update = timed_update(t_update)
             if refs is not None and site in refs and obj in tracker.T_world_obj:
                 views = tracker.views(detect=True)
                 masks = [tracker.segmenter.segment(v, tracker.prompts[obj]) for v in views]
@@ -111,11 +121,7 @@ def bench_vision(tasks: list[str], episodes: int, kind: str = "vision-oracle", s
                     f_pos.append(1000 * float(np.linalg.norm(p_world - env.world.site(site)[:3, 3])))
             demo = DEMONSTRATORS[task](env.task, env.world, np.random.default_rng([s, 1]))
             for T, g in demo.run():
-                t0 = time.perf_counter()
-                env.step_pose(T, g)  # includes one tracker update
-                t1 = time.perf_counter()
-                tracker.update()
-                t_update.append(time.perf_counter() - t1)
+                env.step_pose(T, g)  # includes one (timed) tracker update
                 n += 1
                 if tracker.age(obj) < 1e-9 and tracker.affordance(site) is not None:
                     seen += 1

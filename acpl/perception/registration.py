@@ -2,7 +2,8 @@
 
 The camera's masked depth is back-projected to points in the world frame; the
 mesh, sampled as points in the object frame, is aligned to them with
-point-to-plane ICP (small_gicp). ICP needs a start: :func:`detect_pose` tries
+point-to-plane ICP (small_gicp); callers thin the points once (:func:`thin`).
+ICP needs a start: :func:`detect_pose` tries
 yaw hypotheses about the world's z (objects at rest stand upright or nearly),
 each from the points' centroid, and keeps the best fit; :func:`track_pose`
 starts from the previous pose. A fit reports how many points it used and the
@@ -117,6 +118,12 @@ def score(model: MeshModel, points_world: np.ndarray, T_world_obj: np.ndarray) -
     return Fit(T_world_obj, float(inl.mean()) if len(d) else 0.0, rmse, len(d))
 
 
+def _align(cloud, tree, source, T_obj_world: np.ndarray, max_dist: float, iterations: int) -> np.ndarray:
+    res = small_gicp.align(cloud, source, tree, init_T_target_source=T_obj_world, registration_type="PLANE_ICP",
+                           max_correspondence_distance=max_dist, max_iterations=iterations)
+    return np.asarray(res.T_target_source)
+
+
 def refine(model: MeshModel, points_world: np.ndarray, T_world_obj: np.ndarray,
            max_dists: tuple[float, ...] = (0.01, 0.005), iterations: int = 30,
            cameras: list[np.ndarray] | None = None) -> Fit:
@@ -124,14 +131,11 @@ def refine(model: MeshModel, points_world: np.ndarray, T_world_obj: np.ndarray,
     (their positions, world frame) a last pass matches only the surface facing them."""
     source = small_gicp.PointCloud(points_world)
     T_obj_world = invert_pose(T_world_obj)
-    stages = [(d, model.cloud, model.tree) for d in max_dists]
-    for i, (d, cloud, tree) in enumerate(stages):
-        res = small_gicp.align(cloud, source, tree, init_T_target_source=T_obj_world,
-                               registration_type="PLANE_ICP", max_correspondence_distance=d,
-                               max_iterations=iterations)
-        T_obj_world = np.asarray(res.T_target_source)
-        if cameras is not None and i == len(max_dists) - 1:
-            stages.append((d, *model.facing(invert_pose(T_obj_world), cameras)))
+    for d in max_dists:
+        T_obj_world = _align(model.cloud, model.tree, source, T_obj_world, d, iterations)
+    if cameras is not None:
+        T_obj_world = _align(*model.facing(invert_pose(T_obj_world), cameras), source, T_obj_world,
+                             max_dists[-1], iterations)
     return score(model, points_world, invert_pose(T_obj_world))
 
 
@@ -140,8 +144,7 @@ def detect_pose(model: MeshModel, points_world: np.ndarray, yaws: int = 12,
     """Pose of an object at rest from its points alone: ``yaws`` upright starts, each from the
     points' centroid and from the same place standing on the table (z = 0); the fit that
     explains most points (then the lowest rmse) is kept and refined on the surface facing
-    ``cameras`` (positions, world frame)."""
-    points_world = thin(points_world)
+    ``cameras`` (positions, world frame). ``points_world``: thinned (:func:`thin`)."""
     if len(points_world) < MIN_FIT_POINTS:
         raise ValueError(f"too few points to register a mesh ({len(points_world)})")
     centre = points_world.mean(axis=0)
@@ -158,8 +161,8 @@ def detect_pose(model: MeshModel, points_world: np.ndarray, yaws: int = 12,
 
 def track_pose(model: MeshModel, points_world: np.ndarray, T_world_obj_prev: np.ndarray,
                cameras: list[np.ndarray] | None = None) -> Fit:
-    """Pose now from the previous one (objects move a few mm between frames)."""
-    points_world = thin(points_world)
+    """Pose now from the previous one (objects move a few mm between frames).
+    ``points_world``: thinned (:func:`thin`)."""
     if len(points_world) < MIN_FIT_POINTS:  # too few to fit (small_gicp warns below its own minimum)
         return Fit(T_world_obj_prev, 0.0, float("inf"), len(points_world))
     return refine(model, points_world, T_world_obj_prev, cameras=cameras)

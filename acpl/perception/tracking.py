@@ -24,7 +24,24 @@ HOLD_AFTER = 0.25  # s unseen: hold still
 LOST_TIMEOUT = 1.5  # s unseen: tracking_error
 
 
-class ArucoTracker:
+class Tracker:
+    """What every tracker keeps: the latest ``T_world_obj`` of each object and when it was seen."""
+
+    name = "tracker"
+
+    def reset(self) -> None:
+        self.T_world_obj: dict[str, np.ndarray] = {}
+        self.seen_at: dict[str, float] = {}
+
+    def age(self, obj: str) -> float:
+        """Seconds since ``obj`` was last seen (inf: never)."""
+        return self.world.time - self.seen_at[obj] if obj in self.seen_at else float("inf")
+
+    def object_of(self, site: str) -> str:
+        return body_of_site(self.world.model, site)
+
+
+class ArucoTracker(Tracker):
     """Object poses from ArUco stickers seen by one camera of a world built with markers."""
 
     name = "aruco"
@@ -37,10 +54,6 @@ class ArucoTracker:
         self.detector = ArucoDetector(world.objects, self.camera.K)
         self.reset()
 
-    def reset(self) -> None:
-        self.T_world_obj: dict[str, np.ndarray] = {}
-        self.seen_at: dict[str, float] = {}
-
     def update(self) -> dict[str, np.ndarray]:
         """Render, detect, and store the poses seen now (world frame)."""
         T_world_cam = self.camera.T_world_cam()
@@ -52,19 +65,12 @@ class ArucoTracker:
             self.seen_at[name] = t
         return seen
 
-    def age(self, obj: str) -> float:
-        """Seconds since ``obj`` was last seen (inf: never)."""
-        return self.world.time - self.seen_at[obj] if obj in self.seen_at else float("inf")
-
     def affordance(self, site: str) -> np.ndarray | None:
         """``T_world_afford`` of a site from its object's latest estimate (None: never seen)."""
         obj = self.object_of(site)
         if obj not in self.T_world_obj:
             return None
         return self.T_world_obj[obj] @ site_in_object(self.world.model, site)
-
-    def object_of(self, site: str) -> str:
-        return body_of_site(self.world.model, site)
 
     def close(self) -> None:
         self.camera.close()

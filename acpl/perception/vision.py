@@ -38,7 +38,7 @@ from acpl.perception.camera import Camera
 from acpl.perception.features import Features
 from acpl.perception.meshes import object_mesh
 from acpl.perception.registration import MeshModel, back_project, detect_pose, sphere_roi, thin, track_pose
-from acpl.perception.tracking import body_of_site, object_sites, site_in_object
+from acpl.perception.tracking import Tracker, object_sites, site_in_object
 
 CAMERAS = ("perception", "perception_side")
 #: What the segmenter is asked for, by object class.
@@ -68,6 +68,16 @@ class View:
     T_world_cam: np.ndarray
 
 
+def object_prompts(objects: dict) -> dict[str, str]:
+    """The text prompt of each body, from its object class."""
+    return {b: PROMPTS.get(type(o).__name__, b) for b, o in objects.items()}
+
+
+def body_mask(model: mujoco.MjModel, labels: np.ndarray, body: str) -> np.ndarray:
+    """Pixels whose geom (from a segmentation image) belongs to ``body``."""
+    return (labels >= 0) & (model.geom_bodyid[np.maximum(labels, 0)] == model.body(body).id)
+
+
 class SimulatorMasks:
     """The simulator's labels as the segmenter: the exact mask of the prompted object."""
 
@@ -75,11 +85,10 @@ class SimulatorMasks:
 
     def __init__(self, model: mujoco.MjModel, prompts: dict[str, str]):
         self.model = model
-        self.body_of_prompt = {p: model.body(b).id for b, p in prompts.items()}
+        self.body_of_prompt = {p: b for b, p in prompts.items()}
 
     def segment(self, view: View, prompt: str) -> np.ndarray | None:
-        bid = self.body_of_prompt[prompt]
-        mask = (view.labels >= 0) & (self.model.geom_bodyid[np.maximum(view.labels, 0)] == bid)
+        mask = body_mask(self.model, view.labels, self.body_of_prompt[prompt])
         return mask if mask.any() else None
 
 
@@ -110,7 +119,7 @@ def build_references(objects: dict, features: Features, camera: str = "perceptio
                 world.reset(StartState(make_pose(R_TOOL_DOWN, TOOL_HOME), 1.0, {body: (0.5, 0.0, yaw)}))
                 mujoco.mj_forward(m, world.data)
                 rgb, depth, labels = cam.rgb(), cam.depth(), cam.segmentation()
-                mask = (labels >= 0) & (m.geom_bodyid[np.maximum(labels, 0)] == m.body(body).id)
+                mask = body_mask(m, labels, body)
                 v, u = np.nonzero(mask)
                 p_world = back_project(depth, cam.K, cam.T_world_cam(), mask)
                 T_obj_world = invert_pose(world.object_pose(body))
@@ -161,7 +170,7 @@ def vote_affordance(ref: Reference, features: Features, views: list[View], masks
     return votes[keep].mean(axis=0) if keep.sum() >= MIN_VOTES else None
 
 
-class VisionTracker:
+class VisionTracker(Tracker):
     """Object poses and affordance frames from RGB-D cameras, meshes and features.
 
     ``segmenter``: has ``segment(view, prompt) -> mask | None`` (GroundedSam or
@@ -194,7 +203,7 @@ class VisionTracker:
                                for i, c in enumerate(cameras)]
         meshes = meshes or {}  # a body without a given mesh uses the one exported from the simulator
         self.models = {b: MeshModel(meshes[b] if b in meshes else object_mesh(m, b)) for b in world.bodies}
-        self.prompts = {b: PROMPTS.get(type(o).__name__, b) for b, o in world.objects.items()}
+        self.prompts = object_prompts(world.objects)
         if affordance == "features" and references is None:
             references = build_references(world.objects, features)
         self.references = references or {}
@@ -204,9 +213,8 @@ class VisionTracker:
         self.reset()
 
     def reset(self) -> None:
-        self.T_world_obj: dict[str, np.ndarray] = {}
+        super().reset()
         self.T_obj_afford: dict[str, np.ndarray] = {}
-        self.seen_at: dict[str, float] = {}
         self.fits: dict[str, object] = {}
         self.tried_at: dict[str, float] = {}  # sim time of the last detection attempt
 
@@ -242,18 +250,19 @@ class VisionTracker:
                     done[b] = T
         return done
 
-    def _points_near(self, body: str, view: View, T_world_obj: np.ndarray) -> np.ndarray:
-        """Depth points of ``view`` (not robot, above the table) within the object's reach, thinned."""
+    def _points_near(self, body: str, views: list[View], T_world_obj: np.ndarray) -> np.ndarray:
+        """Depth points of all views (not robot, above the table) within the object's reach, thinned,
+        less those another tracked object explains better."""
         model = self.models[body]
         c = T_world_obj[:3, :3] @ model.centroid + T_world_obj[:3, 3]
         reach = model.radius + GATE_MARGIN
-        roi = sphere_roi(c, reach, view.K, view.T_world_cam, view.depth.shape)
-        if roi is None:
-            return np.zeros((0, 3))
-        p = back_project(view.depth, view.K, view.T_world_cam, ~view.robot, roi)
-        p = p[(p[:, 2] > TABLE_CLEARANCE) & (np.linalg.norm(p - c, axis=1) < reach)]
-        p = thin(p)
-        # a point better explained by another tracked object is not this one's
+        parts = []
+        for view in views:
+            roi = sphere_roi(c, reach, view.K, view.T_world_cam, view.depth.shape)
+            if roi is not None:
+                parts.append(back_project(view.depth, view.K, view.T_world_cam, ~view.robot, roi))
+        p = np.concatenate(parts) if parts else np.zeros((0, 3))
+        p = thin(p[(p[:, 2] > TABLE_CLEARANCE) & (np.linalg.norm(p - c, axis=1) < reach)])
         if len(p):
             T_ow = invert_pose(T_world_obj)
             d_self = model.distance(p @ T_ow[:3, :3].T + T_ow[:3, 3])
@@ -293,7 +302,7 @@ class VisionTracker:
 
     def _track(self, body: str, views: list[View]) -> np.ndarray | None:
         T_prev = self.T_world_obj[body]
-        pts = np.concatenate([self._points_near(body, v, T_prev) for v in views])
+        pts = self._points_near(body, views, T_prev)
         fit = track_pose(self.models[body], pts, T_prev, cameras=[v.T_world_cam[:3, 3] for v in views])
         if fit.points < MIN_POINTS or fit.inliers < MIN_INLIERS:
             return None
@@ -305,19 +314,12 @@ class VisionTracker:
         self.seen_at[body] = self.world.time
         self.fits[body] = fit
 
-    def age(self, obj: str) -> float:
-        """Seconds since ``obj`` was last registered (inf: never)."""
-        return self.world.time - self.seen_at[obj] if obj in self.seen_at else float("inf")
-
     def affordance(self, site: str) -> np.ndarray | None:
         """``T_world_afford``: the object's pose moved to the affordance point found at detection."""
         obj = self.object_of(site)
         if obj not in self.T_world_obj or site not in self.T_obj_afford:
             return None
         return self.T_world_obj[obj] @ self.T_obj_afford[site]
-
-    def object_of(self, site: str) -> str:
-        return body_of_site(self.world.model, site)
 
     def close(self) -> None:
         for cam in self.cameras + self.detect_cameras:
@@ -335,7 +337,6 @@ def make_tracker(world, kind: str, depth_noise: float = 0.0):
 
         return VisionTracker(world, GroundedSam(), Dinov2Features(), depth_noise=depth_noise)
     if kind == "vision-oracle":
-        prompts = {b: PROMPTS.get(type(o).__name__, b) for b, o in world.objects.items()}
-        return VisionTracker(world, SimulatorMasks(world.model, prompts), None, affordance="mesh",
-                             depth_noise=depth_noise)
+        masks = SimulatorMasks(world.model, object_prompts(world.objects))
+        return VisionTracker(world, masks, None, affordance="mesh", depth_noise=depth_noise)
     raise ValueError(f"unknown vision tracker {kind!r}; choose vision or vision-oracle")
