@@ -268,10 +268,15 @@ def test_vision_pipeline_runs_end_to_end_with_tiny_models(tiny):
     from acpl.perception.features import Dinov2Features
     from acpl.perception.models import GroundedSam
 
-    made = {}
+    made, masks = {}, []
+
+    class CountingSam(GroundedSam):
+        def segment(self, image, prompt):
+            masks.append(super().segment(image, prompt))
+            return masks[-1]
 
     def tracker(world):
-        made["t"] = VisionTracker(world, GroundedSam(tiny["grounding-dino"], tiny["sam"], box_threshold=0.0,
+        made["t"] = VisionTracker(world, CountingSam(tiny["grounding-dino"], tiny["sam"], box_threshold=0.0,
                                                      text_threshold=0.0), Dinov2Features(tiny["dinov2"]))
         return made["t"]
 
@@ -282,9 +287,19 @@ def test_vision_pipeline_runs_end_to_end_with_tiny_models(tiny):
     r = run_policy(env, ScriptedPolicy(env, "rotate-grasp-cup"), seed=0, reset=False, max_steps=25)
     assert r.outcome.success or r.outcome.failure in (None, "tracking_error", "out_of_distribution", "joint_limit")
     assert env.tracker.name == "vision"
+    # detection really went through both models: a box (threshold 0) and a mask per camera
+    assert "cup" in made["t"].tried_at and len(masks) >= 2
+    assert all(m is not None and m.shape == (480, 640) for m in masks)
     made["t"].close()
 
 
-def test_simulator_masks_are_the_prompted_object(tea_world):
-    seg = SimulatorMasks(tea_world.model, object_prompts(tea_world.objects))
-    assert set(seg.body_of_prompt) == set(PROMPTS.values())
+def test_simulator_masks_are_the_prompted_object():
+    env = TeaEnv("place-cup-on-saucer", "train", perception="vision-oracle")
+    env.reset(seed=0)
+    view = env.tracker.views(detect=True)[1]  # the side camera sees both
+    seg = SimulatorMasks(env.world.model, object_prompts(env.world.objects))
+    cup, saucer = seg.segment(view, PROMPTS["Cup"]), seg.segment(view, PROMPTS["Saucer"])
+    assert cup.sum() > 100 and saucer.sum() > 100 and not (cup & saucer).any()
+    bodies = env.world.model.geom_bodyid[view.labels[cup]]
+    assert set(bodies) == {env.world.model.body("cup").id}
+    env.tracker.close()
