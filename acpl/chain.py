@@ -124,10 +124,11 @@ def sample_start(name: str, split: str, rng: np.random.Generator, max_tries: int
     return StartState(_tool_start(rng), 0.0, placed, poses=poses, meta={"composition": name, "split": split})
 
 
-def make_env(name: str, split: str) -> TeaEnv:
-    """An environment whose world holds every object of the composition."""
+def make_env(name: str, split: str, start: str = "approach") -> TeaEnv:
+    """An environment whose world holds every object of the composition; ``start`` is
+    the start mode of each sub-task (its approach runs at every hand-over)."""
     tasks = get_composition(name)
-    return TeaEnv(tasks[0], split, world=World(composition_objects(name)))
+    return TeaEnv(tasks[0], split, world=World(composition_objects(name)), start=start)
 
 
 @dataclass
@@ -155,7 +156,8 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
     for i, (task_name, policy) in enumerate(zip(tasks, policies)):
         last = i == len(tasks) - 1
         task = get_task(task_name)
-        env.begin(task)
+        if i:  # the reset began the first one
+            env.begin(task)
         reached.append(task_name)
         seen = {"success": False}
 
@@ -204,7 +206,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
 
     from acpl.evaluate import wilson_interval
 
-    env = env or make_env(name, split)
+    env = env or make_env(name, split, start=getattr(policies[0], "start_mode", "home"))
     rows = []
     bar = tqdm(range(seed, seed + episodes), desc=f"eval-task {name}/{split}", disable=not progress)
     for s in bar:

@@ -16,6 +16,9 @@ def _add_collect(sub) -> None:
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--split", default="train", choices=["train", "ind", "ood"])
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--start", default="approach", choices=["approach", "home"],
+                   help="approach: the robot moves to the sub-task's pre-pose before the demonstration "
+                        "(default); home: the demonstration starts at home (the paper's setting)")
     p.add_argument("--out", required=True)
 
 
@@ -26,6 +29,8 @@ def _add_render(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", help="checkpoint folder: render a rollout instead of a demonstration")
     p.add_argument("--camera", default="scene", choices=["scene", "wrist"])
+    p.add_argument("--start", default="approach", choices=["approach", "home"],
+                   help="start mode of a demonstration (a rollout starts as its policy's demonstrations did)")
     p.add_argument("--out", required=True, help="file ending in .mp4 or .gif")
 
 
@@ -97,10 +102,22 @@ def _add_reproduce(sub) -> None:
     p.add_argument("--out", default="runs/reproduce", help="report folder")
 
 
+def _add_study(sub) -> None:
+    p = sub.add_parser("study", help="measure variants (frame, start mode, policy settings) over training seeds")
+    p.add_argument("config", help="study config JSON (see acpl.study)")
+    p.add_argument("--seeds", type=int, help="training seeds 0..N-1 (default: the config's)")
+    p.add_argument("--episodes", type=int, help="evaluation episodes per cell and split (default: the config's)")
+    p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks")
+    p.add_argument("--variants", nargs="+", metavar="NAME", help="only these variants of the config")
+    p.add_argument("--jobs", type=int, help="cells side by side, one process each (default: the config's, 2)")
+    p.add_argument("--out", required=True, help="study folder (resumes: existing cells are reused)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acpl", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_meshes, _add_bench, _add_reproduce):
+    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_meshes, _add_bench, _add_reproduce,
+                _add_study):
         add(sub)
     return parser
 
@@ -120,12 +137,12 @@ def _dispatch(args) -> int:
     if args.command == "collect":
         from acpl.collect import collect
 
-        print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out)))
+        print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start)))
         return 0
     if args.command == "render":
         from acpl.render import render
 
-        render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera)
+        render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start)
         print(f"wrote {args.out}")
         return 0
     if args.command == "train":
@@ -176,6 +193,28 @@ def _dispatch(args) -> int:
         from acpl.perception.bench import run as bench_perception
 
         bench_perception(args.out, args.episodes, args.tasks, sources=tuple(args.sources), depth_noise=args.depth_noise)
+        return 0
+    if args.command == "study":
+        from dataclasses import replace
+
+        from acpl.study import StudyConfigError, load_config, run_study, study_markdown
+
+        cfg = load_config(args.config)
+        if args.variants:
+            names = [v.name for v in cfg.variants]
+            unknown = [n for n in args.variants if n not in names]
+            if unknown:
+                raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
+            cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in args.variants])
+        if args.seeds is not None:
+            cfg = replace(cfg, seeds=tuple(range(args.seeds)))
+        for key in ("episodes", "jobs"):
+            if getattr(args, key) is not None:
+                cfg = replace(cfg, **{key: getattr(args, key)})
+        if args.tasks:
+            cfg = replace(cfg, tasks=tuple(args.tasks))
+        summary = run_study(cfg.validate(), args.out)
+        print(study_markdown(summary))
         return 0
     if args.command == "reproduce":
         from acpl.reproduce import run

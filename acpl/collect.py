@@ -39,6 +39,7 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
         "task": env.task.name,
         "split": env.split,
         "seed": int(seed),
+        "start_mode": env.start_mode,
         "success": bool(success),
         "failure": outcome.failure,
         "p_world_tool_start": env.p_world_tool_start.tolist(),
@@ -48,11 +49,14 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
     return ep
 
 
-def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True) -> dict:
-    """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``."""
+def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True,
+            start: str = "approach") -> dict:
+    """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``;
+    ``start`` is the start mode (``acpl.sim.tasks.START_MODES``): with ``approach`` the
+    scripted approach to the pre-pose runs before the recording begins."""
     if episodes < 1:
         raise ValueError("--episodes must be at least 1")
-    env = TeaEnv(task, split)
+    env = TeaEnv(task, split, start=start)
     eps = []
     bar = tqdm(range(seed, seed + episodes), desc=f"collect {task}/{split}", disable=not progress)
     for s in bar:
@@ -61,6 +65,7 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
     summary = {
         "task": task,
         "split": split,
+        "start_mode": start,
         "episodes": episodes,
         "seed": seed,
         "success_rate": float(np.mean([e["attrs"]["success"] for e in eps])),

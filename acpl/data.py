@@ -47,8 +47,8 @@ class Episode:
         return len(self.progress)
 
     def anchor(self, frame: str) -> np.ndarray:
-        """World point the oriented frames face: tool start (oriented) or reference (oriented-yaw)."""
-        return self.p_world_reference if frame == "oriented-yaw" else self.p_world_tool_start
+        """World point the oriented frames face (``frames.ANCHORED_FRAMES``)."""
+        return F.frame_anchor(frame, self.p_world_tool_start, self.p_world_reference)
 
 
 class DatasetError(ValueError):
@@ -134,7 +134,9 @@ def window_indices(T: int, n_obs: int, horizon: int) -> tuple[np.ndarray, np.nda
 def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int) -> tuple[np.ndarray, np.ndarray]:
     """States (T, n_obs, D) and actions (T, horizon, 11) of every window in ``frame``."""
     oi, ai = window_indices(len(ep), n_obs, horizon)
-    anchor = np.broadcast_to(ep.anchor(frame), (len(ep), 3))
+    anchor = ep.anchor(frame)
+    if anchor is not None:
+        anchor = np.broadcast_to(anchor, (len(ep), 3))
     T_frame = F.frame_pose(frame, ep.T_world_tool[oi], ep.T_world_afford[oi], anchor, check=False)
     states = F.encode_state(frame, T_frame, ep.T_world_tool[oi], ep.T_world_afford[oi], ep.gripper[oi], check=False)
     actions = F.encode_action(T_frame, ep.T_world_cmd[ai], ep.gripper_cmd[ai], ep.progress[ai], check=False)

@@ -46,17 +46,18 @@ def summarise(episodes: list[dict]) -> dict:
 def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: bool = True,
              env: TeaEnv | None = None, perception: str = "truth") -> dict:
     """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``; the affordance
-    frame comes from ``perception`` (truth, aruco, vision, vision-oracle; see TeaEnv)."""
-    env = env or TeaEnv(task, split, perception=perception)
+    frame comes from ``perception`` (truth, aruco, vision, vision-oracle; see TeaEnv).
+    Episodes start as the policy's demonstrations did (``policy.start_mode``)."""
+    env = env or TeaEnv(task, split, perception=perception, start=getattr(policy, "start_mode", "home"))
     rows = []
     bar = tqdm(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", disable=not progress)
     for s in bar:
         r = run_policy(env, policy, s)
         rows.append({"seed": s, "success": bool(r.outcome.success), "failure": r.outcome.failure,
-                     "steps": r.outcome.steps})
+                     "steps": r.outcome.steps, "approach_steps": env.approach_steps})
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     out = summarise(rows)
-    out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed,
+    out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed, "start_mode": env.start_mode,
                 "perception": "truth" if env.tracker is None else env.tracker.name})
     return out
 
@@ -90,7 +91,7 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_
     from acpl import frames as F
     from acpl.geometry import rotation_angle
 
-    env = TeaEnv(task, split)
+    env = TeaEnv(task, split, start=getattr(policy, "start_mode", "home"))
     cfg = policy.cfg
 
     def R_frame_tool(T_tool, T_aff, anchor):
@@ -102,7 +103,7 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_
     worst, dims, shifts = [], Counter(), []
     for s in seeds:
         obs, _ = env.reset(seed=s)
-        anchor = env.p_world_reference if cfg.frame == "oriented-yaw" else env.p_world_tool_start
+        anchor = F.frame_anchor(cfg.frame, env.p_world_tool_start, env.p_world_reference)
         T_tool = np.repeat(obs["T_world_tool"][None], cfg.n_obs, 0)
         T_aff = np.repeat(obs["T_world_afford"][None], cfg.n_obs, 0)
         T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)

@@ -7,11 +7,18 @@ recording serves every frame. Five frames exist:
 ``end-effector``  the tool pose at the most recent observation (as in UMI).
 ``affordance``    the tracked affordance frame at the oldest observation,
                   rotating with the object.
-``oriented``      the affordance position with the rotation of Algorithm 1,
-                  whose x-axis (the funnel) points at a world anchor fixed for the
-                  episode: the tool position at the start of the episode.
+``oriented``      the affordance position, z up, turned about z so that its x-axis
+                  (the funnel), projected on the table, points at the tool's
+                  position at the start of the sub-task (acpl's default).
+``oriented-alg1`` the paper's Algorithm 1 verbatim: the minimal rotation taking x
+                  onto the direction to the tool's start, which keeps no axis
+                  vertical (a motion learned in it tilts with the placement).
 ``oriented-yaw``  the variant in the authors' code: the affordance frame made
                   z-up, then turned about z to face a per-sub-task reference point.
+
+``oriented`` and ``oriented-alg1`` face the same anchor; they differ only in
+the rotation that turns x towards it. ``oriented`` and ``oriented-yaw`` share
+the rotation and differ only in the anchor.
 
 States (per observation): tool position (3), tool rotation 6-D (6), affordance
 rotation 6-D (6), gripper (1) = 16-D; ``global`` and ``end-effector`` add the
@@ -38,10 +45,12 @@ from acpl.geometry import (
     skew,
 )
 
-FrameName = Literal["global", "end-effector", "affordance", "oriented", "oriented-yaw"]
-FRAMES: tuple[str, ...] = ("global", "end-effector", "affordance", "oriented", "oriented-yaw")
+FrameName = Literal["global", "end-effector", "affordance", "oriented", "oriented-alg1", "oriented-yaw"]
+FRAMES: tuple[str, ...] = ("global", "end-effector", "affordance", "oriented", "oriented-alg1", "oriented-yaw")
 #: Frames whose origin is the affordance; their states leave its position out.
-AFFORDANCE_FRAMES: tuple[str, ...] = ("affordance", "oriented", "oriented-yaw")
+AFFORDANCE_FRAMES: tuple[str, ...] = ("affordance", "oriented", "oriented-alg1", "oriented-yaw")
+#: Frames turned to face a world anchor, and the anchor each faces.
+ANCHORED_FRAMES: dict[str, str] = {"oriented": "tool_start", "oriented-alg1": "tool_start", "oriented-yaw": "reference"}
 ACTION_DIM = 11
 #: Points closer than this (metres) define no direction.
 COINCIDENT_TOL = 1e-6
@@ -53,6 +62,15 @@ def state_dim(frame: str) -> int:
     """State size per observation for ``frame``: 16 for affordance frames, else 19."""
     check_frame(frame)
     return 16 if frame in AFFORDANCE_FRAMES else 19
+
+
+def frame_anchor(frame: str, p_world_tool_start: np.ndarray, p_world_reference: np.ndarray) -> np.ndarray | None:
+    """The world point ``frame`` faces (``ANCHORED_FRAMES``): the tool's start position,
+    the sub-task's reference point, or None for a frame that faces nothing."""
+    kind = ANCHORED_FRAMES.get(check_frame(frame))
+    if kind is None:
+        return None
+    return p_world_reference if kind == "reference" else p_world_tool_start
 
 
 def check_frame(frame: str) -> str:
@@ -136,8 +154,9 @@ def frame_pose(
 
     ``T_world_tool`` and ``T_world_afford`` are ``(..., n_obs, 4, 4)``, oldest
     first. ``p_world_anchor`` ``(..., 3)`` is the world point the oriented
-    frames face (the tool's start position for ``oriented``, the sub-task's
-    reference for ``oriented-yaw``); other frames ignore it. Returns
+    frames face (the tool's start position for ``oriented`` and
+    ``oriented-alg1``, the sub-task's reference for ``oriented-yaw``; see
+    ``ANCHORED_FRAMES``); other frames ignore it. Returns
     ``(..., 4, 4)``. ``check=False`` skips pose validation for inputs already
     validated (the data pipeline checks each episode once).
     """
@@ -160,7 +179,7 @@ def frame_pose(
     if p_world_anchor is None:
         raise ValueError(f"frame {frame!r} needs p_world_anchor")
     p_afford = T_world_afford0[..., :3, 3]
-    if frame == "oriented":
+    if frame == "oriented-alg1":
         R = funnel_rotation(p_world_anchor, p_afford)
     else:
         R = yaw_funnel_rotation(T_world_afford0[..., :3, :3], p_world_anchor, p_afford, check)

@@ -79,6 +79,10 @@ def _scheduler(cfg: PolicyConfig, kind: str | None = None):
     return DDPMScheduler(**kw, variance_type="fixed_small")
 
 
+#: Format 2: ``oriented`` is the z-up frame and the start mode is stored (format 1 is read too).
+CHECKPOINT_FORMAT = "acpl-policy-2"
+
+
 class EMA:
     """Exponential moving average of weights with Diffusion Policy's warm-up:
     decay = 1 - (1 + step)^-power, capped at 0.9999."""
@@ -121,6 +125,7 @@ class DiffusionPolicy:
                                        cfg.step_embed_dim, cfg.kernel, cfg.groups)
         self.progress_threshold = 0.9
         self.task: str | None = None
+        self.start_mode = "home"  # how the demonstrations started (acpl.sim.tasks.START_MODES)
 
     # ---- inference -----------------------------------------------------------------
     @torch.no_grad()
@@ -150,7 +155,7 @@ class DiffusionPolicy:
     # ---- persistence ---------------------------------------------------------------
     def config_json(self) -> dict:
         return {
-            "format": "acpl-policy-1",
+            "format": CHECKPOINT_FORMAT,
             "policy": self.cfg.to_json(),
             "state_dim": self.state_dim,
             "action_dim": F.ACTION_DIM,
@@ -158,6 +163,7 @@ class DiffusionPolicy:
             "action_norm": self.action_norm.to_dict(),
             "progress_threshold": self.progress_threshold,
             "task": self.task,
+            "start_mode": self.start_mode,
         }
 
     def save(self, out: str) -> None:
@@ -182,13 +188,18 @@ def load(path: str) -> DiffusionPolicy:
         raise FileNotFoundError(f"no checkpoint at {path!r} (needs config.json and model.safetensors)")
     with open(cfg_path) as f:
         meta = json.load(f)
-    if meta.get("format") != "acpl-policy-1":
-        raise ValueError(f"{cfg_path} is not an acpl policy config")
-    policy = DiffusionPolicy(PolicyConfig.from_json(meta["policy"]), Normaliser.from_dict(meta["state_norm"]),
-                             Normaliser.from_dict(meta["action_norm"]))
+    fmt = meta.get("format")
+    if fmt not in ("acpl-policy-1", CHECKPOINT_FORMAT):
+        raise ValueError(f"{cfg_path} is not an acpl policy config (format {fmt!r}; "
+                         f"readable: acpl-policy-1, {CHECKPOINT_FORMAT})")
+    cfg = PolicyConfig.from_json(meta["policy"])
+    if fmt == "acpl-policy-1" and cfg.frame == "oriented":
+        cfg.frame = "oriented-alg1"  # format 1's "oriented" was Algorithm 1's minimal rotation
+    policy = DiffusionPolicy(cfg, Normaliser.from_dict(meta["state_norm"]), Normaliser.from_dict(meta["action_norm"]))
     policy.model.load_state_dict(load_file(w_path))
     policy.progress_threshold = float(meta.get("progress_threshold", 0.9))
     policy.task = meta.get("task")
+    policy.start_mode = meta.get("start_mode", "home")
     policy.model.eval()
     return policy
 
@@ -231,6 +242,10 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
     torch.manual_seed(cfg.seed)  # before the network is built, so its initial weights follow the seed
     policy = DiffusionPolicy(cfg, state_norm, action_norm)
     policy.task = episodes[0].attrs.get("task")
+    modes = {e.attrs.get("start_mode", "home") for e in episodes}
+    if len(modes) > 1:
+        raise DatasetError(f"the episodes mix start modes {sorted(modes)}; train on one")
+    policy.start_mode = modes.pop()
     S = torch.as_tensor(state_norm.normalise(s_aug), dtype=torch.float32)
     A = torch.as_tensor(action_norm.normalise(a_aug), dtype=torch.float32)
     if val_eps:
@@ -311,6 +326,7 @@ def _save_train_state(out, step, model, ema, opt, history, policy, cfg) -> None:
     policy_snapshot = DiffusionPolicy(cfg, policy.state_norm, policy.action_norm)
     policy_snapshot.model = ema.model
     policy_snapshot.task = policy.task
+    policy_snapshot.start_mode = policy.start_mode
     policy_snapshot.save(out)
 
 

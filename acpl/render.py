@@ -13,12 +13,19 @@ from acpl.sim.env import TeaEnv
 
 
 def render(task: str, split: str, seed: int, out: str, policy: str | None = None, camera: str = "scene",
-           every: int = 1) -> int:
-    """Write the episode from ``reset(seed)`` to ``out`` (.mp4 or .gif); returns frames written."""
+           every: int = 1, start: str = "approach") -> int:
+    """Write the episode from ``reset(seed)`` to ``out`` (.mp4 or .gif); returns frames written.
+    A rollout starts as its policy's demonstrations did; ``start`` is the demonstration's
+    start mode. The scripted approach (part of the reset) is not drawn."""
     ext = os.path.splitext(out)[1].lower()
     if ext not in (".mp4", ".gif"):
         raise ValueError(f"--out must end in .mp4 or .gif, got {out!r}")
-    env = TeaEnv(task, split)
+    if policy is not None:
+        from acpl.policy import load
+
+        policy_obj = load(policy)
+        start = policy_obj.start_mode
+    env = TeaEnv(task, split, start=start)
     renderer = mujoco.Renderer(env.world.model, 480, 640)
     frames = []
 
@@ -33,10 +40,9 @@ def render(task: str, split: str, seed: int, out: str, policy: str | None = None
             env.step_pose(T, g)
             snap()
     else:
-        from acpl.policy import load
         from acpl.runtime import run_policy
 
-        run_policy(env, load(policy), seed, on_step=lambda _: snap())
+        run_policy(env, policy_obj, seed, on_step=lambda _: snap())
     renderer.close()
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     if ext == ".gif":

@@ -75,7 +75,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     safety = safety or SafetyFilter()
     if reset:
         env.reset(seed=seed)
-    anchor = env.p_world_reference if cfg.frame == "oriented-yaw" else env.p_world_tool_start
+    anchor = F.frame_anchor(cfg.frame, env.p_world_tool_start, env.p_world_reference)
     hist: deque = deque(maxlen=cfg.n_obs)
     queue: deque = deque()
     path, progress, chunks = [env.world.robot.tool_pose()[:3, 3]], [], 0

@@ -16,9 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from acpl.geometry import invert_pose, make_pose, quat_to_matrix, rotation_angle
+from acpl.geometry import invert_pose, rotation_angle
 from acpl.perception.camera import Camera
 from acpl.perception.markers import ArucoDetector
+from acpl.sim.world import body_of_site, site_in_object  # noqa: F401  (re-exported)
 
 HOLD_AFTER = 0.25  # s unseen: hold still
 LOST_TIMEOUT = 1.5  # s unseen: tracking_error
@@ -74,16 +75,6 @@ class ArucoTracker(Tracker):
 
     def close(self) -> None:
         self.camera.close()
-
-
-def site_in_object(model, site: str) -> np.ndarray:
-    """``T_obj_site``: an affordance site's fixed pose in its object's frame (from the model)."""
-    sid = model.site(site).id
-    return make_pose(quat_to_matrix(model.site_quat[sid]), model.site_pos[sid])
-
-
-def body_of_site(model, site: str) -> str:
-    return model.body(model.site_bodyid[model.site(site).id]).name
 
 
 def object_sites(model, body: str) -> list[str]:

@@ -13,11 +13,17 @@ from dataclasses import dataclass
 import gymnasium as gym
 import numpy as np
 
-from acpl.geometry import interpolate_pose, make_pose, rotation_from_6d, rotation_to_6d
-from acpl.sim.tasks import STEP_DT, SubTask, get_task
-from acpl.sim.world import World
+from acpl.geometry import interpolate_pose, invert_pose, make_pose, rotation_angle, rotation_from_6d, rotation_to_6d, step_towards
+from acpl.sim.tasks import STEP_DT, TOOL_HOME, SubTask, approach_pose, check_start_mode, get_task
+from acpl.sim.world import World, site_in_object
 
 TICKS_PER_STEP = 5  # 10 Hz commands, 50 Hz IK
+APPROACH_SPEED = 0.1  # m/s, the scripted approach to a sub-task's pre-pose
+APPROACH_TURN = np.deg2rad(45.0)  # rad/s
+APPROACH_TIMEOUT = 10.0  # s
+APPROACH_TOL = 0.005  # m between the tool and the pre-pose when the approach is done
+APPROACH_SETTLE = 3  # steps held at the pre-pose (a held object stops swinging)
+APPROACH_WAIT = 1.5  # s the approach waits for an affordance not seen yet
 
 
 @dataclass
@@ -34,14 +40,20 @@ class TeaEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
-                 perception: str = "truth"):
+                 perception: str = "truth", start: str = "approach"):
         """``perception``: where the affordance frame in the observations comes from:
         ``truth`` (the simulator), ``aruco`` (stickers seen by the perception camera;
         the world is then built with markers), ``vision`` (Grounding DINO, SAM, DINOv2
         and mesh registration), ``vision-oracle`` (mesh registration on the
-        simulator's masks), or a callable ``world -> tracker`` (a tracker of one's own)."""
+        simulator's masks), or a callable ``world -> tracker`` (a tracker of one's own).
+        ``start``: ``approach`` (each sub-task begins with a scripted move from where the
+        tool is to the sub-task's pre-pose, computed from the observed affordance; see
+        ``acpl.sim.tasks.approach_pose``) or ``home`` (the policy starts where the tool is).
+        The approach's steps are simulated and counted in ``steps``; a sub-task's time
+        limit starts after it."""
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
+        self.start_mode = check_start_mode(start)
         if not callable(perception) and perception not in PERCEPTION:
             raise ValueError(f"unknown perception {perception!r}; choose one of {', '.join(PERCEPTION)}")
         self.world = world or World(self.task.objects, markers=perception == "aruco")
@@ -72,21 +84,86 @@ class TeaEnv(gym.Env):
         self.start = options.get("start") or self.task.sample_start(self.split, self.np_random)
         self.world.reset(self.start)
         self.cmd = self.world.robot.tool_pose()
-        self.begin(self.task)
         if self.tracker is not None:
             self.tracker.reset()
             self.tracker.update()
+        self.begin(self.task)
         return self.observation(), {}
 
     def begin(self, task: SubTask) -> None:
-        """Hand over to ``task`` in the world as it stands (chaining): its own clock,
-        memory and anchors (the tool's position now and the task's reference point)."""
+        """Hand over to ``task`` in the world as it stands (chaining): its own clock and
+        memory, the approach to its pre-pose (start mode ``approach``), then its anchors
+        (the tool's position now and the task's reference point)."""
         self.task = task
         self.steps = 0
+        self.approach_steps = 0
+        self.approach_failure: str | None = None
         self.memo: dict = {}  # what the task remembers during this episode
+        self.t_begin = self.world.time
+        if self.start_mode == "approach":
+            self.approach()
         self.p_world_tool_start = self.world.robot.tool_pose()[:3, 3].copy()
         self.p_world_reference = self.task.reference_point(self.world)
-        self.t_begin = self.world.time
+
+    def pre_pose(self) -> np.ndarray | None:
+        """The sub-task's pre-pose in front of the affordance's object, from the observed
+        affordance (None while it is unseen); see ``approach_pose``."""
+        T_world_afford = self.observation()["T_world_afford"]
+        if T_world_afford is None:
+            return None
+        site = self.task.afford
+        T_world_obj = T_world_afford @ invert_pose(site_in_object(self.world.model, site))
+        home = self.start.meta.get("T_world_home", self.start.T_world_tool)
+        return approach_pose(T_world_obj[:3, 3], offset=home[:3, 3] - TOOL_HOME)
+
+    def approach(self) -> None:
+        """Move the tool to the sub-task's pre-pose at ``APPROACH_SPEED``, the gripper as
+        it is. The pre-pose is computed once, from the first observation of the
+        affordance (held still while it is not seen yet, at most ``APPROACH_WAIT``). A
+        joint limit on the way is kept as the episode's failure; an affordance never
+        seen ends the approach where the tool is (the policy's tracking rules apply)."""
+        grip = float(self.world.robot.gripper_state() >= 0.5)
+        T_pre = None
+        for _ in range(int(APPROACH_TIMEOUT / STEP_DT)):
+            T_pre = self.pre_pose() if T_pre is None else T_pre
+            if T_pre is None:
+                if self.tracker is None or self.world.time - self.t_begin > APPROACH_WAIT:
+                    break
+                T = self.cmd  # wait for the object to be seen
+            elif self._reached(T_pre):
+                break
+            else:
+                T = step_towards(self.cmd, T_pre, APPROACH_SPEED * STEP_DT, APPROACH_TURN * STEP_DT)
+            if not self._approach_step(T, grip):
+                return
+        for _ in range(APPROACH_SETTLE if self.approach_steps else 0):
+            if not self._approach_step(self.cmd, grip):
+                return
+
+    def _reached(self, T_pre: np.ndarray) -> bool:
+        return bool(np.linalg.norm(self.cmd[:3, 3] - T_pre[:3, 3]) < 1e-6
+                    and rotation_angle(self.cmd[:3, :3].T @ T_pre[:3, :3]) < 1e-3
+                    and np.linalg.norm(self.world.robot.tool_pose()[:3, 3] - T_pre[:3, 3]) < APPROACH_TOL)
+
+    def _approach_step(self, T_world_target: np.ndarray, gripper: float) -> bool:
+        """One step of the approach; False (and the failure kept) on a joint limit."""
+        ok = self._drive(T_world_target, gripper)
+        self.approach_steps += 1
+        if self.tracker is not None:
+            self.tracker.update()
+        if not ok:
+            self.approach_failure = "joint_limit"
+        return ok
+
+    def _drive(self, T_world_target: np.ndarray, gripper: float) -> bool:
+        """Move the command linearly to the target over one 10 Hz step of IK ticks;
+        False if a joint reached its limit."""
+        ok = True
+        for k in range(1, TICKS_PER_STEP + 1):
+            ok = self.world.robot.act(interpolate_pose(self.cmd, T_world_target, k / TICKS_PER_STEP), gripper) and ok
+        self.cmd = T_world_target
+        self.steps += 1
+        return ok
 
     def step(self, action: np.ndarray):
         action = np.asarray(action, dtype=np.float64)
@@ -95,13 +172,7 @@ class TeaEnv(gym.Env):
 
     def step_pose(self, T_world_target: np.ndarray, gripper: float):
         """Like :meth:`step`, with the target as a 4x4 pose."""
-        robot = self.world.robot
-        ok = True
-        for k in range(1, TICKS_PER_STEP + 1):
-            T = interpolate_pose(self.cmd, T_world_target, k / TICKS_PER_STEP)
-            ok = robot.act(T, gripper) and ok
-        self.cmd = T_world_target
-        self.steps += 1
+        ok = self._drive(T_world_target, gripper)
         self.task.track(self.world, self.memo)
         if self.tracker is not None:
             self.tracker.update()
@@ -112,10 +183,12 @@ class TeaEnv(gym.Env):
     def outcome(self, joint_limit: bool = False) -> Outcome:
         if joint_limit:
             return Outcome(False, "joint_limit", self.steps)
+        if self.approach_failure is not None:
+            return Outcome(False, self.approach_failure, self.steps)
         if self.task.success(self.world, self.memo):
             return Outcome(True, None, self.steps)
         fail = self.task.failure(self.world)
-        if fail is None and self.steps * STEP_DT >= self.task.time_limit:
+        if fail is None and (self.steps - self.approach_steps) * STEP_DT >= self.task.time_limit:
             fail = "out_of_distribution"
         return Outcome(False, fail, self.steps)
 

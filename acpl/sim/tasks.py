@@ -67,6 +67,43 @@ def _tool_start(rng: np.random.Generator, yaw: float = 0.0) -> np.ndarray:
     return make_pose(rot_z(yaw) @ R_TOOL_DOWN, TOOL_HOME + rng.uniform(-TOOL_JITTER, TOOL_JITTER, 3))
 
 
+#: How a sub-task's episode starts (demonstrations and evaluation alike):
+#: ``approach``  the robot first moves from where it is to the sub-task's pre-pose
+#:               in front of the object (see :func:`approach_pose`), so the tool
+#:               starts the same in the object's facing frame wherever the object
+#:               stands (acpl's default);
+#: ``home``      the policy starts wherever the tool is (at home): the paper's setting.
+START_MODES = ("approach", "home")
+
+
+def check_start_mode(mode: str) -> str:
+    if mode not in START_MODES:
+        raise ValueError(f"unknown start mode {mode!r}; choose one of {', '.join(START_MODES)}")
+    return mode
+
+
+#: The pre-pose: this far (m) from the object's origin on the table line towards the
+#: robot base, at the home's height, the tool facing the object.
+APPROACH_DISTANCE = 0.15
+
+
+def approach_pose(p_world_obj: np.ndarray, offset: np.ndarray | None = None) -> np.ndarray:
+    """The tool's pre-pose ``T_world_pre`` for a sub-task whose object stands at
+    ``p_world_obj`` (robot base frame, m; only x and y are used).
+
+    The tool stands ``APPROACH_DISTANCE`` from the object on the line from it to the
+    base, at the height of ``TOOL_HOME``, pointing down with its x-axis along the
+    line towards the object. Turning the object's place about the base turns the
+    pre-pose with it, so the tool starts the same relative to the object, seen from
+    a frame that faces the base, wherever the object stands. ``offset`` (3,) is
+    added to the position: the episode's 1 cm home jitter, for variety.
+    """
+    c = np.asarray(p_world_obj, float)[:2]
+    yaw = facing_yaw(c)
+    p = np.array([c[0] + APPROACH_DISTANCE * np.cos(yaw), c[1] + APPROACH_DISTANCE * np.sin(yaw), TOOL_HOME[2]])
+    return make_pose(rot_z(yaw + np.pi) @ R_TOOL_DOWN, p + (0.0 if offset is None else offset))
+
+
 @dataclass(frozen=True)
 class SubTask:
     """One sub-task. ``obj`` is the object the task is about (the one placed at
@@ -91,8 +128,9 @@ class SubTask:
         if self.held is None:
             raise NotImplementedError(f"{self.name} must define its start states")
         xy = _place(split, np.array(self.nominal), rng)
-        tool = self._held_tool_start(split, rng)
-        return StartState(tool, 1.0, {self.obj: (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held=self.held)
+        tool, home = self._held_tool_start(split, rng)
+        return StartState(tool, 1.0, {self.obj: (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held=self.held,
+                          meta={"T_world_home": home})
 
     def success(self, world: World, memo: dict | None = None) -> bool:
         raise NotImplementedError
@@ -120,11 +158,14 @@ class SubTask:
             return np.zeros(3)
         return world.object_pose(self.reference)[:3, 3]
 
-    def _held_tool_start(self, split: str, rng: np.random.Generator) -> np.ndarray:
-        tool = _tool_start(rng)
-        if split == "ood":  # the held object's start relative to the placed one varies too
+    def _held_tool_start(self, split: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """(the tool's start, its home): apart at ``ood``, where the held object's start
+        relative to the placed one varies too (the approach, if any, absorbs it)."""
+        home = _tool_start(rng)
+        tool = home.copy()
+        if split == "ood":
             tool[:2, 3] += rng.uniform(-0.05, 0.05, 2)
-        return tool
+        return tool, home
 
 
 TIP_ANGLE = np.deg2rad(60.0)  # an object tilted further has fallen over

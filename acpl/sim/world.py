@@ -20,6 +20,17 @@ PARKING = {"cup": (0.9, 0.45), "saucer": (0.9, -0.45), "teapot": (0.95, 0.2), "c
            "basin": (0.75, 0.5), "spoon": (0.75, -0.5)}
 
 
+def site_in_object(model: mujoco.MjModel, site: str) -> np.ndarray:
+    """``T_obj_site``: an affordance site's fixed pose in its object's frame (from the model)."""
+    sid = model.site(site).id
+    return make_pose(quat_to_matrix(model.site_quat[sid]), model.site_pos[sid])
+
+
+def body_of_site(model: mujoco.MjModel, site: str) -> str:
+    """Name of the body (object) a site belongs to."""
+    return model.body(model.site_bodyid[model.site(site).id]).name
+
+
 @dataclass
 class StartState:
     """Where everything starts. ``objects`` maps a body to (x, y, yaw) on the table;

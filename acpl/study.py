@@ -1,0 +1,365 @@
+"""``acpl study``: variants x sub-tasks x training seeds, each evaluated IND and OOD.
+
+A study measures every variant the same way: the same demonstrations (one store
+per sub-task and start mode, shared by every frame), the same training seeds and
+the same evaluation seeds. A variant is a frame, a start mode and overrides of
+:class:`acpl.policy.PolicyConfig`. The config is JSON::
+
+    {"tasks": ["place-cup-on-saucer", "rotate-grasp-cup"],
+     "seeds": [0, 1, 2], "episodes": 20, "eval_seed": 1000, "demos": 10,
+     "variants": [
+        {"name": "paper", "frame": "oriented-alg1", "start": "home",
+         "description": "Algorithm 1, the tool starts at home (the paper's setting)"},
+        {"name": "default", "frame": "oriented", "start": "approach"},
+        {"name": "steps-3000", "frame": "oriented", "start": "approach", "policy": {"steps": 3000}}]}
+
+Layout of ``--out DIR``::
+
+    config.json                            the study's config (a variant's name stands for its settings)
+    data/START/TASK/                       the demonstrations, shared by every frame
+    checkpoints/VARIANT/TASK/sSEED/        one policy per variant, sub-task and training seed
+    cells/VARIANT/TASK/sSEED-SPLIT.json    one evaluation cell (small JSON: commit these)
+    study.json  study.md  study.png        pooled over seeds: Wilson intervals, per-seed spread
+
+Every cell that exists is reused, so a stopped study resumes and a study grows by
+adding variants. Cells run in parallel processes (one thread each).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections import Counter
+from dataclasses import asdict, dataclass, field, fields
+
+import numpy as np
+
+from acpl import frames as F
+from acpl.evaluate import FAILURE_CLASSES, wilson_interval
+from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
+
+CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs")
+
+
+class StudyConfigError(ValueError):
+    """A study config that names an unknown setting or holds a bad value."""
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row of a study: a frame, a start mode, policy settings."""
+
+    name: str
+    frame: str = "oriented"
+    start: str = "approach"
+    policy: dict = field(default_factory=dict)
+    description: str = ""
+
+    def validate(self) -> "Variant":
+        from acpl.policy import PolicyConfig
+
+        if not self.name or "/" in self.name or self.name.startswith("."):
+            raise StudyConfigError(f"variant name {self.name!r} must be a non-empty folder name")
+        try:
+            F.check_frame(self.frame)
+            check_start_mode(self.start)
+        except ValueError as e:
+            raise StudyConfigError(f"variant {self.name!r}: {e}") from None
+        known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed", "threads"}
+        unknown = sorted(set(self.policy) - known)
+        if unknown:
+            raise StudyConfigError(f"variant {self.name!r}: unknown policy settings {unknown}; "
+                                   f"choose from {', '.join(sorted(known))}")
+        return self
+
+    def policy_config(self, seed: int):
+        from acpl.policy import PolicyConfig
+
+        kw = dict(self.policy)
+        if "down_dims" in kw:
+            kw["down_dims"] = tuple(kw["down_dims"])
+        return PolicyConfig(frame=self.frame, seed=seed, threads=1, **kw)
+
+
+@dataclass
+class StudyConfig:
+    variants: list[Variant]
+    tasks: tuple[str, ...] = ("place-cup-on-saucer", "rotate-grasp-cup")
+    seeds: tuple[int, ...] = (0, 1, 2)
+    episodes: int = 20
+    eval_seed: int = 1000
+    demos: int = 10
+    splits: tuple[str, ...] = ("ind", "ood")
+    jobs: int = 2
+
+    def validate(self) -> "StudyConfig":
+        if not self.variants:
+            raise StudyConfigError("a study needs at least one variant")
+        names = [v.validate().name for v in self.variants]
+        dup = sorted(n for n, c in Counter(names).items() if c > 1)
+        if dup:
+            raise StudyConfigError(f"variant names must be unique; repeated: {dup}")
+        unknown = [t for t in self.tasks if t not in TASKS]
+        if unknown or not self.tasks:
+            raise StudyConfigError(f"unknown or no tasks {unknown}; available: {', '.join(TASKS)}")
+        bad = [s for s in self.splits if s not in SPLITS]
+        if bad:
+            raise StudyConfigError(f"unknown splits {bad}; choose from {', '.join(SPLITS)}")
+        for key in ("episodes", "demos", "jobs"):
+            if int(getattr(self, key)) < 1:
+                raise StudyConfigError(f"{key} must be at least 1, got {getattr(self, key)}")
+        if not self.seeds:
+            raise StudyConfigError("a study needs at least one training seed")
+        return self
+
+    def to_json(self) -> dict:
+        d = asdict(self)
+        d["variants"] = [asdict(v) for v in self.variants]
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict) -> "StudyConfig":
+        unknown = sorted(set(d) - set(CONFIG_KEYS))
+        if unknown:
+            raise StudyConfigError(f"unknown study settings {unknown}; choose from {', '.join(CONFIG_KEYS)}")
+        d = dict(d)
+        vkeys = {f.name for f in fields(Variant)}
+        variants = []
+        for v in d.pop("variants", []):
+            extra = sorted(set(v) - vkeys)
+            if extra:
+                raise StudyConfigError(f"variant {v.get('name')!r}: unknown keys {extra}; choose from {', '.join(sorted(vkeys))}")
+            variants.append(Variant(**v))
+        for key in ("tasks", "seeds", "splits"):
+            if key in d:
+                d[key] = tuple(d[key])
+        return cls(variants=variants, **d).validate()
+
+
+def load_config(path: str) -> StudyConfig:
+    if not os.path.isfile(path):
+        raise FileNotFoundError(f"no study config at {path!r}")
+    with open(path) as f:
+        try:
+            d = json.load(f)
+        except json.JSONDecodeError as e:
+            raise StudyConfigError(f"{path} is not valid JSON: {e}") from None
+    return StudyConfig.from_json(d)
+
+
+def _json(path: str, obj) -> None:
+    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
+    tmp = path + ".tmp"
+    with open(tmp, "w") as f:
+        json.dump(obj, f, indent=2)
+    os.replace(tmp, path)
+
+
+def cell_path(out: str, variant: str, task: str, seed: int, split: str) -> str:
+    return os.path.join(out, "cells", variant, task, f"s{seed}-{split}.json")
+
+
+def _check_same_variants(out: str, cfg: StudyConfig) -> None:
+    """A variant's name stands for its settings: refuse a study folder whose cells were
+    made under the same name with other settings."""
+    path = os.path.join(out, "config.json")
+    if os.path.isfile(path):
+        with open(path) as f:
+            before = json.load(f)
+        old = {v["name"]: v for v in before.get("variants", [])}
+        for v in cfg.variants:
+            if v.name in old and old[v.name] != asdict(v):
+                raise StudyConfigError(f"variant {v.name!r} in {out} was measured with other settings "
+                                       f"({old[v.name]}); give the new settings a new name")
+        for k in ("eval_seed", "demos"):
+            prev = before.get(k)
+            if prev is not None and prev != getattr(cfg, k):
+                raise StudyConfigError(f"{out} was made with {k}={prev}, not {getattr(cfg, k)}; use a new --out")
+        merged = {**old, **{v.name: asdict(v) for v in cfg.variants}}
+    else:
+        merged = {v.name: asdict(v) for v in cfg.variants}
+    _json(path, {**cfg.to_json(), "variants": list(merged.values())})
+
+
+def _cell_job(job: tuple) -> dict:
+    """Train one (variant, task, seed) policy if needed, then evaluate its missing splits.
+    Runs in a worker process; writes each cell's JSON as soon as it is done."""
+    import torch
+
+    torch.set_num_threads(1)
+    from acpl.evaluate import evaluate
+    from acpl.policy import load, train
+
+    out, variant_d, task, seed, data, splits, episodes, eval_seed = job
+    v = Variant(**variant_d)
+    ck = os.path.join(out, "checkpoints", v.name, task, f"s{seed}")
+    t = time.perf_counter()
+    train_s = None
+    if not os.path.isfile(os.path.join(ck, "history.json")):
+        train(data, v.policy_config(seed), ck, progress=False)
+        train_s = time.perf_counter() - t
+    policy = load(ck)
+    done = {}
+    for split in splits:
+        path = cell_path(out, v.name, task, seed, split)
+        if os.path.isfile(path):
+            continue
+        t = time.perf_counter()
+        res = evaluate(policy, task, split, episodes, eval_seed, progress=False)
+        res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
+                    "train_seconds": train_s, "checkpoint": ck})
+        _json(path, res)
+        done[split] = res["success_rate"]
+    return {"variant": v.name, "task": task, "seed": seed, "done": done}
+
+
+def run_study(cfg: StudyConfig, out: str, progress: bool = True) -> dict:
+    """Collect, train and evaluate every missing cell of ``cfg`` into ``out``; then
+    summarise every cell of the config's variants (``study.json``, ``.md``, ``.png``)."""
+    from tqdm import tqdm
+
+    from acpl.collect import collect
+
+    cfg.validate()
+    _check_same_variants(out, cfg)
+    for start in sorted({v.start for v in cfg.variants}):
+        for task in cfg.tasks:
+            data = os.path.join(out, "data", start, task)
+            if not os.path.isfile(os.path.join(data, "summary.json")):
+                collect(task, cfg.demos, "train", 0, data, progress=progress, start=start)
+    jobs = []  # seed-major: every variant's first seed is measured before any second seed
+    for seed in cfg.seeds:
+        for task in cfg.tasks:
+            for v in cfg.variants:
+                missing = [s for s in cfg.splits if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
+                if missing:
+                    jobs.append((out, asdict(v), task, seed, os.path.join(out, "data", v.start, task), tuple(missing),
+                                 cfg.episodes, cfg.eval_seed))
+    if jobs:
+        if cfg.jobs <= 1:
+            results = map(_cell_job, jobs)
+            pool = None
+        else:
+            import multiprocessing as mp
+
+            pool = mp.get_context("spawn").Pool(min(cfg.jobs, len(jobs)))
+            results = pool.imap_unordered(_cell_job, jobs)
+        try:
+            bar = tqdm(results, total=len(jobs), desc=f"study ({cfg.jobs} at a time)", disable=not progress)
+            for r in bar:
+                bar.write(f"{r['variant']} {r['task']} s{r['seed']}: "
+                          + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
+        finally:
+            if pool is not None:
+                pool.close()
+                pool.join()
+    summary = summarise(cfg, out)
+    _json(os.path.join(out, "study.json"), summary)
+    with open(os.path.join(out, "study.md"), "w") as f:
+        f.write(study_markdown(summary) + "\n")
+    plot_study(summary, os.path.join(out, "study.png"))
+    return summary
+
+
+def summarise(cfg: StudyConfig, out: str) -> dict:
+    """Pool each (variant, task, split) over the training seeds whose cells exist."""
+    rows = []
+    for v in cfg.variants:
+        for task in cfg.tasks:
+            for split in cfg.splits:
+                cells = []
+                for seed in cfg.seeds:
+                    path = cell_path(out, v.name, task, seed, split)
+                    if os.path.isfile(path):
+                        with open(path) as f:
+                            cells.append(json.load(f))
+                if not cells:
+                    continue
+                k = sum(int(e["success"]) for c in cells for e in c["per_episode"])
+                n = sum(c["episodes"] for c in cells)
+                lo, hi = wilson_interval(k, n)
+                fails = Counter()
+                for c in cells:
+                    fails.update(c["failures"])
+                rows.append({
+                    "variant": v.name, "frame": v.frame, "start": v.start, "policy": v.policy, "task": task,
+                    "split": split, "successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi,
+                    "per_seed": {str(c["train_seed"]): c["success_rate"] for c in cells},
+                    "failures": {c: int(fails.get(c, 0)) for c in FAILURE_CLASSES},
+                })
+    return {"config": cfg.to_json(), "rows": rows}
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f}%"
+
+
+def study_markdown(summary: dict) -> str:
+    """One row per variant and sub-task: IND and OOD pooled over seeds with Wilson
+    intervals, the per-seed rates, and OOD failures (joint limit / out of distribution /
+    tracking error)."""
+    cells = {(r["variant"], r["task"], r["split"]): r for r in summary["rows"]}
+    keys = list(dict.fromkeys((r["variant"], r["task"]) for r in summary["rows"]))
+    desc = {v["name"]: v for v in summary["config"]["variants"]}
+    lines = ["| variant | frame | start | policy | sub-task | IND (95% CI) | IND per seed | OOD (95% CI) | "
+             "OOD per seed | OOD failures (jl/ood/te) |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, task in keys:
+        v = desc[name]
+        parts = []
+        for split in ("ind", "ood"):
+            r = cells.get((name, task, split))
+            if r is None:
+                parts += ["—", "—"]
+                continue
+            parts.append(f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] "
+                         f"({r['successes']}/{r['episodes']})")
+            parts.append(" / ".join(_pct(x) for x in r["per_seed"].values()))
+        r = cells.get((name, task, "ood"))
+        fl = "—" if r is None else "/".join(str(r["failures"][c]) for c in FAILURE_CLASSES)
+        pol = ", ".join(f"{k}={v2}" for k, v2 in v["policy"].items()) or "defaults"
+        lines.append(f"| {name} | {v['frame']} | {v['start']} | {pol} | {task} | {parts[0]} | {parts[1]} | "
+                     f"{parts[2]} | {parts[3]} | {fl} |")
+    return "\n".join(lines)
+
+
+def plot_study(summary: dict, path: str) -> None:
+    """Bars of pooled IND and OOD success per variant, one panel per sub-task, with
+    Wilson intervals and the per-seed rates as dots."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = summary["rows"]
+    if not rows:
+        return
+    tasks = list(dict.fromkeys(r["task"] for r in rows))
+    variants = list(dict.fromkeys(r["variant"] for r in rows))
+    fig, axes = plt.subplots(1, len(tasks), figsize=(1.2 + 0.9 * len(variants) * len(tasks), 3.6), squeeze=False)
+    cells = {(r["variant"], r["task"], r["split"]): r for r in rows}
+    for ax, task in zip(axes[0], tasks):
+        for j, split in enumerate(("ind", "ood")):
+            xs = np.arange(len(variants)) + (j - 0.5) * 0.38
+            for x, v in zip(xs, variants):
+                r = cells.get((v, task, split))
+                if r is None:
+                    continue
+                ax.bar(x, r["success_rate"], 0.36, color=("#4c72b0", "#dd8452")[j], label=split.upper() if v == variants[0] else None)
+                ax.errorbar(x, r["success_rate"], [[r["success_rate"] - r["ci_low"]], [r["ci_high"] - r["success_rate"]]],
+                            color="k", capsize=2, lw=1)
+                ax.scatter([x] * len(r["per_seed"]), list(r["per_seed"].values()), s=8, color="k", zorder=3)
+        ax.set_xticks(range(len(variants)))
+        ax.set_xticklabels(variants, rotation=35, ha="right", fontsize=7)
+        ax.set_ylim(0, 1.05)
+        ax.set_title(task, fontsize=9)
+        ax.axhline(0.9, color="grey", lw=0.6, ls="--")
+    axes[0][0].set_ylabel("success (pooled over seeds, 95% CI)")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+__all__ = ["START_MODES", "StudyConfig", "StudyConfigError", "Variant", "load_config", "run_study", "summarise",
+           "study_markdown", "plot_study"]
