@@ -105,7 +105,7 @@ def _add_reproduce(sub) -> None:
 def _add_study(sub) -> None:
     p = sub.add_parser("study", help="measure variants (frame, start mode, policy settings) over training seeds")
     p.add_argument("config", help="study config JSON (see acpl.study)")
-    p.add_argument("--seeds", type=int, help="training seeds 0..N-1 (default: the config's)")
+    p.add_argument("--seeds", type=int, nargs="+", help="only these training seeds (default: the config's)")
     p.add_argument("--episodes", type=int, help="evaluation episodes per cell and split (default: the config's)")
     p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks")
     p.add_argument("--variants", nargs="+", metavar="NAME", help="only these variants of the config")
@@ -207,7 +207,7 @@ def _dispatch(args) -> int:
                 raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
             cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in args.variants])
         if args.seeds is not None:
-            cfg = replace(cfg, seeds=tuple(range(args.seeds)))
+            cfg = replace(cfg, seeds=tuple(args.seeds))
         for key in ("episodes", "jobs"):
             if getattr(args, key) is not None:
                 cfg = replace(cfg, **{key: getattr(args, key)})

@@ -1,8 +1,13 @@
 """``acpl reproduce``: collect, train every frame, evaluate IND and OOD, write the report.
 
+A cell is a frame, started with the approach to the sub-task's pre-pose (acpl's
+default), or ``paper``: Algorithm 1's frame with the tool starting at home, the
+paper's setting verbatim (see ``SETTINGS``).
+
 Layout of ``--out DIR``::
 
-    data/TASK/                       the 10 training demonstrations (zarr + summary.json)
+    data/TASK/                       the 10 training demonstrations (zarr + summary.json), approach start
+    data-home/TASK/                  the same seeds started at home (for the ``paper`` cells)
     checkpoints/TASK/FRAME/          one policy per sub-task and frame (reused on rerun)
     results/TASK/FRAME/SPLIT.json    evaluation of each cell (reused on rerun)
     results/compositions/NAME/FRAME/SPLIT.json   chained compositions (Table 2)
@@ -29,6 +34,26 @@ PAPER_TABLE2 = {
     "add-sugar": {"oriented": (0.722, 0.722), "global": (0.636, 0.0), "end-effector": (0.091, 0.091)},
     "serve-tea": {"oriented": (0.818, 0.633), "global": (0.0, 0.0), "end-effector": (0.091, 0.091)},
 }
+#: Cells that are not a frame with the default start: name -> (frame, start mode).
+PAPER_SETTING = "paper"
+SETTINGS: dict[str, tuple[str, str]] = {PAPER_SETTING: ("oriented-alg1", "home")}
+DEFAULT_START = "approach"
+
+
+def cell_setting(name: str) -> tuple[str, str]:
+    """(frame, start mode) of a plan's cell: a frame name (approach start) or ``paper``."""
+    if name in SETTINGS:
+        return SETTINGS[name]
+    try:
+        return F.check_frame(name), DEFAULT_START
+    except ValueError:
+        raise ValueError(f"unknown frame {name!r}; choose one of {', '.join((*F.FRAMES, *SETTINGS))}") from None
+
+
+def data_dir(out: str, task: str, start: str) -> str:
+    return os.path.join(out, "data" if start == DEFAULT_START else f"data-{start}", task)
+
+
 #: The paper's Table 1 (real robot, 10 demonstrations, 11 trials): IND, OOD success.
 PAPER_TABLE1 = {
     "rotate-grasp-cup": {"oriented": (0.818, 0.818), "end-effector": (0.455, 0.455), "global": (0.455, 0.0)},
@@ -39,6 +64,9 @@ PAPER_TABLE1 = {
     "pick-spoon": {"oriented": (0.818, 0.818), "end-effector": (0.455, 0.273), "global": (0.727, 0.0)},
     "stir-spoon": {"oriented": (0.909, 0.818), "end-effector": (0.182, 0.091), "global": (0.727, 0.0)},
 }
+for _table in (PAPER_TABLE1, PAPER_TABLE2):  # the paper's oriented numbers stand beside both oriented cells
+    for _row in _table.values():
+        _row[PAPER_SETTING] = _row["oriented"]
 
 
 @dataclass
@@ -51,7 +79,7 @@ class Plan:
     # Fig. 6b: success against the number of demonstrations (empty: skipped).
     demo_counts: tuple[int, ...] = ()
     demo_task: str = "rotate-grasp-cup"
-    demo_frames: tuple[str, ...] = ("oriented-yaw", "global")
+    demo_frames: tuple[str, ...] = ("oriented", "global")
     # Table 2: compositions chained by self-progress, per frame (those whose sub-tasks are all trained).
     compositions: tuple[str, ...] = ()
     composition_frames: tuple[str, ...] = ()  # empty: every frame of the plan
@@ -62,9 +90,9 @@ class Plan:
     jobs: int = 2  # evaluation cells run side by side (one process per core)
 
 
-QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", "oriented-yaw", "global"), 10, 10, 1500,
+QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", PAPER_SETTING, "global"), 10, 10, 1500,
              compositions=("cup-rearrangement",), composition_frames=("oriented", "global"))
-FULL = Plan(tuple(TASKS), F.FRAMES, 10, 50, 3000,
+FULL = Plan(tuple(TASKS), (*F.FRAMES, PAPER_SETTING), 10, 50, 3000,
             demo_counts=(1, 3, 5, 10, 20, 30), demo_frames=F.FRAMES,
             compositions=("cup-rearrangement", "utilise-teapot", "add-sugar", "serve-tea"), perception_ablation=True)
 #: ``--fig6b`` adds this sweep to the quick plan (about 20 minutes more on 2 cores).
@@ -99,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
             get_composition(name)
         plan = replace(plan, compositions=tuple(args.compositions))
     if getattr(args, "frames", None):
-        frames = tuple(F.check_frame(f) for f in args.frames)
+        frames = tuple(f for f in args.frames if cell_setting(f))
         plan = replace(plan, frames=frames, composition_frames=tuple(f for f in plan.composition_frames if f in frames),
                        demo_frames=tuple(f for f in plan.demo_frames if f in frames))
     return reproduce(plan, args.out)
@@ -161,16 +189,18 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     for task in plan.tasks:
-        data = os.path.join(out, "data", task)
-        if not os.path.isfile(os.path.join(data, "summary.json")):
-            t = time.perf_counter()
-            collect(task, plan.demos, "train", 0, data, progress=progress)
-            timings[f"collect {task}"] = time.perf_counter() - t
+        for start in dict.fromkeys(cell_setting(c)[1] for c in plan.frames):
+            data = data_dir(out, task, start)
+            if not os.path.isfile(os.path.join(data, "summary.json")):
+                t = time.perf_counter()
+                collect(task, plan.demos, "train", 0, data, progress=progress, start=start)
+                timings[f"collect {task}" + ("" if start == DEFAULT_START else f" ({start} start)")] = time.perf_counter() - t
         for frame in plan.frames:
             ck = os.path.join(out, "checkpoints", task, frame)
             if not os.path.isfile(os.path.join(ck, "history.json")):
                 t = time.perf_counter()
-                train(data, PolicyConfig(frame=frame, steps=plan.steps), ck, progress=progress)
+                cell_frame, start = cell_setting(frame)
+                train(data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps), ck, progress=progress)
                 timings[f"train {task}/{frame}"] = time.perf_counter() - t
     jobs = [("eval", os.path.join(out, "checkpoints", task, frame), task, split, plan.episodes, path, "truth")
             for task in plan.tasks for frame in plan.frames for split in ("ind", "ood")
@@ -178,8 +208,8 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     run_jobs(jobs, plan.jobs, timings, progress)
     rows = []
     for task in plan.tasks:
-        data = os.path.join(out, "data", task)
         for frame in plan.frames:
+            data = data_dir(out, task, cell_setting(frame)[1])
             ck = os.path.join(out, "checkpoints", task, frame)
             policy = None
             for split in ("ind", "ood"):
@@ -248,7 +278,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
             for s in ("ind", "ood"):
                 with open(path(n, f, s)) as fh:
                     res = json.load(fh)
-                rows.append({"composition": n, "frame": f, "split": s, "state_dim": F.state_dim(f),
+                rows.append({"composition": n, "frame": f, "split": s, "state_dim": F.state_dim(cell_setting(f)[0]),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})
     _json(os.path.join(out, "table2.json"), rows)

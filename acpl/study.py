@@ -55,6 +55,9 @@ class Variant:
     start: str = "approach"
     policy: dict = field(default_factory=dict)
     description: str = ""
+    #: only these sub-tasks / training seeds (default: the study's)
+    tasks: tuple[str, ...] | None = None
+    seeds: tuple[int, ...] | None = None
 
     def validate(self) -> "Variant":
         from acpl.policy import PolicyConfig
@@ -71,7 +74,16 @@ class Variant:
         if unknown:
             raise StudyConfigError(f"variant {self.name!r}: unknown policy settings {unknown}; "
                                    f"choose from {', '.join(sorted(known))}")
+        unknown = [t for t in (self.tasks or ()) if t not in TASKS]
+        if unknown:
+            raise StudyConfigError(f"variant {self.name!r}: unknown tasks {unknown}; available: {', '.join(TASKS)}")
         return self
+
+    def cells(self, cfg: "StudyConfig") -> list[tuple[str, int]]:
+        """(task, seed) pairs this variant is measured on: its own tasks and seeds, within the study's."""
+        tasks = [t for t in cfg.tasks if self.tasks is None or t in self.tasks]
+        seeds = [s for s in cfg.seeds if self.seeds is None or s in self.seeds]
+        return [(t, s) for t in tasks for s in seeds]
 
     def policy_config(self, seed: int):
         from acpl.policy import PolicyConfig
@@ -115,7 +127,7 @@ class StudyConfig:
 
     def to_json(self) -> dict:
         d = asdict(self)
-        d["variants"] = [asdict(v) for v in self.variants]
+        d["variants"] = [_variant_json(v) for v in self.variants]
         return d
 
     @classmethod
@@ -130,6 +142,10 @@ class StudyConfig:
             extra = sorted(set(v) - vkeys)
             if extra:
                 raise StudyConfigError(f"variant {v.get('name')!r}: unknown keys {extra}; choose from {', '.join(sorted(vkeys))}")
+            v = dict(v)
+            for key in ("tasks", "seeds"):
+                if v.get(key) is not None:
+                    v[key] = tuple(v[key])
             variants.append(Variant(**v))
         for key in ("tasks", "seeds", "splits"):
             if key in d:
@@ -156,6 +172,15 @@ def _json(path: str, obj) -> None:
     os.replace(tmp, path)
 
 
+def _variant_json(v: Variant) -> dict:
+    """A variant as its JSON (what names its cells: tuples as lists)."""
+    d = asdict(v)
+    for key in ("tasks", "seeds"):
+        if d[key] is not None:
+            d[key] = list(d[key])
+    return d
+
+
 def cell_path(out: str, variant: str, task: str, seed: int, split: str) -> str:
     return os.path.join(out, "cells", variant, task, f"s{seed}-{split}.json")
 
@@ -169,17 +194,22 @@ def _check_same_variants(out: str, cfg: StudyConfig) -> None:
             before = json.load(f)
         old = {v["name"]: v for v in before.get("variants", [])}
         for v in cfg.variants:
-            if v.name in old and old[v.name] != asdict(v):
+            if v.name in old and _settings(old[v.name]) != _settings(_variant_json(v)):
                 raise StudyConfigError(f"variant {v.name!r} in {out} was measured with other settings "
                                        f"({old[v.name]}); give the new settings a new name")
         for k in ("eval_seed", "demos"):
             prev = before.get(k)
             if prev is not None and prev != getattr(cfg, k):
                 raise StudyConfigError(f"{out} was made with {k}={prev}, not {getattr(cfg, k)}; use a new --out")
-        merged = {**old, **{v.name: asdict(v) for v in cfg.variants}}
+        merged = {**old, **{v.name: _variant_json(v) for v in cfg.variants}}
     else:
-        merged = {v.name: asdict(v) for v in cfg.variants}
+        merged = {v.name: _variant_json(v) for v in cfg.variants}
     _json(path, {**cfg.to_json(), "variants": list(merged.values())})
+
+
+def _settings(v: dict) -> dict:
+    """What a variant's cells depend on (not its description, nor where it is measured)."""
+    return {k: v.get(k) for k in ("frame", "start", "policy")}
 
 
 def _cell_job(job: tuple) -> dict:
@@ -192,7 +222,7 @@ def _cell_job(job: tuple) -> dict:
     from acpl.policy import load, train
 
     out, variant_d, task, seed, data, splits, episodes, eval_seed = job
-    v = Variant(**variant_d)
+    v = Variant(**{k: x for k, x in variant_d.items() if k not in ("tasks", "seeds")})
     ck = os.path.join(out, "checkpoints", v.name, task, f"s{seed}")
     t = time.perf_counter()
     train_s = None
@@ -223,19 +253,17 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True) -> dict:
 
     cfg.validate()
     _check_same_variants(out, cfg)
-    for start in sorted({v.start for v in cfg.variants}):
-        for task in cfg.tasks:
-            data = os.path.join(out, "data", start, task)
-            if not os.path.isfile(os.path.join(data, "summary.json")):
-                collect(task, cfg.demos, "train", 0, data, progress=progress, start=start)
+    for start, task in sorted({(v.start, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
+        data = os.path.join(out, "data", start, task)
+        if not os.path.isfile(os.path.join(data, "summary.json")):
+            collect(task, cfg.demos, "train", 0, data, progress=progress, start=start)
+    cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
     jobs = []  # seed-major: every variant's first seed is measured before any second seed
-    for seed in cfg.seeds:
-        for task in cfg.tasks:
-            for v in cfg.variants:
-                missing = [s for s in cfg.splits if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
-                if missing:
-                    jobs.append((out, asdict(v), task, seed, os.path.join(out, "data", v.start, task), tuple(missing),
-                                 cfg.episodes, cfg.eval_seed))
+    for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):
+        missing = [s for s in cfg.splits if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
+        if missing:
+            jobs.append((out, _variant_json(v), task, seed, os.path.join(out, "data", v.start, task), tuple(missing),
+                         cfg.episodes, cfg.eval_seed))
     if jobs:
         if cfg.jobs <= 1:
             results = map(_cell_job, jobs)
@@ -266,10 +294,10 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
     """Pool each (variant, task, split) over the training seeds whose cells exist."""
     rows = []
     for v in cfg.variants:
-        for task in cfg.tasks:
+        for task in dict.fromkeys(t for t, _ in v.cells(cfg)):
             for split in cfg.splits:
                 cells = []
-                for seed in cfg.seeds:
+                for seed in dict.fromkeys(s for t, s in v.cells(cfg) if t == task):
                     path = cell_path(out, v.name, task, seed, split)
                     if os.path.isfile(path):
                         with open(path) as f:

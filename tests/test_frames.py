@@ -147,7 +147,7 @@ def test_translation_invariance(seed, shift):
     assume(np.linalg.norm(shift) > 0.05)
     ep = random_episode(np.random.default_rng(seed))
     moved = move_scene(ep, g.make_pose(np.eye(3), np.array(shift)))
-    for frame in ("end-effector", "affordance", "oriented", "oriented-yaw"):
+    for frame in ("end-effector", "affordance", "oriented", "oriented-alg1", "oriented-yaw"):
         s0, a0, _ = encode(frame, ep)
         s1, a1, _ = encode(frame, moved)
         np.testing.assert_allclose(s1, s0, atol=1e-9, err_msg=frame)
@@ -159,17 +159,36 @@ def test_translation_invariance(seed, shift):
 
 @given(seeds, st.floats(0.2, 2 * np.pi - 0.2), st.tuples(coords, coords, coords))
 @settings(max_examples=25)
-def test_oriented_yaw_invariant_to_rotation_about_vertical(seed, yaw, shift):
-    """The yaw-oriented frame faces its reference, so turning the whole scene about a
-    vertical axis (with any translation) leaves its states and actions unchanged;
+def test_z_up_frames_invariant_to_rotation_about_vertical(seed, yaw, shift):
+    """The z-up oriented frames face their anchor, so turning the whole scene about a
+    vertical axis (with any translation) leaves their states and actions unchanged;
     the global frame's change."""
     ep = random_episode(np.random.default_rng(seed))
     moved = move_scene(ep, g.make_pose(g.rot_z(yaw), np.array(shift)))
-    s0, a0, _ = encode("oriented-yaw", ep)
-    s1, a1, _ = encode("oriented-yaw", moved)
-    np.testing.assert_allclose(s1, s0, atol=1e-9)
-    np.testing.assert_allclose(a1, a0, atol=1e-9)
+    for frame in ("oriented", "oriented-yaw"):
+        s0, a0, _ = encode(frame, ep)
+        s1, a1, _ = encode(frame, moved)
+        np.testing.assert_allclose(s1, s0, atol=1e-9, err_msg=frame)
+        np.testing.assert_allclose(a1, a0, atol=1e-9, err_msg=frame)
     assert not np.allclose(encode("global", ep)[1], encode("global", moved)[1])
+
+
+def test_algorithm1_frame_tilts_when_the_scene_turns_about_vertical():
+    """Algorithm 1's minimal rotation keeps no axis vertical: with the anchor up and
+    behind the affordance, turning the scene about the vertical changes the frame's
+    tilt, so a motion straight down in one placement is tilted in the frame at another.
+    The z-up ``oriented`` frame keeps z vertical at every placement."""
+    p_aff = np.zeros(3)
+    tilts = {"oriented-alg1": [], "oriented": []}
+    for azimuth in np.deg2rad([0.0, 90.0, 135.0, 170.0]):
+        d = np.array([np.cos(azimuth), np.sin(azimuth), 1.0])  # 45 degrees up
+        T_aff = g.make_pose(np.eye(3), p_aff)[None]
+        for frame in tilts:
+            T = F.frame_pose(frame, T_aff, T_aff, p_aff + 0.3 * d / np.linalg.norm(d))
+            tilts[frame].append(np.rad2deg(np.arccos(np.clip(T[2, 2], -1, 1))))
+    np.testing.assert_allclose(tilts["oriented"], 0.0, atol=1e-9)
+    assert tilts["oriented-alg1"][0] == pytest.approx(45.0, abs=0.5)
+    assert tilts["oriented-alg1"][-1] > 120.0
 
 
 def test_oriented_frame_ignores_object_rotation_but_affordance_frame_does_not():
@@ -177,7 +196,7 @@ def test_oriented_frame_ignores_object_rotation_but_affordance_frame_does_not():
     ep = random_episode(np.random.default_rng(3))
     T_tool, T_aff, *rest = ep
     spun = (T_tool, T_aff @ g.make_pose(g.rot_z(1.0), np.zeros(3)), *rest)
-    for frame, same in (("oriented", True), ("oriented-yaw", True), ("affordance", False)):
+    for frame, same in (("oriented", True), ("oriented-alg1", True), ("oriented-yaw", True), ("affordance", False)):
         T0 = F.frame_pose(frame, ep[0], ep[1], ep[6])
         T1 = F.frame_pose(frame, spun[0], spun[1], spun[6])
         assert np.allclose(T0, T1) == same, frame
@@ -201,7 +220,14 @@ def scale_rotation(T, k):
 def test_bad_inputs_raise_clear_errors(mutate, match):
     ep = mutate(random_episode(np.random.default_rng(4)))
     with pytest.raises(ValueError, match=match):
-        encode("oriented", ep)
+        encode("oriented-alg1", ep)
+
+
+def test_z_up_frame_without_a_heading_is_named():
+    ep = random_episode(np.random.default_rng(4))
+    above = ep[1][0, :3, 3] + np.array([0.0, 0.0, 0.2])
+    with pytest.raises(ValueError, match="directly above or below the affordance"):
+        encode("oriented", (*ep[:6], above))
 
 
 def test_unknown_frame_is_named():

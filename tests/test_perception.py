@@ -36,8 +36,9 @@ def test_detected_affordance_is_within_stated_errors(task):
 
 
 def test_markers_do_not_change_the_physics():
-    a = record_episode(TeaEnv("place-cup-on-saucer", "train"), seed=1)
-    b = record_episode(TeaEnv("place-cup-on-saucer", "train", perception="aruco"), seed=1)
+    # Home start: the approach would aim at the tracked pose, which is off by a few mm.
+    a = record_episode(TeaEnv("place-cup-on-saucer", "train", start="home"), seed=1)
+    b = record_episode(TeaEnv("place-cup-on-saucer", "train", perception="aruco", start="home"), seed=1)
     np.testing.assert_allclose(a["T_world_tool"], b["T_world_tool"], atol=1e-9)
     np.testing.assert_allclose(a["afford/cup/rim"], b["afford/cup/rim"], atol=1e-9)
 
@@ -55,7 +56,7 @@ def test_lost_tracking_holds_still_then_reports_tracking_error():
     _look_away(env, True)  # the camera sees no marker from here on
     r = run_policy(env, ScriptedPolicy(env, "rotate-grasp-cup"), seed=0, reset=False)
     assert r.outcome.failure == "tracking_error"
-    assert r.outcome.steps <= int(LOST_TIMEOUT / 0.1) + 2
+    assert r.outcome.steps - env.approach_steps <= int(LOST_TIMEOUT / 0.1) + 2
     # It may act on the last estimate for HOLD_AFTER, then holds still: no wild motion.
     held = r.tool_path[int(np.ceil(HOLD_AFTER / 0.1)) + 1:]
     assert len(held) >= 10 and np.abs(held - held[0]).max() < 0.005

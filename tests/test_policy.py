@@ -147,3 +147,43 @@ def test_training_is_reproducible_for_a_seed(dataset, tmp_path):
     a, b = load(str(tmp_path / "a")), load(str(tmp_path / "b"))
     for (k, va), vb in zip(a.model.state_dict().items(), b.model.state_dict().values()):
         assert torch.equal(va, vb), k
+
+
+def test_format_1_checkpoint_reads_its_oriented_frame_as_algorithm_1(dataset, tmp_path):
+    """Format 1 called Algorithm 1's frame ``oriented``; reading one keeps its meaning
+    (``oriented-alg1``) and its start (home). A new checkpoint records its start mode."""
+    ck = str(tmp_path / "ck")
+    train(dataset, PolicyConfig(frame="oriented-alg1", steps=2, **TINY), ck, progress=False)
+    new = load(ck)
+    assert new.cfg.frame == "oriented-alg1" and new.start_mode == "home"  # the synthetic demos record no start
+    with open(os.path.join(ck, "config.json")) as f:
+        meta = json.load(f)
+    assert meta["format"] == "acpl-policy-2" and meta["start_mode"] == "home"
+    meta.update(format="acpl-policy-1")
+    meta["policy"]["frame"] = "oriented"
+    del meta["start_mode"]
+    with open(os.path.join(ck, "config.json"), "w") as f:
+        json.dump(meta, f)
+    old = load(ck)
+    assert old.cfg.frame == "oriented-alg1" and old.start_mode == "home"
+    np.testing.assert_allclose(old.predict(np.zeros((3, 16)), seed=1), new.predict(np.zeros((3, 16)), seed=1))
+    meta["format"] = "something-else"
+    with open(os.path.join(ck, "config.json"), "w") as f:
+        json.dump(meta, f)
+    with pytest.raises(ValueError, match="format 'something-else'; readable: acpl-policy-1, acpl-policy-2"):
+        load(ck)
+
+
+def test_training_refuses_mixed_start_modes(tmp_path):
+    eps = [synthetic_episode(i) for i in range(2)]
+    eps[0]["attrs"]["start_mode"] = "approach"
+    eps[1]["attrs"]["start_mode"] = "home"
+    with pytest.raises(DatasetError, match=r"mix start modes \['approach', 'home'\]"):
+        train(eps_store(tmp_path, eps), PolicyConfig(frame="oriented", steps=2, **TINY), str(tmp_path / "ck"),
+              progress=False)
+
+
+def eps_store(tmp_path, eps) -> str:
+    path = str(tmp_path / "store")
+    write_store(path, eps, {"task": "synthetic"})
+    return path

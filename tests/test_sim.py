@@ -72,7 +72,7 @@ def test_scripted_demo_succeeds_and_idle_robot_fails(name):
     for _ in range(30):
         env.step_pose(T0, grip)
     assert not env.task.success(env.world, env.memo)
-    env.steps = int(env.task.time_limit / 0.1)
+    env.steps = env.approach_steps + int(env.task.time_limit / 0.1)  # the limit starts after the approach
     assert env.outcome().failure == "out_of_distribution"
 
 
@@ -82,7 +82,8 @@ def test_collect_writes_store_and_summary(tmp_path):
     with open(os.path.join(out, "summary.json")) as f:
         on_disk = json.load(f)
     assert on_disk == summary
-    assert set(summary) == {"task", "split", "episodes", "seed", "success_rate"}
+    assert set(summary) == {"task", "split", "start_mode", "episodes", "seed", "success_rate"}
+    assert summary["start_mode"] == "approach"
     eps = load_store(out)
     assert len(eps) == 2 and eps[0].attrs["seed"] == 7
     assert eps[0].T_world_tool.shape[1:] == (4, 4)
@@ -216,3 +217,61 @@ def test_held_object_starts_in_the_gripper(name):
     task = env.task
     assert env.world.touching(task.held, "panda0_")
     assert not task.held_dropped(env.world)
+
+
+def _tool_in_facing_frame(env: TeaEnv) -> np.ndarray:
+    """The tool's pose relative to the task's object, in a frame at the object that faces the base."""
+    from acpl.geometry import invert_pose
+    from acpl.sim.tasks import facing_yaw
+    from acpl.sim.world import site_in_object
+
+    T_obj = env.world.site(env.task.afford) @ invert_pose(site_in_object(env.world.model, env.task.afford))
+    c = T_obj[:3, 3] * np.array([1.0, 1.0, 0.0])
+    return invert_pose(make_pose(rot_z(facing_yaw(c)), c)) @ env.world.robot.tool_pose()
+
+
+@pytest.mark.parametrize("name", ["place-cup-on-saucer", "rotate-grasp-cup"])
+def test_approach_starts_the_tool_the_same_relative_to_the_object_everywhere(name):
+    """With the approach start the tool reaches the pre-pose at every placement: seen from
+    the object's base-facing frame, its start differs only by the 1 cm home jitter, at
+    the training place and at OOD places 8 cm or more away."""
+    starts = []
+    for split, seed in (("train", 0), ("ood", 200000), ("ood", 200001), ("ood", 200002)):
+        env = TeaEnv(name, split)
+        env.reset(seed=seed)
+        assert env.approach_failure is None
+        assert env.approach_steps > 0 and env.steps == env.approach_steps
+        T = _tool_in_facing_frame(env)
+        np.testing.assert_allclose(env.p_world_tool_start, env.world.robot.tool_pose()[:3, 3], atol=1e-9)
+        starts.append(T)
+    for T in starts[1:]:
+        assert np.linalg.norm(T[:3, 3] - starts[0][:3, 3]) < 0.03
+        assert np.rad2deg(np.arccos(np.clip((np.trace(T[:3, :3].T @ starts[0][:3, :3]) - 1) / 2, -1, 1))) < 3.0
+
+
+def test_home_start_leaves_the_tool_where_the_split_put_it():
+    """``start="home"`` (the paper's setting) runs no approach: at OOD the tool's pose
+    relative to the object varies with the placement."""
+    rel = []
+    for seed in (200000, 200001):
+        env = TeaEnv("place-cup-on-saucer", "ood", start="home")
+        env.reset(seed=seed)
+        assert env.approach_steps == 0 and env.steps == 0
+        np.testing.assert_allclose(env.world.robot.tool_pose()[:3, 3], env.start.T_world_tool[:3, 3], atol=0.01)
+        rel.append(_tool_in_facing_frame(env)[:3, 3])
+    assert np.linalg.norm(rel[0] - rel[1]) > 0.05
+
+
+def test_unknown_start_mode_is_named():
+    with pytest.raises(ValueError, match="unknown start mode 'teleport'; choose one of approach, home"):
+        TeaEnv("place-cup-on-saucer", "ood", start="teleport")
+
+
+def test_time_limit_starts_after_the_approach():
+    env = TeaEnv("place-cup-on-saucer", "ood")
+    env.reset(seed=200000)
+    assert env.approach_steps > 0
+    env.steps = env.approach_steps + int(env.task.time_limit / 0.1) - 1
+    assert env.outcome().failure is None
+    env.steps += 1
+    assert env.outcome().failure == "out_of_distribution"

@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# The generalisation study (issue 12), in the order its rows matter, so that a study cut
+# short by the end of a session has the most important cells; rerun to resume (cells in
+# OUT are reused).
+#   A: the default on the sub-tasks without a push, and the paper's setting, 3 seeds
+#   B: the contrast frames on two sub-tasks, seed 0
+#   C: the default and the paper on the two pushes, seeds 1-2
+#   D: everything else in the config (seed-major)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+OUT=${1:-runs/generalisation}
+CFG=studies/generalisation.json
+STUDY=".venv/bin/acpl study $CFG --out $OUT"
+$STUDY --variants default paper --tasks place-cup-on-saucer pour-tea place-teapot pick-spoon stir-spoon
+$STUDY --variants global-approach ee-approach --tasks place-cup-on-saucer rotate-grasp-cup --seeds 0
+$STUDY --variants default paper --tasks rotate-grasp-cup rotate-grasp-teapot
+$STUDY

@@ -1,0 +1,71 @@
+"""acpl study: config validation, pooling over training seeds, a tiny end-to-end run."""
+
+import json
+import os
+
+import pytest
+
+from acpl.study import StudyConfig, StudyConfigError, Variant, cell_path, run_study, study_markdown, summarise
+
+TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 4, "batch_size": 16,
+               "warmup_steps": 1, "noise_copies": 0}
+
+
+@pytest.mark.parametrize("d, match", [
+    ({"variants": [{"name": "a", "frame": "camera"}]}, "variant 'a': unknown frame 'camera'"),
+    ({"variants": [{"name": "a", "start": "teleport"}]}, "variant 'a': unknown start mode 'teleport'"),
+    ({"variants": [{"name": "a", "policy": {"stepz": 3}}]}, r"variant 'a': unknown policy settings \['stepz'\]"),
+    ({"variants": [{"name": "a"}, {"name": "a"}]}, r"repeated: \['a'\]"),
+    ({"variants": [{"name": "a", "colour": "red"}]}, r"unknown keys \['colour'\]"),
+    ({"variants": [{"name": "a"}], "episodez": 3}, r"unknown study settings \['episodez'\]"),
+    ({"variants": [{"name": "a"}], "tasks": ["make-coffee"]}, r"unknown or no tasks \['make-coffee'\]"),
+    ({"variants": [{"name": "a"}], "episodes": 0}, "episodes must be at least 1"),
+    ({"variants": []}, "at least one variant"),
+])
+def test_bad_configs_name_what_is_wrong(d, match):
+    with pytest.raises(StudyConfigError, match=match):
+        StudyConfig.from_json(d)
+
+
+def _cell(path, seed, outcomes, failure="out_of_distribution"):
+    rows = [{"seed": 1000 + i, "success": ok, "failure": None if ok else failure, "steps": 10} for i, ok in enumerate(outcomes)]
+    k = sum(outcomes)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    with open(path, "w") as f:
+        json.dump({"episodes": len(rows), "success_rate": k / len(rows), "train_seed": seed, "per_episode": rows,
+                   "failures": {"joint_limit": 0, "out_of_distribution": len(rows) - k, "tracking_error": 0}}, f)
+
+
+def test_summary_pools_seeds_with_a_wilson_interval(tmp_path):
+    cfg = StudyConfig([Variant("v", "oriented")], tasks=("place-cup-on-saucer",), seeds=(0, 1, 2), splits=("ood",)).validate()
+    for seed, outcomes in ((0, [True] * 10), (1, [True] * 5 + [False] * 5)):  # seed 2 not measured yet
+        _cell(cell_path(str(tmp_path), "v", "place-cup-on-saucer", seed, "ood"), seed, outcomes)
+    (row,) = summarise(cfg, str(tmp_path))["rows"]
+    assert (row["successes"], row["episodes"]) == (15, 20)
+    assert row["per_seed"] == {"0": 1.0, "1": 0.5}
+    assert row["ci_low"] == pytest.approx(0.531, abs=1e-3) and row["ci_high"] == pytest.approx(0.888, abs=1e-3)
+    assert row["failures"]["out_of_distribution"] == 5
+    md = study_markdown(summarise(cfg, str(tmp_path)))
+    assert "75% [53%, 89%] (15/20)" in md and "100% / 50%" in md
+
+
+def test_tiny_study_runs_resumes_and_refuses_a_changed_variant(tmp_path):
+    out = str(tmp_path / "study")
+    cfg = StudyConfig([Variant("tiny", "oriented", "approach", TINY_POLICY)], tasks=("place-cup-on-saucer",),
+                      seeds=(0,), episodes=1, demos=2, splits=("ood",), jobs=1).validate()
+    summary = run_study(cfg, out, progress=False)
+    (row,) = summary["rows"]
+    assert row["episodes"] == 1 and row["start"] == "approach"
+    path = cell_path(out, "tiny", "place-cup-on-saucer", 0, "ood")
+    with open(path) as f:
+        cell = json.load(f)
+    assert cell["start_mode"] == "approach" and cell["per_episode"][0]["approach_steps"] > 0
+    for name in ("study.json", "study.md", "study.png"):
+        assert os.path.isfile(os.path.join(out, name))
+    mtime = os.path.getmtime(path)
+    run_study(cfg, out, progress=False)  # everything exists: nothing is recomputed
+    assert os.path.getmtime(path) == mtime
+    changed = StudyConfig([Variant("tiny", "global", "approach", TINY_POLICY)], tasks=cfg.tasks, seeds=(0,), episodes=1,
+                          demos=2, splits=("ood",), jobs=1)
+    with pytest.raises(StudyConfigError, match="variant 'tiny' in .* was measured with other settings"):
+        run_study(changed, out, progress=False)
