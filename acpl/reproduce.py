@@ -221,8 +221,8 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                     res["coverage"] = start_state_coverage(policy, task, split, [e["seed"] for e in res["per_episode"]],
                                                            train_episodes=load_store(data))
                     _json(res_path, res)
-                rows.append({k: res[k] for k in ("task", "frame", "split", "episodes", "success_rate",
-                                                 "ci_low", "ci_high", "failures", "coverage")})
+                rows.append({**{k: res[k] for k in ("task", "split", "episodes", "success_rate",
+                                                    "ci_low", "ci_high", "failures", "coverage")}, "frame": frame})
     _json(os.path.join(out, "table1.json"), rows)
     demo_rows = demo_sweep(plan, out, timings, progress) if plan.demo_counts else []
     chain_rows = table2(plan, out, timings, progress) if plan.compositions else []

@@ -120,3 +120,25 @@ def test_report_has_the_perception_ablation(tmp_path):
     md = (tmp_path / "report.md").read_text()
     assert "| place-cup-on-saucer | aruco | ood | 60% [31%, 83%] (n=10) | 0 | 1 | 3 |" in md
     assert os.path.getsize(tmp_path / "fig8_perception.png") > 1000
+
+
+def test_reproduce_keeps_the_papers_setting_beside_the_default(tmp_path):
+    """The ``paper`` cell is Algorithm 1's frame trained on demonstrations that start at home
+    and evaluated from home; a frame's cell starts with the approach (its own store)."""
+    import json
+
+    from acpl.policy import load
+    from acpl.reproduce import reproduce
+
+    plan = Plan(("place-cup-on-saucer",), ("oriented", "paper"), 1, 1, 2, jobs=1)
+    reproduce(plan, str(tmp_path), progress=False)
+    with open(tmp_path / "table1.json") as f:
+        rows = json.load(f)
+    assert [(r["frame"], r["split"]) for r in rows] == [("oriented", "ind"), ("oriented", "ood"), ("paper", "ind"), ("paper", "ood")]
+    paper, default = load(str(tmp_path / "checkpoints/place-cup-on-saucer/paper")), load(str(tmp_path / "checkpoints/place-cup-on-saucer/oriented"))
+    assert (paper.cfg.frame, paper.start_mode) == ("oriented-alg1", "home")
+    assert (default.cfg.frame, default.start_mode) == ("oriented", "approach")
+    with open(tmp_path / "results/place-cup-on-saucer/paper/ood.json") as f:
+        assert json.load(f)["start_mode"] == "home"
+    assert (tmp_path / "data-home/place-cup-on-saucer/summary.json").is_file()
+    assert "| place-cup-on-saucer | paper |" in (tmp_path / "report.md").read_text()
