@@ -154,9 +154,17 @@ def augment(states: np.ndarray, copies: int, sigma: float, rng: np.random.Genera
     return np.concatenate([states[None], noisy]).reshape(-1, *states.shape[1:])
 
 
+#: A dimension whose training values span less than this is constant.
+CONSTANT_SPAN = 1e-8
+
+
 @dataclass
 class Normaliser:
-    """Min-max scaling to [-1, 1] per dimension; constant dimensions map to 0."""
+    """Min-max scaling to [-1, 1] per dimension. A constant dimension (span under
+    ``CONSTANT_SPAN``) normalises to -1 and unnormalises to its constant whatever the
+    network gives: in a z-up frame a vertical tool's rotation has entries that are
+    exactly 0 in every demonstration, and a network's error there must not become
+    an entry of the decoded rotation (a tilt of the tool)."""
 
     low: np.ndarray
     high: np.ndarray
@@ -189,13 +197,14 @@ class Normaliser:
 
     def _scale(self) -> np.ndarray:
         span = self.high - self.low
-        return np.where(span > 1e-8, span, 1.0)
+        return np.where(span > CONSTANT_SPAN, span, 1.0)
 
     def normalise(self, x):
         return 2.0 * (x - self.low) / self._scale() - 1.0
 
     def unnormalise(self, y):
-        return (y + 1.0) / 2.0 * self._scale() + self.low
+        x = (y + 1.0) / 2.0 * self._scale() + self.low
+        return np.where(self.high - self.low > CONSTANT_SPAN, x, self.low)
 
     def to_dict(self) -> dict:
         return {"low": self.low.tolist(), "high": self.high.tolist()}

@@ -4,8 +4,8 @@
 # OUT are reused).
 #   A: the default on the sub-tasks without a push, and the paper's setting, 3 seeds
 #   B: the contrast frames on two sub-tasks, seed 0
-#   C: twice the training steps on the two pushes (seed 0), then the default and the paper
-#      on them, seeds 1-2
+#   C: seed 0: twice the training steps on the two pushes and pick-spoon, the authors' frame
+#      facing the base on the pushes; then the default and the paper on the pushes, seeds 1-2
 #   D: everything else in the config (seed-major)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,6 +14,7 @@ CFG=studies/generalisation.json
 STUDY=".venv/bin/acpl study $CFG --out $OUT"
 $STUDY --variants default paper --tasks place-cup-on-saucer pour-tea place-teapot pick-spoon stir-spoon
 $STUDY --variants global-approach ee-approach --tasks place-cup-on-saucer rotate-grasp-cup --seeds 0
-$STUDY --variants steps-3000 --tasks rotate-grasp-cup rotate-grasp-teapot --seeds 0
+$STUDY --variants steps-3000 --tasks rotate-grasp-cup rotate-grasp-teapot pick-spoon --seeds 0
+$STUDY --variants yaw-approach --tasks rotate-grasp-cup rotate-grasp-teapot --seeds 0
 $STUDY --variants default paper --tasks rotate-grasp-cup rotate-grasp-teapot
 $STUDY

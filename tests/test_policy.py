@@ -187,3 +187,22 @@ def eps_store(tmp_path, eps) -> str:
     path = str(tmp_path / "store")
     write_store(path, eps, {"task": "synthetic"})
     return path
+
+
+def test_constant_dimension_decodes_to_its_constant_whatever_the_network_says():
+    """A vertical tool in a z-up frame has rotation entries that are 0 in every
+    demonstration; a network's error there must not come back as a tilt."""
+    from acpl.data import Normaliser
+    from acpl.geometry import rotation_from_6d
+
+    rng = np.random.default_rng(0)
+    R = np.stack([rot_z(a) @ np.diag([1.0, -1.0, -1.0]) for a in rng.uniform(-1, 1, 50)])
+    six = R[:, :, :2].transpose(0, 2, 1).reshape(50, 6)  # columns one after the other
+    norm = Normaliser.fit(six)
+    constant = (norm.high - norm.low) < 1e-8
+    assert constant.tolist() == [False, False, True, False, False, True]  # the two z entries
+    y = norm.normalise(six[:1]) + rng.normal(0, 0.3, (1, 6))  # a network off by 0.3 everywhere
+    back = norm.unnormalise(y)
+    np.testing.assert_array_equal(back[0, constant], six[0, constant])
+    R_back = rotation_from_6d(back)[0]
+    assert abs(R_back[2, 2] + 1.0) < 1e-12  # still pointing straight down
