@@ -233,7 +233,13 @@ class PickSpoonDemo(Demonstrator):
 
 
 class StirSpoonDemo(Demonstrator):
-    """Lower the bowl into the cup, circle it about the cup's axis 1.3 times, lift it out."""
+    """Lower the bowl into the cup, circle it about the cup's axis 1.3 times, lift it out.
+
+    One way of stirring, the same in the cup's frame facing the robot: the circle starts
+    on the side nearest the robot (a few degrees of variation) and turns counter-clockwise
+    seen from above. A demonstrator that picked the direction and the starting angle at
+    random gave ten demonstrations of several motions from one state, which the policy
+    averaged into a circle of 2-6 mm that never counted a revolution."""
 
     RADIUS = 0.01  # m, the bowl's circle about the cup's axis
 
@@ -262,9 +268,10 @@ class StirSpoonDemo(Demonstrator):
         yield from self.hold(1.0, 0.3)
         # Look, then correct the circle's centre for where the bowl really is.
         self.bias = (self.world.site("cup/rim") - self.world.site("spoon/bowl"))[:2, 3]
-        a0 = self.rng.uniform(-np.pi, np.pi)
+        rim = self.world.site("cup/rim")[:2, 3]
+        a0 = float(np.arctan2(rim[1], rim[0])) + np.pi + self.rng.uniform(-0.2, 0.2)  # the side towards the robot
         yield from self.move(lambda: self.tool_for(a0, depth), 1.0, tol=0.004)
-        direction = self.rng.choice([-1.0, 1.0])
+        direction = 1.0
         omega = 2 * np.pi / 4.0 * self.rng.uniform(0.8, 1.25)  # about 4 s a revolution
         turns = 2 * np.pi * 1.3
         for a in np.arange(omega * STEP_DT, turns, omega * STEP_DT):
