@@ -110,6 +110,8 @@ def _add_study(sub) -> None:
     p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks")
     p.add_argument("--variants", nargs="+", metavar="NAME", help="only these variants of the config")
     p.add_argument("--jobs", type=int, help="cells side by side, one process each (default: the config's, 2)")
+    p.add_argument("--report-only", action="store_true",
+                   help="only pool the cells that exist into study.json, study.md and study.png (run nothing)")
     p.add_argument("--out", required=True, help="study folder (resumes: existing cells are reused)")
 
 
@@ -197,7 +199,7 @@ def _dispatch(args) -> int:
     if args.command == "study":
         from dataclasses import replace
 
-        from acpl.study import StudyConfigError, load_config, run_study, study_markdown
+        from acpl.study import StudyConfigError, load_config, report_study, run_study, study_markdown
 
         cfg = load_config(args.config)
         if args.variants:
@@ -213,7 +215,7 @@ def _dispatch(args) -> int:
                 cfg = replace(cfg, **{key: getattr(args, key)})
         if args.tasks:
             cfg = replace(cfg, tasks=tuple(args.tasks))
-        summary = run_study(cfg.validate(), args.out)
+        summary = report_study(cfg.validate(), args.out) if args.report_only else run_study(cfg.validate(), args.out)
         print(study_markdown(summary))
         return 0
     if args.command == "reproduce":

@@ -282,6 +282,11 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True) -> dict:
             if pool is not None:
                 pool.close()
                 pool.join()
+    return report_study(cfg, out)
+
+
+def report_study(cfg: StudyConfig, out: str) -> dict:
+    """Pool the cells of ``cfg`` that exist in ``out`` into ``study.json``, ``study.md`` and ``study.png``."""
     summary = summarise(cfg, out)
     _json(os.path.join(out, "study.json"), summary)
     with open(os.path.join(out, "study.md"), "w") as f:
@@ -389,5 +394,5 @@ def plot_study(summary: dict, path: str) -> None:
     plt.close(fig)
 
 
-__all__ = ["START_MODES", "StudyConfig", "StudyConfigError", "Variant", "load_config", "run_study", "summarise",
+__all__ = ["START_MODES", "StudyConfig", "StudyConfigError", "Variant", "load_config", "report_study", "run_study", "summarise",
            "study_markdown", "plot_study"]

@@ -5,7 +5,7 @@ import os
 
 import pytest
 
-from acpl.study import StudyConfig, StudyConfigError, Variant, cell_path, run_study, study_markdown, summarise
+from acpl.study import StudyConfig, StudyConfigError, Variant, cell_path, report_study, run_study, study_markdown, summarise
 
 TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 4, "batch_size": 16,
                "warmup_steps": 1, "noise_copies": 0}
@@ -65,6 +65,7 @@ def test_tiny_study_runs_resumes_and_refuses_a_changed_variant(tmp_path):
     mtime = os.path.getmtime(path)
     run_study(cfg, out, progress=False)  # everything exists: nothing is recomputed
     assert os.path.getmtime(path) == mtime
+    assert report_study(cfg, out)["rows"] == summary["rows"]
     changed = StudyConfig([Variant("tiny", "global", "approach", TINY_POLICY)], tasks=cfg.tasks, seeds=(0,), episodes=1,
                           demos=2, splits=("ood",), jobs=1)
     with pytest.raises(StudyConfigError, match="variant 'tiny' in .* was measured with other settings"):
