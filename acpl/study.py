@@ -37,6 +37,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.evaluate import FAILURE_CLASSES, wilson_interval
+from acpl.reproduce import _json  # the one atomic JSON writer of the experiments
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs")
@@ -162,14 +163,6 @@ def load_config(path: str) -> StudyConfig:
         except json.JSONDecodeError as e:
             raise StudyConfigError(f"{path} is not valid JSON: {e}") from None
     return StudyConfig.from_json(d)
-
-
-def _json(path: str, obj) -> None:
-    os.makedirs(os.path.dirname(path) or ".", exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2)
-    os.replace(tmp, path)
 
 
 def _variant_json(v: Variant) -> dict:
