@@ -41,6 +41,11 @@ def _add_train(sub) -> None:
     p.add_argument("--out", required=True)
     p.add_argument("--steps", type=int)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--sampler", default="ddpm", choices=["ddpm", "ddim", "flow"],
+                   help="ddpm/ddim: a diffusion policy (noise prediction); flow: a rectified flow sampled in "
+                        "--inference-steps Euler steps")
+    p.add_argument("--inference-steps", type=int, help="steps of ddim or flow sampling (default 10)")
+    p.add_argument("--threads", type=int, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
 def _add_eval(sub) -> None:
@@ -53,6 +58,9 @@ def _add_eval(sub) -> None:
     p.add_argument("--perception", default="truth", choices=["truth", "aruco", "vision", "vision-oracle"],
                    help="affordance frames from the simulator, ArUco stickers, the foundation-model pipeline "
                         "(needs its weights), or mesh registration on the simulator's masks")
+    p.add_argument("--sampler", choices=["ddpm", "ddim", "flow"], help="default: the checkpoint's")
+    p.add_argument("--inference-steps", type=int, help="ddim or flow steps (default: the checkpoint's)")
+    p.add_argument("--threads", type=int, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
 
@@ -64,6 +72,7 @@ def _add_eval_task(sub) -> None:
     p.add_argument("--split", default="ind", choices=["ind", "ood", "train"])
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--threads", type=int, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
 
@@ -99,6 +108,8 @@ def _add_reproduce(sub) -> None:
     p.add_argument("--frames", nargs="+", metavar="FRAME", help="only these frames (default: the mode's)")
     p.add_argument("--compositions", nargs="+", metavar="NAME",
                    help="Table 2 compositions to chain (those whose sub-tasks are all in the run)")
+    p.add_argument("--threads", type=int, help="torch CPU threads for training (default: OMP_NUM_THREADS, else half "
+                                               "the cores, at most 4); evaluations take 1 each")
     p.add_argument("--out", default="runs/reproduce", help="report folder")
 
 
@@ -151,24 +162,30 @@ def _dispatch(args) -> int:
         from acpl.frames import check_frame
         from acpl.policy import PolicyConfig, train
 
-        cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed)
+        cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler)
         if args.steps is not None:
             cfg.steps = args.steps
-        hist = train(args.dataset, cfg, args.out)
+        if args.inference_steps is not None:
+            cfg.inference_steps = args.inference_steps
+        hist = train(args.dataset, cfg.validate(), args.out, threads=args.threads)
         print(f"trained {cfg.steps} steps; final loss {hist['train_loss'][-1]:.4f}; checkpoint in {args.out}")
         return 0
     if args.command == "eval":
+        from acpl.compute import inference_threads, use_threads
         from acpl.evaluate import evaluate_checkpoint
 
+        use_threads(args.threads or inference_threads())
         res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
-                                  perception=args.perception)
+                                  perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps)
         print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
               f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
         return 0
     if args.command == "eval-task":
         from acpl.chain import evaluate_chain, get_composition, load_chain
+        from acpl.compute import inference_threads, use_threads
         from acpl.frames import check_frame
 
+        use_threads(args.threads or inference_threads())
         get_composition(args.composition)
         policies = load_chain(args.checkpoints, args.composition, check_frame(args.frame))
         res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed)

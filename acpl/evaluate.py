@@ -63,15 +63,23 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
 
 
 def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, out: str,
-                        task: str | None = None, perception: str = "truth") -> dict:
+                        task: str | None = None, perception: str = "truth", sampler: str | None = None,
+                        inference_steps: int | None = None) -> dict:
+    """Evaluate a checkpoint folder and write ``out/results.json``; ``sampler`` and
+    ``inference_steps`` override the checkpoint's (a diffusion policy: ddpm or ddim)."""
     from acpl.policy import load
 
     policy = load(checkpoint)
+    if sampler is not None:
+        policy.cfg.sampler = policy.check_sampler(sampler)
+    if inference_steps is not None:
+        policy.cfg.inference_steps = inference_steps
+    policy.cfg.validate()
     task = task or policy.task
     if task is None:
         raise ValueError(f"{checkpoint} does not record its task; pass --task")
     res = evaluate(policy, task, split, episodes, seed, perception=perception)
-    res["checkpoint"] = checkpoint
+    res.update({"checkpoint": checkpoint, "sampler": policy.cfg.sampler, "inference_steps": policy.cfg.inference_steps})
     os.makedirs(out, exist_ok=True)
     with open(os.path.join(out, "results.json"), "w") as f:
         json.dump(res, f, indent=2)

@@ -4,6 +4,12 @@ A checkpoint is a folder with ``model.safetensors`` (EMA weights), ``config.json
 (the :class:`PolicyConfig`, the frame, the normalisers, the progress threshold)
 and, while training, ``train_state.safetensors`` + ``train_state.json`` to resume.
 Loading never executes code: tensors from safetensors, the rest from JSON.
+
+Samplers (``PolicyConfig.sampler``, :data:`SAMPLERS`): ``ddpm`` and ``ddim`` share one
+training objective (noise prediction, ``train_timesteps`` steps); ``flow`` is trained as
+a rectified flow (velocity prediction) on the same network and sampled with
+``inference_steps`` Euler steps. A diffusion checkpoint may be sampled with ``ddpm`` or
+``ddim``; a flow checkpoint only with ``flow``.
 """
 
 from __future__ import annotations
@@ -13,7 +19,8 @@ import json
 import math
 import os
 import time
-from dataclasses import asdict, dataclass, field
+import warnings
+from dataclasses import asdict, dataclass, field, fields
 
 import numpy as np
 import torch
@@ -22,8 +29,17 @@ from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
 from acpl import frames as F
+from acpl.compute import train_threads, use_threads
 from acpl.data import DatasetError, Episode, Normaliser, augment, episode_windows, load_store
 from acpl.unet import ConditionalUnet1D
+
+#: sampler -> the training objective it needs ("diffusion": noise prediction; "flow": velocity)
+SAMPLERS = {"ddpm": "diffusion", "ddim": "diffusion", "flow": "flow"}
+STATE_NORMS = ("minmax", "bounded")
+
+
+class PolicyConfigError(ValueError):
+    """A policy setting with a bad value."""
 
 
 @dataclass
@@ -41,8 +57,8 @@ class PolicyConfig:
     groups: int = 8
     train_timesteps: int = 50
     beta_schedule: str = "squaredcos_cap_v2"
-    sampler: str = "ddpm"  # "ddpm" or "ddim"; DDPM-50 won the rollout comparison (benchmarks/bench_policy.py)
-    inference_steps: int = 10
+    sampler: str = "ddpm"  # SAMPLERS; DDPM-50 is the reference (benchmarks/bench_policy.py, docs/sampling)
+    inference_steps: int = 10  # ddim and flow (ddpm always takes train_timesteps)
     lr: float = 1e-3
     weight_decay: float = 1e-6
     warmup_steps: int = 100
@@ -55,8 +71,37 @@ class PolicyConfig:
     val_fraction: float = 0.2
     seed: int = 0
     save_every: int = 500
-    threads: int = 2
     extra: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    @property
+    def objective(self) -> str:
+        """What the network is trained to predict: "diffusion" (noise) or "flow" (velocity)."""
+        return SAMPLERS[self.sampler]
+
+    def validate(self) -> "PolicyConfig":
+        """Raise :class:`PolicyConfigError` naming the first bad setting."""
+        F.check_frame(self.frame)
+        if self.sampler not in SAMPLERS:
+            raise PolicyConfigError(f"sampler {self.sampler!r} is not one of {', '.join(SAMPLERS)}")
+        if self.state_norm not in STATE_NORMS:
+            raise PolicyConfigError(f"state_norm must be one of {', '.join(STATE_NORMS)}, got {self.state_norm!r}")
+        for key in ("n_obs", "horizon", "n_action_steps", "train_timesteps", "inference_steps", "steps", "batch_size",
+                    "save_every"):
+            if int(getattr(self, key)) < 1:
+                raise PolicyConfigError(f"{key} must be at least 1, got {getattr(self, key)}")
+        if self.n_action_steps > self.horizon:
+            raise PolicyConfigError(f"n_action_steps ({self.n_action_steps}) exceeds the horizon ({self.horizon})")
+        if self.sampler == "ddim" and self.inference_steps > self.train_timesteps:
+            raise PolicyConfigError(f"ddim takes at most train_timesteps={self.train_timesteps} steps, "
+                                    f"got inference_steps={self.inference_steps}")
+        if not self.down_dims or any(int(d) % self.groups for d in self.down_dims):
+            raise PolicyConfigError(f"down_dims {tuple(self.down_dims)} must be non-empty multiples of groups={self.groups}")
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise PolicyConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        return self
 
     def to_json(self) -> dict:
         d = asdict(self)
@@ -67,10 +112,15 @@ class PolicyConfig:
     def from_json(cls, d: dict) -> "PolicyConfig":
         d = dict(d)
         d["down_dims"] = tuple(d["down_dims"])
+        d.pop("threads", None)  # checkpoints before threads became a run setting (acpl.compute)
+        unknown = sorted(set(d) - {f.name for f in fields(cls)})
+        if unknown:
+            raise PolicyConfigError(f"unknown policy settings {unknown}")
         return cls(**d)
 
 
 def _scheduler(cfg: PolicyConfig, kind: str | None = None):
+    """The diffusers scheduler of a diffusion sampler (``ddpm`` or ``ddim``)."""
     kw = dict(num_train_timesteps=cfg.train_timesteps, beta_schedule=cfg.beta_schedule,
               clip_sample=True, prediction_type="epsilon")
     if (kind or cfg.sampler) == "ddim":
@@ -126,29 +176,77 @@ class DiffusionPolicy:
         self.progress_threshold = 0.9
         self.task: str | None = None
         self.start_mode = "home"  # how the demonstrations started (acpl.sim.tasks.START_MODES)
+        self._schedulers: dict = {}  # sampler -> diffusers scheduler, built once
+        #: predict through a TorchScript trace of the network (same numbers, less Python per step)
+        self.jit = True
+        self._traced: dict = {}  # (id(model), batch) -> traced network sharing the model's weights
+
+    def network(self, batch: int):
+        """The network to sample with at ``batch``: a TorchScript trace of :attr:`model`
+        (benchmarks/bench_policy.py: a batch-1 step about 1.5x faster on the CPU than the
+        eager module, outputs equal to 1e-5). The trace shares the module's weights, so
+        it follows in-place updates; a new :attr:`model` is traced anew. Falls back to the
+        eager module when ``jit`` is off or tracing fails."""
+        if not self.jit:
+            return self.model
+        key = (id(self.model), batch)
+        net = self._traced.get(key)
+        if net is None:
+            example = (torch.zeros(batch, self.cfg.horizon, F.ACTION_DIM), torch.zeros(batch),
+                       torch.zeros(batch, self.cfg.n_obs * self.state_dim))
+            try:
+                with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
+                    # GroupNorm's batch-size check becomes a constant of the trace: right for this batch size.
+                    # torch.jit.trace is deprecated; measured faster than torch.compile and torch.export here
+                    # (benchmarks/bench_policy.py), and should it go the eager module is used instead.
+                    warnings.simplefilter("ignore", torch.jit.TracerWarning)
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    net = torch.jit.trace(self.model.eval(), example, check_trace=False)
+            except Exception:  # noqa: BLE001 - any tracing failure: the eager module is always right
+                net = self.model
+            self._traced = {k: v for k, v in self._traced.items() if k[0] == key[0]}
+            self._traced[key] = net
+        return net
 
     # ---- inference -----------------------------------------------------------------
-    @torch.no_grad()
+    def check_sampler(self, sampler: str) -> str:
+        """``sampler`` if this checkpoint's training objective supports it, else a PolicyConfigError."""
+        if sampler not in SAMPLERS:
+            raise PolicyConfigError(f"sampler {sampler!r} is not one of {', '.join(SAMPLERS)}")
+        if SAMPLERS[sampler] != self.cfg.objective:
+            able = [k for k, o in SAMPLERS.items() if o == self.cfg.objective]
+            raise PolicyConfigError(f"this policy was trained for {self.cfg.objective} ({self.cfg.sampler}); "
+                                    f"it samples with {', '.join(able)}, not {sampler!r}")
+        return sampler
+
+    @torch.inference_mode()
     def predict(self, states: np.ndarray, seed: int | None = None, sampler: str | None = None,
                 steps: int | None = None) -> np.ndarray:
         """Action chunk ``(horizon, 11)`` in the frame from states ``(n_obs, D)``
-        (or a batch ``(B, n_obs, D)`` -> ``(B, horizon, 11)``)."""
+        (or a batch ``(B, n_obs, D)`` -> ``(B, horizon, 11)``). ``sampler`` and ``steps``
+        override the config's (``steps`` is ignored by ``ddpm``, which takes every step)."""
         states = np.asarray(states, dtype=np.float64)
         single = states.ndim == 2
         if single:
             states = states[None]
         if states.shape[1:] != (self.cfg.n_obs, self.state_dim):
             raise ValueError(f"states must be (n_obs={self.cfg.n_obs}, {self.state_dim}), got {states.shape[1:]}")
+        sampler = self.check_sampler(sampler or self.cfg.sampler)
         cond = torch.as_tensor(self.state_norm.normalise(states), dtype=torch.float32).flatten(1)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
         x = torch.randn((len(states), self.cfg.horizon, F.ACTION_DIM), generator=gen)
-        sched = _scheduler(self.cfg, sampler)
-        n = steps or (self.cfg.inference_steps if (sampler or self.cfg.sampler) == "ddim" else self.cfg.train_timesteps)
-        sched.set_timesteps(n)
         self.model.eval()
-        for t in sched.timesteps:
-            eps = self.model(x, t, cond)
-            x = sched.step(eps, t, x, generator=gen).prev_sample
+        net = self.network(len(states))
+        if sampler == "flow":
+            x = _flow_sample(net, x, cond, steps or self.cfg.inference_steps, self.cfg.train_timesteps)
+        else:
+            sched = self._schedulers.get(sampler)
+            if sched is None:
+                sched = self._schedulers[sampler] = _scheduler(self.cfg, sampler)
+            sched.set_timesteps(self.cfg.train_timesteps if sampler == "ddpm" else (steps or self.cfg.inference_steps))
+            for t in sched.timesteps:
+                eps = net(x, t.expand(len(x)).float(), cond)
+                x = sched.step(eps, t, x, generator=gen).prev_sample
         out = self.action_norm.unnormalise(x.double().numpy())
         return out[0] if single else out
 
@@ -213,19 +311,50 @@ def _lr_factor(step: int, cfg: PolicyConfig) -> float:
 
 
 def _diffusion_loss(model, sched, states_n, actions_n, gen) -> torch.Tensor:
+    """DDPM's loss: the noise added at a random step, predicted from the noisy chunk."""
     noise = torch.randn(actions_n.shape, generator=gen)
     t = torch.randint(0, sched.config.num_train_timesteps, (len(actions_n),), generator=gen)
     noisy = sched.add_noise(actions_n, noise, t)
     return torch.nn.functional.mse_loss(model(noisy, t, states_n.flatten(1)), noise)
 
 
-def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: bool = True) -> dict:
+def _flow_loss(model, time_scale: int, states_n, actions_n, gen) -> torch.Tensor:
+    """Rectified flow's loss: on the straight line x_t = (1 - t) z + t a from noise z to
+    the action chunk a, the velocity a - z, predicted from x_t at t ~ U[0, 1] (the
+    network sees t * time_scale, the range of the diffusion steps)."""
+    z = torch.randn(actions_n.shape, generator=gen)
+    t = torch.rand((len(actions_n), 1, 1), generator=gen)
+    x_t = (1.0 - t) * z + t * actions_n
+    return torch.nn.functional.mse_loss(model(x_t, t.flatten() * time_scale, states_n.flatten(1)), actions_n - z)
+
+
+def _flow_sample(model, z: torch.Tensor, cond: torch.Tensor, steps: int, time_scale: int) -> torch.Tensor:
+    """Integrate the learned velocity from noise ``z`` (t = 0) to a chunk (t = 1) in
+    ``steps`` Euler steps; clipped to the normalised range [-1, 1] as DDPM's samples are."""
+    x, dt = z, 1.0 / steps
+    for k in range(steps):
+        t = torch.full((len(x),), k * dt * time_scale)
+        x = x + dt * model(x, t, cond)
+    return x.clamp(-1.0, 1.0)
+
+
+def _loss(cfg: PolicyConfig, model, sched, states_n, actions_n, gen) -> torch.Tensor:
+    """The training loss of the config's objective."""
+    if cfg.objective == "flow":
+        return _flow_loss(model, cfg.train_timesteps, states_n, actions_n, gen)
+    return _diffusion_loss(model, sched, states_n, actions_n, gen)
+
+
+def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: bool = True,
+          threads: int | None = None) -> dict:
     """Train a policy on a store (or episodes) and write a checkpoint to ``out``.
 
     Resumable: a rerun with the same ``out`` continues from the last saved step.
+    ``threads``: torch's CPU threads (default: :func:`acpl.compute.train_threads`).
     Returns the training history (losses per logged step).
     """
-    torch.set_num_threads(cfg.threads)
+    cfg.validate()
+    use_threads(threads if threads is not None else train_threads())
     episodes = load_store(dataset) if isinstance(dataset, str) else dataset
     episodes = [e for e in episodes if e.attrs.get("success", True)]
     if not episodes:
@@ -235,8 +364,6 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
     rng = np.random.default_rng(cfg.seed)
     s_aug = augment(s_tr, cfg.noise_copies, cfg.noise_sigma, rng)
     a_aug = np.concatenate([a_tr] * (cfg.noise_copies + 1))
-    if cfg.state_norm not in ("minmax", "bounded"):
-        raise ValueError(f"state_norm must be 'minmax' or 'bounded', got {cfg.state_norm!r}")
     state_norm = Normaliser.fit(s_aug) if cfg.state_norm == "minmax" else Normaliser.fit_bounded_state(s_aug)
     action_norm = Normaliser.fit(a_aug)
     torch.manual_seed(cfg.seed)  # before the network is built, so its initial weights follow the seed
@@ -271,7 +398,7 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
             group["lr"] = cfg.lr * _lr_factor(step, cfg)
         idx = torch.randint(0, len(S), (cfg.batch_size,), generator=gen)
         model.train()
-        loss = _diffusion_loss(model, sched, S[idx], A[idx], gen)
+        loss = _loss(cfg, model, sched, S[idx], A[idx], gen)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -283,7 +410,7 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
         if val_eps and (step % 250 == 0 or step == cfg.steps - 1):
             with torch.no_grad():
                 vgen = torch.Generator().manual_seed(123)
-                vl = _diffusion_loss(ema.model, sched, S_val, A_val, vgen).item()
+                vl = _loss(cfg, ema.model, sched, S_val, A_val, vgen).item()
             history["val_step"].append(step)
             history["val_loss"].append(vl)
         bar.set_postfix(loss=f"{running:.4f}")

@@ -88,6 +88,7 @@ class Plan:
     perception_ablation: bool = False
     perception_sources: tuple[str, ...] = ("truth", "aruco", "vision-oracle", "vision")
     jobs: int = 2  # evaluation cells run side by side (one process per core)
+    threads: int | None = None  # torch threads for training (None: acpl.compute.train_threads)
 
 
 QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", PAPER_SETTING, "global"), 10, 10, 1500,
@@ -113,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
         plan = replace(plan, demo_counts=QUICK_FIG6B)
     if getattr(args, "jobs", None):
         plan = replace(plan, jobs=max(1, int(args.jobs)))
+    if getattr(args, "threads", None):
+        plan = replace(plan, threads=int(args.threads))
     if getattr(args, "perception", False):
         plan = replace(plan, perception_ablation=True)
     if getattr(args, "tasks", None):
@@ -136,9 +139,9 @@ def run(args: argparse.Namespace) -> int:
 def _run_job(job: tuple) -> tuple[str, float]:
     """One evaluation in a worker process: ``("eval", ck, task, split, episodes, path, perception)``
     or ``("chain", ck_root, name, frame, split, episodes, path)``. Writes its JSON."""
-    import torch
+    from acpl.compute import inference_threads, use_threads
 
-    torch.set_num_threads(1)  # at batch 1 a chunk is no faster on two threads; two cells run side by side
+    use_threads(inference_threads())  # batch 1 is as fast on one thread; cells run side by side
     t = time.perf_counter()
     if job[0] == "eval":
         from acpl.evaluate import evaluate
@@ -200,7 +203,8 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
             if not os.path.isfile(os.path.join(ck, "history.json")):
                 t = time.perf_counter()
                 cell_frame, start = cell_setting(frame)
-                train(data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps), ck, progress=progress)
+                train(data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps), ck, progress=progress,
+                      threads=plan.threads)
                 timings[f"train {task}/{frame}"] = time.perf_counter() - t
     jobs = [("eval", os.path.join(out, "checkpoints", task, frame), task, split, plan.episodes, path, "truth")
             for task in plan.tasks for frame in plan.frames for split in ("ind", "ood")
@@ -309,7 +313,8 @@ def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> li
             ck = os.path.join(out, "checkpoints_sweep", task, frame, f"n{n:02d}")
             if not os.path.isfile(os.path.join(ck, "history.json")):
                 t = time.perf_counter()
-                train(episodes[:n], PolicyConfig(frame=frame, steps=plan.steps, val_fraction=0.0), ck, progress=progress)
+                train(episodes[:n], PolicyConfig(frame=frame, steps=plan.steps, val_fraction=0.0), ck, progress=progress,
+                      threads=plan.threads)
                 timings[f"train sweep {frame}/n{n}"] = time.perf_counter() - t
             for split in ("ind", "ood"):
                 res_path = os.path.join(out, "results_sweep", task, frame, f"n{n:02d}_{split}.json")

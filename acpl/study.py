@@ -11,7 +11,12 @@ the same evaluation seeds. A variant is a frame, a start mode and overrides of
         {"name": "paper", "frame": "oriented-alg1", "start": "home",
          "description": "Algorithm 1, the tool starts at home (the paper's setting)"},
         {"name": "default", "frame": "oriented", "start": "approach"},
-        {"name": "steps-3000", "frame": "oriented", "start": "approach", "policy": {"steps": 3000}}]}
+        {"name": "steps-3000", "frame": "oriented", "start": "approach", "policy": {"steps": 3000}},
+        {"name": "ddim-10", "checkpoints": "steps-3000", "policy": {"sampler": "ddim", "inference_steps": 10}}]}
+
+A variant with ``checkpoints`` evaluates another variant's trained policies (same
+frame and start) with other inference settings (:data:`INFERENCE_SETTINGS`): the
+samplers are compared on the very same networks and evaluation seeds.
 
 Layout of ``--out DIR``::
 
@@ -41,6 +46,8 @@ from acpl.reproduce import _json  # the one atomic JSON writer of the experiment
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs")
+#: policy settings that change how a trained policy is sampled, not how it is trained
+INFERENCE_SETTINGS = ("sampler", "inference_steps")
 
 
 class StudyConfigError(ValueError):
@@ -59,6 +66,13 @@ class Variant:
     #: only these sub-tasks / training seeds (default: the study's)
     tasks: tuple[str, ...] | None = None
     seeds: tuple[int, ...] | None = None
+    #: evaluate this other variant's checkpoints (only INFERENCE_SETTINGS may differ)
+    checkpoints: str | None = None
+
+    @property
+    def trained_as(self) -> str:
+        """The variant whose checkpoints this one evaluates (itself unless ``checkpoints``)."""
+        return self.checkpoints or self.name
 
     def validate(self) -> "Variant":
         from acpl.policy import PolicyConfig
@@ -70,7 +84,7 @@ class Variant:
             check_start_mode(self.start)
         except ValueError as e:
             raise StudyConfigError(f"variant {self.name!r}: {e}") from None
-        known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed", "threads"}
+        known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed"}
         unknown = sorted(set(self.policy) - known)
         if unknown:
             raise StudyConfigError(f"variant {self.name!r}: unknown policy settings {unknown}; "
@@ -78,6 +92,15 @@ class Variant:
         unknown = [t for t in (self.tasks or ()) if t not in TASKS]
         if unknown:
             raise StudyConfigError(f"variant {self.name!r}: unknown tasks {unknown}; available: {', '.join(TASKS)}")
+        if self.checkpoints is not None:
+            training = sorted(set(self.policy) - set(INFERENCE_SETTINGS))
+            if training:
+                raise StudyConfigError(f"variant {self.name!r} evaluates {self.checkpoints!r}'s checkpoints, so it may "
+                                       f"only change {', '.join(INFERENCE_SETTINGS)}, not {training}")
+        try:
+            self.policy_config(0)
+        except ValueError as e:
+            raise StudyConfigError(f"variant {self.name!r}: {e}") from None
         return self
 
     def cells(self, cfg: "StudyConfig") -> list[tuple[str, int]]:
@@ -92,7 +115,7 @@ class Variant:
         kw = dict(self.policy)
         if "down_dims" in kw:
             kw["down_dims"] = tuple(kw["down_dims"])
-        return PolicyConfig(frame=self.frame, seed=seed, threads=1, **kw)
+        return PolicyConfig(frame=self.frame, seed=seed, **kw)
 
 
 @dataclass
@@ -113,6 +136,20 @@ class StudyConfig:
         dup = sorted(n for n, c in Counter(names).items() if c > 1)
         if dup:
             raise StudyConfigError(f"variant names must be unique; repeated: {dup}")
+        by_name = {v.name: v for v in self.variants}
+        for v in self.variants:
+            if v.checkpoints is None:
+                continue
+            src = by_name.get(v.checkpoints)
+            if src is None or src.checkpoints is not None:
+                raise StudyConfigError(f"variant {v.name!r}: checkpoints {v.checkpoints!r} must name a variant of the "
+                                       f"config that trains its own ({', '.join(n for n in names if not by_name[n].checkpoints)})")
+            if (v.frame, v.start) != (src.frame, src.start):
+                raise StudyConfigError(f"variant {v.name!r} evaluates {src.name!r}'s checkpoints, so it needs its frame "
+                                       f"{src.frame!r} and start {src.start!r}, not {v.frame!r} and {v.start!r}")
+            bad = [k for k in v.policy if k not in INFERENCE_SETTINGS]
+            if bad:  # (validated per variant too)
+                raise StudyConfigError(f"variant {v.name!r} may not change {bad}")
         unknown = [t for t in self.tasks if t not in TASKS]
         if unknown or not self.tasks:
             raise StudyConfigError(f"unknown or no tasks {unknown}; available: {', '.join(TASKS)}")
@@ -202,27 +239,31 @@ def _check_same_variants(out: str, cfg: StudyConfig) -> None:
 
 def _settings(v: dict) -> dict:
     """What a variant's cells depend on (not its description, nor where it is measured)."""
-    return {k: v.get(k) for k in ("frame", "start", "policy")}
+    return {k: v.get(k) for k in ("frame", "start", "policy", "checkpoints")}
 
 
 def _cell_job(job: tuple) -> dict:
     """Train one (variant, task, seed) policy if needed, then evaluate its missing splits.
     Runs in a worker process; writes each cell's JSON as soon as it is done."""
-    import torch
-
-    torch.set_num_threads(1)
+    from acpl.compute import use_threads
     from acpl.evaluate import evaluate
     from acpl.policy import load, train
 
-    out, variant_d, task, seed, data, splits, episodes, eval_seed = job
-    v = Variant(**{k: x for k, x in variant_d.items() if k not in ("tasks", "seeds")})
-    ck = os.path.join(out, "checkpoints", v.name, task, f"s{seed}")
+    use_threads(1)  # jobs run side by side, one per core
+    out, variant_d, source_d, task, seed, data, splits, episodes, eval_seed = job
+    v, src = (Variant(**{k: x for k, x in d.items() if k not in ("tasks", "seeds")}) for d in (variant_d, source_d))
+    ck = os.path.join(out, "checkpoints", src.name, task, f"s{seed}")
     t = time.perf_counter()
     train_s = None
     if not os.path.isfile(os.path.join(ck, "history.json")):
-        train(data, v.policy_config(seed), ck, progress=False)
+        train(data, src.policy_config(seed), ck, progress=False, threads=1)
         train_s = time.perf_counter() - t
     policy = load(ck)
+    for key in INFERENCE_SETTINGS:  # a variant evaluating another's checkpoints samples its own way
+        if key in v.policy:
+            setattr(policy.cfg, key, v.policy[key])
+    policy.cfg.validate()
+    policy.check_sampler(policy.cfg.sampler)
     done = {}
     for split in splits:
         path = cell_path(out, v.name, task, seed, split)
@@ -231,7 +272,8 @@ def _cell_job(job: tuple) -> dict:
         t = time.perf_counter()
         res = evaluate(policy, task, split, episodes, eval_seed, progress=False)
         res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
-                    "train_seconds": train_s, "checkpoint": ck})
+                    "train_seconds": train_s, "checkpoint": ck, "sampler": policy.cfg.sampler,
+                    "inference_steps": policy.cfg.inference_steps})
         _json(path, res)
         done[split] = res["success_rate"]
     return {"variant": v.name, "task": task, "seed": seed, "done": done}
@@ -239,43 +281,55 @@ def _cell_job(job: tuple) -> dict:
 
 def run_study(cfg: StudyConfig, out: str, progress: bool = True) -> dict:
     """Collect, train and evaluate every missing cell of ``cfg`` into ``out``; then
-    summarise every cell of the config's variants (``study.json``, ``.md``, ``.png``)."""
-    from tqdm import tqdm
-
+    summarise every cell of the config's variants (``study.json``, ``.md``, ``.png``).
+    Variants that evaluate another's checkpoints run after every training variant, so
+    no checkpoint is trained by two processes at once."""
     from acpl.collect import collect
 
     cfg.validate()
     _check_same_variants(out, cfg)
+    by_name = {v.name: v for v in cfg.variants}
     for start, task in sorted({(v.start, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
         data = os.path.join(out, "data", start, task)
         if not os.path.isfile(os.path.join(data, "summary.json")):
             collect(task, cfg.demos, "train", 0, data, progress=progress, start=start)
     cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
-    jobs = []  # seed-major: every variant's first seed is measured before any second seed
-    for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):
+    phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
+    for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
         missing = [s for s in cfg.splits if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
         if missing:
-            jobs.append((out, _variant_json(v), task, seed, os.path.join(out, "data", v.start, task), tuple(missing),
-                         cfg.episodes, cfg.eval_seed))
-    if jobs:
-        if cfg.jobs <= 1:
-            results = map(_cell_job, jobs)
-            pool = None
-        else:
-            import multiprocessing as mp
-
-            pool = mp.get_context("spawn").Pool(min(cfg.jobs, len(jobs)))
-            results = pool.imap_unordered(_cell_job, jobs)
-        try:
-            bar = tqdm(results, total=len(jobs), desc=f"study ({cfg.jobs} at a time)", disable=not progress)
-            for r in bar:
-                bar.write(f"{r['variant']} {r['task']} s{r['seed']}: "
-                          + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
-        finally:
-            if pool is not None:
-                pool.close()
-                pool.join()
+            src = by_name[v.trained_as]
+            phases[v.checkpoints is not None].append(
+                (out, _variant_json(v), _variant_json(src), task, seed, os.path.join(out, "data", v.start, task),
+                 tuple(missing), cfg.episodes, cfg.eval_seed))
+    for jobs in phases:
+        _run_jobs(jobs, cfg.jobs, progress)
     return report_study(cfg, out)
+
+
+def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool) -> None:
+    """Run :func:`_cell_job` over ``jobs``, ``n_jobs`` processes side by side."""
+    from tqdm import tqdm
+
+    if not jobs:
+        return
+    if n_jobs <= 1:
+        results = map(_cell_job, jobs)
+        pool = None
+    else:
+        import multiprocessing as mp
+
+        pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)))
+        results = pool.imap_unordered(_cell_job, jobs)
+    try:
+        bar = tqdm(results, total=len(jobs), desc=f"study ({n_jobs} at a time)", disable=not progress)
+        for r in bar:
+            bar.write(f"{r['variant']} {r['task']} s{r['seed']}: "
+                      + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
 
 
 def report_study(cfg: StudyConfig, out: str) -> dict:
@@ -313,6 +367,8 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
                     "split": split, "successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi,
                     "per_seed": {str(c["train_seed"]): c["success_rate"] for c in cells},
                     "failures": {c: int(fails.get(c, 0)) for c in FAILURE_CLASSES},
+                    "seconds_per_episode": (sum(c["eval_seconds"] for c in cells) / n
+                                            if all("eval_seconds" in c for c in cells) else None),
                 })
     return {"config": cfg.to_json(), "rows": rows}
 
@@ -329,7 +385,7 @@ def study_markdown(summary: dict) -> str:
     keys = list(dict.fromkeys((r["variant"], r["task"]) for r in summary["rows"]))
     desc = {v["name"]: v for v in summary["config"]["variants"]}
     lines = ["| variant | frame | start | policy | sub-task | IND (95% CI) | IND per seed | OOD (95% CI) | "
-             "OOD per seed | OOD failures (jl/ood/te) |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "OOD per seed | OOD failures (jl/ood/te) | s / episode |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, task in keys:
         v = desc[name]
         parts = []
@@ -344,8 +400,13 @@ def study_markdown(summary: dict) -> str:
         r = cells.get((name, task, "ood"))
         fl = "—" if r is None else "/".join(str(r["failures"][c]) for c in FAILURE_CLASSES)
         pol = ", ".join(f"{k}={v2}" for k, v2 in v["policy"].items()) or "defaults"
+        if v.get("checkpoints"):
+            pol = f"{v['checkpoints']}'s policies, {pol}"
+        secs = [x["seconds_per_episode"] for sp in ("ind", "ood") if (x := cells.get((name, task, sp)))
+                and x.get("seconds_per_episode") is not None]
+        sec = f"{sum(secs) / len(secs):.1f}" if secs else "—"
         lines.append(f"| {name} | {v['frame']} | {v['start']} | {pol} | {task} | {parts[0]} | {parts[1]} | "
-                     f"{parts[2]} | {parts[3]} | {fl} |")
+                     f"{parts[2]} | {parts[3]} | {fl} | {sec} |")
     return "\n".join(lines)
 
 

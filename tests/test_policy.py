@@ -13,7 +13,7 @@ from acpl.policy import PolicyConfig, load, train
 from acpl.unet import ConditionalUnet1D
 
 TINY = dict(down_dims=(16, 32), step_embed_dim=16, groups=4, batch_size=32, warmup_steps=10,
-            noise_copies=1, save_every=20, threads=1)
+            noise_copies=1, save_every=20)
 
 
 def synthetic_episode(seed: int, T: int = 30) -> dict:
@@ -206,3 +206,102 @@ def test_constant_dimension_decodes_to_its_constant_whatever_the_network_says():
     np.testing.assert_array_equal(back[0, constant], six[0, constant])
     R_back = rotation_from_6d(back)[0]
     assert abs(R_back[2, 2] + 1.0) < 1e-12  # still pointing straight down
+
+
+def test_flow_policy_fits_as_well_as_diffusion_and_refuses_diffusion_samplers(dataset, tmp_path):
+    """A rectified-flow policy (sampler "flow") trained as long as a DDPM one lands as
+    close to the demonstrated chunks in 1, 2 or 8 Euler steps as DDPM-50 does (normalised
+    units), and closer than an untrained network; a diffusion sampler on it is refused."""
+    from acpl.data import episode_windows, load_store
+    from acpl.policy import DiffusionPolicy, PolicyConfigError
+
+    def chunk_error(policy, **kw):
+        errs = [np.abs(policy.action_norm.normalise(policy.predict(s[i], seed=0, **kw))
+                       - policy.action_norm.normalise(a[i])).mean() for i in (0, 5, 12)]
+        return float(np.mean(errs))
+
+    s, a = episode_windows(load_store(dataset)[0], "global", 3, 16)
+    common = dict(frame="global", steps=300, lr=2e-3, **{**TINY, "down_dims": (32, 64), "batch_size": 64})
+    train(dataset, PolicyConfig(sampler="flow", inference_steps=2, **common), str(tmp_path / "flow"), progress=False)
+    train(dataset, PolicyConfig(**common), str(tmp_path / "ddpm"), progress=False)
+    flow, ddpm = load(str(tmp_path / "flow")), load(str(tmp_path / "ddpm"))
+    assert flow.cfg.objective == "flow" and ddpm.cfg.objective == "diffusion"
+    raw = DiffusionPolicy(flow.cfg, flow.state_norm, flow.action_norm)
+    reference, untrained = chunk_error(ddpm), chunk_error(raw)
+    for k in (1, 2, 8):
+        err = chunk_error(flow, steps=k)
+        assert err < 1.5 * reference and err < 0.75 * untrained, (k, err, reference, untrained)
+    with pytest.raises(PolicyConfigError, match="it samples with flow, not 'ddpm'"):
+        flow.predict(s[5], sampler="ddpm")
+
+
+def test_diffusion_checkpoint_samples_with_ddim_as_well(dataset, tmp_path):
+    ck = str(tmp_path / "ck")
+    train(dataset, PolicyConfig(frame="global", steps=5, **TINY), ck, progress=False)
+    policy = load(ck)
+    states = np.zeros((3, 19))
+    assert policy.predict(states, seed=0, sampler="ddim", steps=2).shape == (16, 11)
+    with pytest.raises(ValueError, match="it samples with ddpm, ddim, not 'flow'"):
+        policy.predict(states, sampler="flow")
+
+
+@pytest.mark.parametrize("bad, match", [
+    (dict(sampler="euler"), "sampler 'euler' is not one of ddpm, ddim, flow"),
+    (dict(frame="tool"), "tool"),
+    (dict(state_norm="zscore"), "state_norm must be one of minmax, bounded"),
+    (dict(steps=0), "steps must be at least 1, got 0"),
+    (dict(n_action_steps=20), r"n_action_steps \(20\) exceeds the horizon \(16\)"),
+    (dict(sampler="ddim", inference_steps=80), "ddim takes at most train_timesteps=50 steps"),
+    (dict(down_dims=(30, 64)), r"down_dims \(30, 64\) must be non-empty multiples of groups=8"),
+])
+def test_policy_config_names_the_bad_setting(bad, match):
+    with pytest.raises(ValueError, match=match):
+        PolicyConfig(**bad)
+
+
+def test_config_from_an_older_checkpoint_drops_its_thread_count():
+    from acpl.policy import PolicyConfigError
+
+    d = PolicyConfig().to_json()
+    assert PolicyConfig.from_json({**d, "threads": 2}) == PolicyConfig()
+    with pytest.raises(PolicyConfigError, match=r"unknown policy settings \['colour'\]"):
+        PolicyConfig.from_json({**d, "colour": "red"})
+
+
+def test_thread_counts_honour_omp_num_threads(monkeypatch):
+    from acpl import compute
+
+    monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
+    monkeypatch.setattr(compute.os, "cpu_count", lambda: 2)
+    assert compute.inference_threads() == 1 and compute.train_threads() == 1
+    monkeypatch.setattr(compute.os, "cpu_count", lambda: 16)
+    assert compute.train_threads() == compute.MAX_TRAIN_THREADS
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")
+    assert compute.inference_threads() == 3 and compute.train_threads() == 3
+    monkeypatch.setenv("OMP_NUM_THREADS", "two")
+    with pytest.raises(ValueError, match="OMP_NUM_THREADS='two' is not a positive whole number"):
+        compute.train_threads()
+    with pytest.raises(ValueError, match="threads must be at least 1, got 0"):
+        compute.use_threads(0)
+
+
+def test_traced_network_samples_exactly_as_the_eager_module(dataset, tmp_path):
+    """predict runs a TorchScript trace for speed; it must give the module's actions, and
+    follow the module's weights when they change in place."""
+    ck = str(tmp_path / "ck")
+    train(dataset, PolicyConfig(frame="global", steps=5, **TINY), ck, progress=False)
+    policy = load(ck)
+    states = np.random.default_rng(1).normal(size=(2, 3, 19))
+    for sampler, steps in (("ddpm", None), ("ddim", 3)):
+        policy.jit = True
+        fast = policy.predict(states, seed=2, sampler=sampler, steps=steps)
+        policy.jit = False
+        np.testing.assert_allclose(fast, policy.predict(states, seed=2, sampler=sampler, steps=steps), atol=1e-6)
+    policy.jit = True
+    assert policy.network(2) is not policy.model  # the trace is in use
+    with torch.no_grad():
+        for p in policy.model.parameters():
+            p.mul_(0.5)
+    halved = policy.predict(states, seed=2)
+    policy.jit = False
+    np.testing.assert_allclose(halved, policy.predict(states, seed=2), atol=1e-6)

@@ -21,6 +21,12 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a"}], "tasks": ["make-coffee"]}, r"unknown or no tasks \['make-coffee'\]"),
     ({"variants": [{"name": "a"}], "episodes": 0}, "episodes must be at least 1"),
     ({"variants": []}, "at least one variant"),
+    ({"variants": [{"name": "a", "policy": {"sampler": "euler"}}]}, "variant 'a': sampler 'euler' is not one of"),
+    ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "c"}]}, "checkpoints 'c' must name a variant of the config"),
+    ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "policy": {"steps": 9}}]},
+     r"it may only change sampler, inference_steps, not \['steps'\]"),
+    ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "frame": "global"}]},
+     "needs its frame 'oriented' and start 'approach'"),
 ])
 def test_bad_configs_name_what_is_wrong(d, match):
     with pytest.raises(StudyConfigError, match=match):
@@ -70,3 +76,16 @@ def test_tiny_study_runs_resumes_and_refuses_a_changed_variant(tmp_path):
                           demos=2, splits=("ood",), jobs=1)
     with pytest.raises(StudyConfigError, match="variant 'tiny' in .* was measured with other settings"):
         run_study(changed, out, progress=False)
+    # A variant that samples tiny's very checkpoints another way: no new training, same seeds.
+    ddim = Variant("tiny-ddim", "oriented", "approach", {"sampler": "ddim", "inference_steps": 2}, checkpoints="tiny")
+    grown = StudyConfig([cfg.variants[0], ddim], tasks=cfg.tasks, seeds=(0,), episodes=1, demos=2, splits=("ood",),
+                        jobs=1).validate()
+    rows = run_study(grown, out, progress=False)["rows"]
+    assert [r["variant"] for r in rows] == ["tiny", "tiny-ddim"]
+    assert not os.path.exists(os.path.join(out, "checkpoints", "tiny-ddim"))
+    with open(cell_path(out, "tiny-ddim", "place-cup-on-saucer", 0, "ood")) as f:
+        cell = json.load(f)
+    assert (cell["sampler"], cell["inference_steps"]) == ("ddim", 2)
+    assert cell["checkpoint"].endswith(os.path.join("checkpoints", "tiny", "place-cup-on-saucer", "s0"))
+    assert cell["per_episode"][0]["seed"] == 1000  # the same evaluation seeds as tiny's cell
+    assert "tiny's policies, sampler=ddim" in study_markdown(report_study(grown, out))

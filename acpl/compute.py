@@ -1,0 +1,53 @@
+"""CPU threads for torch: how many, chosen so that a shared machine does not collapse.
+
+Measured on 2 cores (benchmarks/bench_policy.py, ``contended`` rows): with one other
+busy process, torch's default of one thread per core makes a batch-1 action chunk
+and a training step tens of times slower (its worker threads wait on each other),
+while one thread is as fast at batch 1 as two on an idle machine. So:
+
+* ``OMP_NUM_THREADS``, when set, is honoured everywhere;
+* inference (evaluation, control) uses 1 thread;
+* training uses half the cores (at least 1, at most 4);
+* ``--threads N`` on the command line overrides both.
+"""
+
+from __future__ import annotations
+
+import os
+
+import torch
+
+#: most threads training takes by default (a 1.1 M-parameter network at batch 64 gains little beyond)
+MAX_TRAIN_THREADS = 4
+
+
+def env_threads() -> int | None:
+    """``OMP_NUM_THREADS`` as a positive int, or None when unset; a ValueError names a bad value."""
+    raw = os.environ.get("OMP_NUM_THREADS", "").strip()
+    if not raw:
+        return None
+    try:
+        n = int(raw)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise ValueError(f"OMP_NUM_THREADS={raw!r} is not a positive whole number of threads")
+    return n
+
+
+def inference_threads() -> int:
+    """Threads for batch-1 prediction: ``OMP_NUM_THREADS`` or 1."""
+    return env_threads() or 1
+
+
+def train_threads() -> int:
+    """Threads for training: ``OMP_NUM_THREADS`` or half the cores, between 1 and 4."""
+    return env_threads() or max(1, min(MAX_TRAIN_THREADS, (os.cpu_count() or 2) // 2))
+
+
+def use_threads(n: int) -> int:
+    """Set torch's intra-op threads to ``n`` (>= 1) and return it."""
+    if int(n) < 1:
+        raise ValueError(f"threads must be at least 1, got {n}")
+    torch.set_num_threads(int(n))
+    return int(n)
