@@ -137,12 +137,19 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run_job(job: tuple) -> tuple[str, float]:
-    """One evaluation in a worker process: ``("eval", ck, task, split, episodes, path, perception)``
-    or ``("chain", ck_root, name, frame, split, episodes, path)``. Writes its JSON."""
+    """One job in a worker process: ``("train", data, policy_config_json, ck, threads)``,
+    ``("eval", ck, task, split, episodes, path, perception)`` or
+    ``("chain", ck_root, name, frame, split, episodes, path)``. Writes its checkpoint or JSON."""
     from acpl.compute import inference_threads, use_threads
 
     use_threads(inference_threads())  # batch 1 is as fast on one thread; cells run side by side
     t = time.perf_counter()
+    if job[0] == "train":
+        from acpl.policy import PolicyConfig, train
+
+        _, data, cfg_json, ck, threads = job
+        train(data, PolicyConfig.from_json(cfg_json), ck, progress=False, threads=threads)
+        return f"train {os.path.basename(os.path.dirname(ck))}/{os.path.basename(ck)}", time.perf_counter() - t
     if job[0] == "eval":
         from acpl.evaluate import evaluate
         from acpl.policy import load
@@ -162,7 +169,7 @@ def _run_job(job: tuple) -> tuple[str, float]:
 
 
 def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = True, desc: str = "evaluate") -> None:
-    """Run evaluation jobs, ``n_jobs`` processes at a time (each cell is independent)."""
+    """Run independent jobs (:func:`_run_job`), ``n_jobs`` processes at a time."""
     if not jobs:
         return
     from tqdm import tqdm
@@ -187,7 +194,7 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     from acpl.collect import collect
     from acpl.evaluate import start_state_coverage
     from acpl.data import load_store
-    from acpl.policy import PolicyConfig, load, train
+    from acpl.policy import PolicyConfig, load
 
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
@@ -198,14 +205,17 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                 t = time.perf_counter()
                 collect(task, plan.demos, "train", 0, data, progress=progress, start=start)
                 timings[f"collect {task}" + ("" if start == DEFAULT_START else f" ({start} start)")] = time.perf_counter() - t
+    # Trainings side by side, one thread each (faster in all than one after another on every core,
+    # and no collapse when the cores are shared: acpl.compute); one process: the plan's threads.
+    train_jobs = []
+    for task in plan.tasks:
         for frame in plan.frames:
             ck = os.path.join(out, "checkpoints", task, frame)
             if not os.path.isfile(os.path.join(ck, "history.json")):
-                t = time.perf_counter()
                 cell_frame, start = cell_setting(frame)
-                train(data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps), ck, progress=progress,
-                      threads=plan.threads)
-                timings[f"train {task}/{frame}"] = time.perf_counter() - t
+                train_jobs.append(("train", data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps)
+                                   .to_json(), ck, plan.threads or (1 if plan.jobs > 1 else None)))
+    run_jobs(train_jobs, plan.jobs, timings, progress, desc="train")
     jobs = [("eval", os.path.join(out, "checkpoints", task, frame), task, split, plan.episodes, path, "truth")
             for task in plan.tasks for frame in plan.frames for split in ("ind", "ood")
             if not os.path.isfile(path := os.path.join(out, "results", task, frame, f"{split}.json"))]

@@ -1,14 +1,23 @@
-"""Policy speed on the CPU: one action chunk per sampler, and one training step.
+"""Policy speed on the CPU, one table from one run: the authors' network, Diffusion
+Policy's low-dim default and acpl's, each sampler, at batch 1.
 
-Usage: python benchmarks/bench_policy.py [--repeats R] [--out FILE]
-Prints a table and writes JSON. Chunk = 16 x 11 actions from 3 x 16-D states,
-batch 1, with the default PolicyConfig (or --authors for DESIGN.md's [128, 256, 256]).
+Usage: python benchmarks/bench_policy.py [--repeats R] [--out FILE] [--no-contended]
+
+Rows: parameters, one network forward (eager and traced), one action chunk (16 x 11
+actions from 3 x 16-D states, through ``DiffusionPolicy.predict``) per sampler, one
+training step (batch 64), and the chunk's speed-up over the authors' setting (their
+network, DDPM-50, eager) measured in the same run. Then acpl's network on 1 and 2
+threads, on an idle machine and with one other busy process per core minus one
+("contended": what a laptop running anything else sees). Medians; JSON and Markdown
+beside each other (``--out``, ``.md``). Success of each sampler: ``acpl study`` with
+``studies/generalisation.json`` (variants flow-1, flow-4, ddim-10, ddim-1).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import multiprocessing as mp
 import os
 import platform
 import time
@@ -16,80 +25,177 @@ import time
 import numpy as np
 import torch
 
+from acpl.compute import use_threads
 from acpl.data import Normaliser
-from acpl.policy import DiffusionPolicy, PolicyConfig, _diffusion_loss, _scheduler
+from acpl.policy import DiffusionPolicy, PolicyConfig, _loss, _scheduler
+
+#: (name, down_dims, step embedding) of the networks compared
+NETWORKS = (
+    ("authors", (128, 256, 256), 128),  # DESIGN.md: the authors' config
+    ("dp-lowdim", (256, 512, 1024), 256),  # Diffusion Policy's low-dim default
+    ("acpl", PolicyConfig().down_dims, PolicyConfig().step_embed_dim),
+)
+#: (label, sampler, steps): DDPM-50 is the reference
+SAMPLERS = (("ddpm-50", "ddpm", 50), ("ddim-10", "ddim", 10), ("ddim-1", "ddim", 1),
+            ("flow-4", "flow", 4), ("flow-1", "flow", 1))
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=15)
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--authors", action="store_true", help="down_dims [128, 256, 256], step embedding 128")
-    ap.add_argument("--rollouts", metavar="CKPT", help="also compare samplers' closed-loop success with this checkpoint")
-    ap.add_argument("--episodes", type=int, default=10)
-    ap.add_argument("--split", default="ind")
-    ap.add_argument("--out", default="benchmarks/results/policy.json")
-    args = ap.parse_args()
-    torch.set_num_threads(args.threads)
-    cfg = PolicyConfig()
-    if args.authors:
-        cfg.down_dims, cfg.step_embed_dim = (128, 256, 256), 128
-    norm_s = Normaliser(-np.ones(16), np.ones(16))
-    norm_a = Normaliser(-np.ones(11), np.ones(11))
-    pol = DiffusionPolicy(cfg, norm_s, norm_a)
-    params = sum(p.numel() for p in pol.model.parameters())
-    states = np.zeros((cfg.n_obs, 16))
-    rows = []
-    for sampler, steps in (("ddpm", 50), ("ddim", 10), ("ddim", 5), ("ddim", 1)):
-        pol.predict(states, seed=0, sampler=sampler, steps=steps)  # warm-up
-        ts = []
-        for i in range(args.repeats):
-            t0 = time.perf_counter()
-            pol.predict(states, seed=i, sampler=sampler, steps=steps)
-            ts.append(time.perf_counter() - t0)
-        rows.append({"what": f"chunk {sampler}-{steps}", "median_ms": 1e3 * float(np.median(ts))})
-    model, sched = pol.model, _scheduler(cfg, "ddpm")
+def _median_ms(fn, repeats: int, warmup: int = 3) -> float:
+    for _ in range(warmup):
+        fn()
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return 1e3 * float(np.median(ts))
+
+
+def _policy(down_dims, embed, sampler: str) -> DiffusionPolicy:
+    cfg = PolicyConfig(down_dims=tuple(down_dims), step_embed_dim=embed, sampler=sampler)
+    torch.manual_seed(0)
+    return DiffusionPolicy(cfg, Normaliser(-np.ones(16), np.ones(16)), Normaliser(-np.ones(11), np.ones(11)))
+
+
+def _train_step_ms(pol: DiffusionPolicy, repeats: int) -> float:
+    cfg, model = pol.cfg, pol.model
+    sched = _scheduler(cfg, "ddpm")
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr)
     S = torch.randn(cfg.batch_size, cfg.n_obs, 16)
     A = torch.randn(cfg.batch_size, cfg.horizon, 11)
     gen = torch.Generator().manual_seed(0)
-    ts = []
-    for _ in range(args.repeats + 3):
-        t0 = time.perf_counter()
-        loss = _diffusion_loss(model, sched, S, A, gen)
+    model.train()
+
+    def step():
+        loss = _loss(cfg, model, sched, S, A, gen)
         opt.zero_grad()
         loss.backward()
         opt.step()
-        ts.append(time.perf_counter() - t0)
-    rows.append({"what": f"train step (batch {cfg.batch_size})", "median_ms": 1e3 * float(np.median(ts[3:]))})
-    rows.append({"what": f"train {cfg.steps} steps (estimate)", "median_ms": float(np.median(ts[3:])) * cfg.steps * 1e3})
-    print(f"model down_dims={list(cfg.down_dims)} params={params / 1e6:.2f}M threads={args.threads}")
-    print(f"{'what':<34} {'median ms':>10}")
-    for r in rows:
-        print(f"{r['what']:<34} {r['median_ms']:>10.1f}")
-    success = []
-    if args.rollouts:
-        from acpl.evaluate import evaluate
-        from acpl.policy import load
 
-        ck = load(args.rollouts)
-        for sampler, steps in (("ddpm", 50), ("ddim", 10), ("ddim", 5)):
-            ck.cfg.sampler = sampler
-            if sampler == "ddim":
-                ck.cfg.inference_steps = steps
-            t0 = time.perf_counter()
-            res = evaluate(ck, ck.task, args.split, args.episodes, seed=1000, progress=False)
-            success.append({"sampler": f"{sampler}-{steps}", "success_rate": res["success_rate"],
-                            "ci_low": res["ci_low"], "ci_high": res["ci_high"], "episodes": args.episodes,
-                            "seconds": time.perf_counter() - t0})
-        print(f"\nclosed-loop success, {ck.task} / {ck.cfg.frame} / {args.split}, same seeds")
-        for r in success:
-            print(f"{r['sampler']:<10} {r['success_rate']:>5.0%} [{r['ci_low']:.0%}, {r['ci_high']:.0%}]  {r['seconds']:.0f} s")
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"benchmark": "policy", "params": params, "rollouts": success, "down_dims": list(cfg.down_dims),
-                   "meta": {"machine": platform.machine(), "threads": args.threads, "repeats": args.repeats},
-                   "rows": rows}, f, indent=2)
+    ms = _median_ms(step, repeats)
+    model.eval()
+    return ms
+
+
+def _chunk_ms(pol: DiffusionPolicy, sampler: str, steps: int, repeats: int, jit: bool = True) -> float:
+    pol.jit = jit
+    states = np.zeros((pol.cfg.n_obs, 16))
+    seeds = iter(range(10**6))
+    return _median_ms(lambda: pol.predict(states, seed=next(seeds), sampler=sampler, steps=steps), repeats)
+
+
+def _spin(stop) -> None:
+    """A busy process: what "one other busy process" means in the contended rows."""
+    x = 0
+    while not stop.is_set():
+        x += 1
+
+
+def networks_table(repeats: int) -> list[dict]:
+    rows = []
+    use_threads(1)
+    for name, dims, embed in NETWORKS:
+        pol = _policy(dims, embed, "ddpm")
+        flow = _policy(dims, embed, "flow")
+        flow.model.load_state_dict(pol.model.state_dict())  # same weights: the samplers cost the same per step
+        params = sum(p.numel() for p in pol.model.parameters())
+        big = params > 5e6
+        r = max(3, repeats // (4 if big else 1))
+        x, t, c = torch.zeros(1, 16, 11), torch.zeros(1), torch.zeros(1, 48)
+        with torch.inference_mode():
+            fwd_eager = _median_ms(lambda: pol.model(x, t, c), 10 * r)
+            traced = pol.network(1)
+            fwd_traced = _median_ms(lambda: traced(x, t, c), 10 * r)
+        row = {"network": name, "down_dims": list(dims), "params": params, "threads": 1,
+               "forward_ms": fwd_eager, "forward_traced_ms": fwd_traced,
+               "train_step_ms": _train_step_ms(pol, max(3, r // 2)), "chunk_ms": {}}
+        row["chunk_ms"]["ddpm-50 eager"] = _chunk_ms(pol, "ddpm", 50, max(3, r // 3), jit=False)
+        for label, sampler, steps in SAMPLERS:
+            p = flow if sampler == "flow" else pol
+            row["chunk_ms"][label] = _chunk_ms(p, sampler, steps, r if steps > 1 else 10 * r)
+        rows.append(row)
+        print(f"  {name}: {params / 1e6:.2f} M parameters, forward {fwd_eager:.2f} ms "
+              f"(traced {fwd_traced:.2f}), flow-1 chunk {row['chunk_ms']['flow-1']:.2f} ms", flush=True)
+    ref = next(r for r in rows if r["network"] == "authors")["chunk_ms"]["ddpm-50 eager"]
+    for r in rows:
+        r["speedup_vs_authors"] = {k: ref / v for k, v in r["chunk_ms"].items()}
+    return rows
+
+
+def threads_table(repeats: int, contended: bool) -> list[dict]:
+    """acpl's network: DDPM-50 and flow-1 chunks and a training step on 1 and 2 threads,
+    idle and (optionally) with busy processes on the other cores."""
+    name, dims, embed = NETWORKS[-1]
+    pol, flow = _policy(dims, embed, "ddpm"), _policy(dims, embed, "flow")
+    rows = []
+    loads = [0] + ([max(1, (os.cpu_count() or 2) - 1)] if contended else [])
+    for busy in loads:
+        stop = mp.Event()
+        procs = [mp.Process(target=_spin, args=(stop,), daemon=True) for _ in range(busy)]
+        for p in procs:
+            p.start()
+        try:
+            for threads in (1, 2):
+                use_threads(threads)
+                pol._traced.clear()
+                flow._traced.clear()
+                r = max(3, repeats // (3 if busy and threads > 1 else 1))
+                rows.append({"busy_processes": busy, "threads": threads,
+                             "ddpm-50_chunk_ms": _chunk_ms(pol, "ddpm", 50, max(3, r // 3)),
+                             "flow-1_chunk_ms": _chunk_ms(flow, "flow", 1, 5 * r),
+                             "train_step_ms": _train_step_ms(pol, r)})
+                print(f"  busy {busy}, {threads} thread(s): {rows[-1]}", flush=True)
+        finally:
+            stop.set()
+            for p in procs:
+                p.join()
+    use_threads(1)
+    return rows
+
+
+def markdown(res: dict) -> str:
+    labels = ["ddpm-50 eager"] + [s[0] for s in SAMPLERS]
+    lines = [f"Policy speed, batch 1, 1 thread, {res['meta']['machine']} ({res['meta']['cpus']} cores), "
+             f"torch {res['meta']['torch']}; medians of {res['meta']['repeats']} repeats. "
+             "Chunk = one `DiffusionPolicy.predict` (traced network unless 'eager'); "
+             "x = speed-up over the authors' setting (their network, DDPM-50, eager) in this run.", "",
+             "| network | down_dims | params | forward ms (eager / traced) | train step ms (batch 64) | "
+             + " | ".join(f"{lab} chunk ms (x)" for lab in labels) + " |",
+             "|---|---|---|---|---|" + "---|" * len(labels)]
+    for r in res["networks"]:
+        cells = [f"{r['chunk_ms'][lab]:.1f} ({r['speedup_vs_authors'][lab]:.0f}x)" for lab in labels]
+        lines.append(f"| {r['network']} | {r['down_dims']} | {r['params'] / 1e6:.2f} M | {r['forward_ms']:.2f} / "
+                     f"{r['forward_traced_ms']:.2f} | {r['train_step_ms']:.0f} | " + " | ".join(cells) + " |")
+    if res["threads"]:
+        lines += ["", "acpl's network on 1 and 2 threads, idle and with busy processes on the other cores:", "",
+                  "| busy processes | threads | DDPM-50 chunk ms | flow-1 chunk ms | train step ms |", "|---|---|---|---|---|"]
+        for r in res["threads"]:
+            lines.append(f"| {r['busy_processes']} | {r['threads']} | {r['ddpm-50_chunk_ms']:.1f} | "
+                         f"{r['flow-1_chunk_ms']:.2f} | {r['train_step_ms']:.0f} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=30)
+    ap.add_argument("--no-contended", action="store_true", help="skip the rows with busy processes")
+    ap.add_argument("--out", default="benchmarks/results/policy.json")
+    args = ap.parse_args()
+    print("networks (1 thread):", flush=True)
+    nets = networks_table(args.repeats)
+    print("threads:", flush=True)
+    threads = threads_table(args.repeats, not args.no_contended)
+    res = {"benchmark": "policy", "networks": nets, "threads": threads,
+           "meta": {"machine": platform.machine(), "cpus": os.cpu_count(), "torch": torch.__version__,
+                    "repeats": args.repeats}}
+    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
+    with open(args.out + ".tmp", "w") as f:
+        json.dump(res, f, indent=2)
+    os.replace(args.out + ".tmp", args.out)
+    md = markdown(res)
+    with open(os.path.splitext(args.out)[0] + ".md", "w") as f:
+        f.write(md + "\n")
+    print(md)
     print(f"wrote {args.out}")
 
 

@@ -179,12 +179,20 @@ class PlaceHeldDemo(Demonstrator):
 
 
 class PourTeaDemo(Demonstrator):
-    """Bring the spout tip above the cup's rim, tilt the teapot about the tip, hold, tilt back.
+    """Bring the spout tip above the cup's rim, tilt the teapot about the tip, pour while
+    tilting on slowly, tilt back.
 
     The hand pours from the side of the cup nearest a comfortable working point
     15 cm in front of where it starts, so a cup close to the robot is poured
     into from the side instead of from a folded-up arm.
+
+    The pour never stands still: a policy sees the last few poses, and a pose held
+    for two seconds says nothing of how long it has been held, so policies trained on
+    a still pour kept pouring until the time ran out. Tilting on by ``POUR_SWEEP``
+    while pouring makes the tilt itself say how far the pour has gone.
     """
+
+    POUR_SWEEP = np.deg2rad(10.0)
 
     def tool_for(self, tilt: float, height: float) -> np.ndarray:
         """Tool pose that puts the spout tip ``height`` above the rim centre with the
@@ -212,7 +220,11 @@ class PourTeaDemo(Demonstrator):
         for tilt in np.arange(rate * STEP_DT, tilt_max, rate * STEP_DT):
             self.cmd = self.tool_for(tilt, 0.05)
             yield self.cmd, 1.0
-        yield from self.hold(1.0, task.POUR_TIME + 1.0 * self.rng.uniform(0.8, 1.2))
+        pour_steps = int(round((task.POUR_TIME + 1.0 * self.rng.uniform(0.8, 1.2)) / STEP_DT))
+        for tilt in tilt_max + self.POUR_SWEEP * np.arange(1, pour_steps + 1) / pour_steps:
+            self.cmd = self.tool_for(tilt, 0.05)
+            yield self.cmd, 1.0
+        tilt_max += self.POUR_SWEEP
         for tilt in np.arange(tilt_max, 0.0, -rate * STEP_DT):
             self.cmd = self.tool_for(tilt, 0.05)
             yield self.cmd, 1.0
