@@ -245,19 +245,24 @@ class PickSpoonDemo(Demonstrator):
 
 
 class StirSpoonDemo(Demonstrator):
-    """Lower the bowl into the cup, circle it about the cup's axis 1.3 times, lift it out.
+    """Lower the bowl into the cup, spiral it outwards about the cup's axis 1.3 times,
+    lift it out.
 
-    One way of stirring, the same in the cup's frame facing the robot: the circle starts
+    One way of stirring, the same in the cup's frame facing the robot: the spiral starts
     on the side nearest the robot (a few degrees of variation) and turns counter-clockwise
     seen from above. A demonstrator that picked the direction and the starting angle at
     random gave ten demonstrations of several motions from one state, which the policy
-    averaged into a circle of 2-6 mm that never counted a revolution."""
+    averaged into a circle of 2-6 mm that never counted a revolution. A circle of 1.3
+    turns passes its first 0.3 turn twice, and a policy that sees the last few poses
+    cannot tell the passes apart (stir-spoon policies circled at 6 mm, near the 5 mm the
+    task counts from, and timed out); on a spiral the radius says how far the stir has
+    gone."""
 
-    RADIUS = 0.01  # m, the bowl's circle about the cup's axis
+    RADIUS_START, RADIUS_END = 0.008, 0.016  # m, the spiral's radius about the cup's axis
 
-    def tool_for(self, angle: float | None, height: float) -> np.ndarray:
-        """Tool pose that puts the bowl ``height`` above the cup's floor, at ``angle`` on
-        the stirring circle (None: on the axis); the handle points back at the robot."""
+    def tool_for(self, angle: float | None, height: float, radius: float = 0.0) -> np.ndarray:
+        """Tool pose that puts the bowl ``height`` above the cup's floor, ``radius`` off
+        the cup's axis at ``angle`` (None: on the axis); the handle points back at the robot."""
         cup = self.world.objects["cup"]
         rim = self.world.site("cup/rim")[:3, 3]
         heading = np.arctan2(rim[1], rim[0])
@@ -265,7 +270,7 @@ class StirSpoonDemo(Demonstrator):
         p_bowl = rim + np.array([0.0, 0.0, height + cup.wall - cup.height])
         p_bowl[:2] += self.bias
         if angle is not None:
-            p_bowl[:2] += self.RADIUS * np.array([np.cos(angle), np.sin(angle)])
+            p_bowl[:2] += radius * np.array([np.cos(angle), np.sin(angle)])
         return make_pose(R, p_bowl - R @ self.p_bowl_in_tool)
 
     def run(self):
@@ -282,12 +287,12 @@ class StirSpoonDemo(Demonstrator):
         self.bias = (self.world.site("cup/rim") - self.world.site("spoon/bowl"))[:2, 3]
         rim = self.world.site("cup/rim")[:2, 3]
         a0 = float(np.arctan2(rim[1], rim[0])) + np.pi + self.rng.uniform(-0.2, 0.2)  # the side towards the robot
-        yield from self.move(lambda: self.tool_for(a0, depth), 1.0, tol=0.004)
-        direction = 1.0
+        yield from self.move(lambda: self.tool_for(a0, depth, self.RADIUS_START), 1.0, tol=0.004)
         omega = 2 * np.pi / 4.0 * self.rng.uniform(0.8, 1.25)  # about 4 s a revolution
         turns = 2 * np.pi * 1.3
         for a in np.arange(omega * STEP_DT, turns, omega * STEP_DT):
-            self.cmd = self.tool_for(a0 + direction * a, depth)
+            radius = self.RADIUS_START + (self.RADIUS_END - self.RADIUS_START) * a / turns
+            self.cmd = self.tool_for(a0 + a, depth, radius)
             yield self.cmd, 1.0
         yield from self.move(lambda: self.tool_for(None, depth), 1.0, tol=0.005)
         yield from self.move(lambda: self.tool_for(None, above), 1.0, tol=0.008)
