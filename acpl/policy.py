@@ -235,7 +235,8 @@ class DiffusionPolicy:
         cond = torch.as_tensor(self.state_norm.normalise(states), dtype=torch.float32).flatten(1)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
         x = torch.randn((len(states), self.cfg.horizon, F.ACTION_DIM), generator=gen)
-        self.model.eval()
+        if self.model.training:  # eval() walks every submodule: about as long as a 1-step sample
+            self.model.eval()
         net = self.network(len(states))
         if sampler == "flow":
             x = _flow_sample(net, x, cond, steps or self.cfg.inference_steps, self.cfg.train_timesteps)
