@@ -46,8 +46,8 @@ from acpl.reproduce import _json  # the one atomic JSON writer of the experiment
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs")
-#: policy settings that change how a trained policy is sampled, not how it is trained
-INFERENCE_SETTINGS = ("sampler", "inference_steps")
+#: policy settings that change how a trained policy is run, not how it is trained
+INFERENCE_SETTINGS = ("sampler", "inference_steps", "n_action_steps")
 
 
 class StudyConfigError(ValueError):
