@@ -62,7 +62,7 @@ class PolicyConfig:
     lr: float = 1e-3
     weight_decay: float = 1e-6
     warmup_steps: int = 100
-    steps: int = 1500
+    steps: int = 3000  # docs/generalisation: 1500 left 5 of 21 runs unconverged (loss 0.11), failing IND and OOD
     batch_size: int = 64
     ema_power: float = 0.75
     state_norm: str = "minmax"  # "minmax" (Diffusion Policy) or "bounded" (Normaliser.fit_bounded_state)

@@ -91,7 +91,7 @@ class Plan:
     threads: int | None = None  # torch threads for training (None: acpl.compute.train_threads)
 
 
-QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", PAPER_SETTING, "global"), 10, 10, 1500,
+QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", PAPER_SETTING, "global"), 10, 10, 3000,
              compositions=("cup-rearrangement",), composition_frames=("oriented", "global"))
 FULL = Plan(tuple(TASKS), (*F.FRAMES, PAPER_SETTING), 10, 50, 3000,
             demo_counts=(1, 3, 5, 10, 20, 30), demo_frames=F.FRAMES,

@@ -224,22 +224,37 @@ def _check_same_variants(out: str, cfg: StudyConfig) -> None:
             before = json.load(f)
         old = {v["name"]: v for v in before.get("variants", [])}
         for v in cfg.variants:
-            if v.name in old and _settings(old[v.name]) != _settings(_variant_json(v)):
+            new = _record(v)
+            if v.name in old and "resolved" not in old[v.name]:
+                new.pop("resolved")  # recorded before resolved settings were: compare what both have
+            if v.name in old and _settings(old[v.name]) != _settings(new):
                 raise StudyConfigError(f"variant {v.name!r} in {out} was measured with other settings "
                                        f"({old[v.name]}); give the new settings a new name")
         for k in ("eval_seed", "demos"):
             prev = before.get(k)
             if prev is not None and prev != getattr(cfg, k):
                 raise StudyConfigError(f"{out} was made with {k}={prev}, not {getattr(cfg, k)}; use a new --out")
-        merged = {**old, **{v.name: _variant_json(v) for v in cfg.variants}}
+        merged = {**old, **{v.name: _record(v) for v in cfg.variants}}
     else:
-        merged = {v.name: _variant_json(v) for v in cfg.variants}
+        merged = {v.name: _record(v) for v in cfg.variants}
     _json(path, {**cfg.to_json(), "variants": list(merged.values())})
 
 
+def _record(v: Variant) -> dict:
+    """A variant as the study folder records it: its JSON and every policy setting it
+    resolves to, so that a later change of acpl's defaults cannot pass unnoticed."""
+    resolved = v.policy_config(0).to_json()
+    resolved.pop("seed")
+    return {**_variant_json(v), "resolved": resolved}
+
+
 def _settings(v: dict) -> dict:
-    """What a variant's cells depend on (not its description, nor where it is measured)."""
-    return {k: v.get(k) for k in ("frame", "start", "policy", "checkpoints")}
+    """What a variant's cells depend on (not its description, nor where it is measured);
+    the resolved policy settings where both records have them."""
+    d = {k: v.get(k) for k in ("frame", "start", "policy", "checkpoints")}
+    if "resolved" in v:
+        d["resolved"] = v["resolved"]
+    return d
 
 
 def _cell_job(job: tuple) -> dict:

@@ -89,3 +89,22 @@ def test_tiny_study_runs_resumes_and_refuses_a_changed_variant(tmp_path):
     assert cell["checkpoint"].endswith(os.path.join("checkpoints", "tiny", "place-cup-on-saucer", "s0"))
     assert cell["per_episode"][0]["seed"] == 1000  # the same evaluation seeds as tiny's cell
     assert "tiny's policies, sampler=ddim" in study_markdown(report_study(grown, out))
+
+
+def test_a_changed_default_is_noticed_through_the_recorded_settings(tmp_path):
+    """A study folder records every setting a variant resolves to; should acpl's defaults
+    change under a variant that overrides nothing, its old cells are refused, not pooled."""
+    from acpl.study import _check_same_variants
+
+    out = str(tmp_path)
+    cfg = StudyConfig([Variant("plain")], tasks=("place-cup-on-saucer",)).validate()
+    _check_same_variants(out, cfg)
+    with open(os.path.join(out, "config.json")) as f:
+        record = json.load(f)
+    (v,) = record["variants"]
+    assert v["resolved"]["steps"] == 3000 and "seed" not in v["resolved"]
+    v["resolved"]["steps"] = 1500  # as if measured when the default was 1500
+    with open(os.path.join(out, "config.json"), "w") as f:
+        json.dump(record, f)
+    with pytest.raises(StudyConfigError, match="variant 'plain' in .* was measured with other settings"):
+        _check_same_variants(out, cfg)
