@@ -84,6 +84,7 @@ def measure(arg: str, task: str | None, split: str, episodes: int) -> dict:
     if steps is not None and policy.cfg.sampler != "ddpm":
         policy.cfg.inference_steps = steps
     policy.jit = not eager
+    policy.predict(np.zeros((policy.cfg.n_obs, policy.state_dim)), seed=0)  # builds the trace outside the timing
     task = task or policy.task
     env = TeaEnv(task, split, start=policy.start_mode)
     timers = Timers()
