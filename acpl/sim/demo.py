@@ -186,13 +186,17 @@ class PourTeaDemo(Demonstrator):
     15 cm in front of where it starts, so a cup close to the robot is poured
     into from the side instead of from a folded-up arm.
 
-    The pour never stands still: a policy sees the last few poses, and a pose held
-    for two seconds says nothing of how long it has been held, so policies trained on
-    a still pour kept pouring until the time ran out. Tilting on by ``POUR_SWEEP``
-    while pouring makes the tilt itself say how far the pour has gone.
+    The pour never stands still and turns back at one tilt: a policy sees the last few
+    poses, and a pose held for two seconds says nothing of how long it has been held, so
+    policies trained on a still pour kept pouring until the time ran out; trained on a
+    pour that tilted on from a random peak, they tilted on past every demonstration.
+    Now the teapot tilts to ``PEAK_TILT`` (the same in every demonstration) and pours
+    while tilting slowly back to ``POUR_END_TILT``: after the peak every motion is
+    back, and the tilt says how far the pour has gone.
     """
 
-    POUR_SWEEP = np.deg2rad(10.0)
+    PEAK_TILT = np.deg2rad(50.0)
+    POUR_END_TILT = np.deg2rad(32.0)  # still past PourTea.POUR_TILT (30 deg)
 
     def tool_for(self, tilt: float, height: float) -> np.ndarray:
         """Tool pose that puts the spout tip ``height`` above the rim centre with the
@@ -215,17 +219,18 @@ class PourTeaDemo(Demonstrator):
         self.turn *= 0.5  # a full teapot swings in the fingers if turned fast
         yield from self.move(lambda: self.tool_for(0.0, 0.1), 1.0, tol=0.008)
         yield from self.move(lambda: self.tool_for(0.0, 0.05), 1.0, tol=0.005)
-        tilt_max = task.POUR_TILT + np.deg2rad(12) * self.rng.uniform(0.8, 1.2)
+        if self.POUR_END_TILT <= task.POUR_TILT:
+            raise ValueError("the pour must end tilted past the task's pouring tilt")
         rate = self.turn * 0.6  # the hand swings about the spout tip: turn slowly
-        for tilt in np.arange(rate * STEP_DT, tilt_max, rate * STEP_DT):
+        for tilt in np.append(np.arange(rate * STEP_DT, self.PEAK_TILT, rate * STEP_DT), self.PEAK_TILT):
             self.cmd = self.tool_for(tilt, 0.05)
             yield self.cmd, 1.0
         pour_steps = int(round((task.POUR_TIME + 1.0 * self.rng.uniform(0.8, 1.2)) / STEP_DT))
-        for tilt in tilt_max + self.POUR_SWEEP * np.arange(1, pour_steps + 1) / pour_steps:
+        sweep = self.PEAK_TILT - self.POUR_END_TILT
+        for tilt in self.PEAK_TILT - sweep * np.arange(1, pour_steps + 1) / pour_steps:
             self.cmd = self.tool_for(tilt, 0.05)
             yield self.cmd, 1.0
-        tilt_max += self.POUR_SWEEP
-        for tilt in np.arange(tilt_max, 0.0, -rate * STEP_DT):
+        for tilt in np.arange(self.POUR_END_TILT, 0.0, -rate * STEP_DT):
             self.cmd = self.tool_for(tilt, 0.05)
             yield self.cmd, 1.0
         yield from self.move(lambda: self.tool_for(0.0, 0.09), 1.0, tol=0.008)
