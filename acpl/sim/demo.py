@@ -261,9 +261,10 @@ class StirSpoonDemo(Demonstrator):
     turns passes its first 0.3 turn twice, and a policy that sees the last few poses
     cannot tell the passes apart (stir-spoon policies circled at 6 mm, near the 5 mm the
     task counts from, and timed out); on a spiral the radius says how far the stir has
-    gone."""
+    gone. Policies trained on an 8-16 mm spiral still stirred at 7 mm (median), so the
+    spiral runs 12-20 mm."""
 
-    RADIUS_START, RADIUS_END = 0.008, 0.016  # m, the spiral's radius about the cup's axis
+    RADIUS_START, RADIUS_END = 0.012, 0.020  # m, the spiral's radius about the cup's axis (the task counts from 5 mm)
 
     def tool_for(self, angle: float | None, height: float, radius: float = 0.0) -> np.ndarray:
         """Tool pose that puts the bowl ``height`` above the cup's floor, ``radius`` off
