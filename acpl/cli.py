@@ -224,7 +224,9 @@ def _dispatch(args) -> int:
             unknown = [n for n in args.variants if n not in names]
             if unknown:
                 raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
-            cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in args.variants])
+            keep = set(args.variants)
+            keep |= {v.checkpoints for v in cfg.variants if v.name in keep and v.checkpoints}  # their sources
+            cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in keep])
         if args.seeds is not None:
             cfg = replace(cfg, seeds=tuple(args.seeds))
         for key in ("episodes", "jobs"):
