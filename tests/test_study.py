@@ -108,3 +108,15 @@ def test_a_changed_default_is_noticed_through_the_recorded_settings(tmp_path):
         json.dump(record, f)
     with pytest.raises(StudyConfigError, match="variant 'plain' in .* was measured with other settings"):
         _check_same_variants(out, cfg)
+
+
+def test_cli_keeps_the_source_of_a_variant_that_reuses_checkpoints(tmp_path):
+    """`acpl study --variants b` where b evaluates a's checkpoints keeps a in the config
+    (it used to refuse: b's source had been filtered out)."""
+    from acpl.cli import main
+
+    cfg = {"tasks": ["place-cup-on-saucer"], "variants": [
+        {"name": "a"}, {"name": "b", "checkpoints": "a", "policy": {"n_action_steps": 4}}]}
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(cfg))
+    assert main(["study", str(path), "--out", str(tmp_path / "out"), "--report-only", "--variants", "b"]) == 0
