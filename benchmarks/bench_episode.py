@@ -16,7 +16,6 @@ Prints a table, writes JSON and Markdown beside each other.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import time
@@ -32,6 +31,7 @@ from acpl.policy import load  # noqa: E402
 from acpl.runtime import run_policy  # noqa: E402
 from acpl.sim.env import TeaEnv  # noqa: E402
 from acpl.sim.robot import Panda  # noqa: E402
+from _results import write_results  # noqa: E402  (benchmarks/, beside this script)
 
 PARTS = ("policy", "physics", "ik", "frames")
 
@@ -151,15 +151,7 @@ def main() -> None:
               + ", ".join(f"{p} {100 * x:.0f}%" for p, x in r["share"].items()), flush=True)
     res = {"benchmark": "episode", "runs": runs,
            "meta": {"machine": platform.machine(), "cpus": os.cpu_count(), "threads": 1}}
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out + ".tmp", "w") as f:
-        json.dump(res, f, indent=2)
-    os.replace(args.out + ".tmp", args.out)
-    md = markdown(res)
-    with open(os.path.splitext(args.out)[0] + ".md", "w") as f:
-        f.write(md + "\n")
-    print(md)
-    print(f"wrote {args.out}")
+    write_results(args.out, res, markdown(res))
 
 
 if __name__ == "__main__":

@@ -16,7 +16,6 @@ beside each other (``--out``, ``.md``). Success of each sampler: ``acpl study`` 
 from __future__ import annotations
 
 import argparse
-import json
 import multiprocessing as mp
 import os
 import platform
@@ -28,6 +27,7 @@ import torch
 from acpl.compute import use_threads
 from acpl.data import Normaliser
 from acpl.policy import DiffusionPolicy, PolicyConfig, _loss, _scheduler
+from _results import write_results  # benchmarks/, beside this script
 
 #: (name, down_dims, step embedding) of the networks compared
 NETWORKS = (
@@ -188,15 +188,7 @@ def main() -> None:
     res = {"benchmark": "policy", "networks": nets, "threads": threads,
            "meta": {"machine": platform.machine(), "cpus": os.cpu_count(), "torch": torch.__version__,
                     "repeats": args.repeats}}
-    os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-    with open(args.out + ".tmp", "w") as f:
-        json.dump(res, f, indent=2)
-    os.replace(args.out + ".tmp", args.out)
-    md = markdown(res)
-    with open(os.path.splitext(args.out)[0] + ".md", "w") as f:
-        f.write(md + "\n")
-    print(md)
-    print(f"wrote {args.out}")
+    write_results(args.out, res, markdown(res))
 
 
 if __name__ == "__main__":
