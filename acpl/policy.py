@@ -419,19 +419,19 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
             _save_train_state(out, step + 1, model, ema, opt, history, policy, cfg)
     history["seconds"] = time.perf_counter() - t0
     policy.model = ema.model
-    if val_eps:
-        policy.progress_threshold = progress_threshold(policy, val_eps)
+    # with no episode held out, the threshold comes from the training episodes (a looser check)
+    policy.progress_threshold = progress_threshold(policy, val_eps or train_eps)
     policy.save(out)
     _write_json(os.path.join(out, "history.json"), history)
     return history
 
 
-def progress_threshold(policy: DiffusionPolicy, val_eps: list[Episode]) -> float:
-    """Progress level that marks a sub-task as done, from validation episodes: the
-    policy's predicted progress on their last windows, less a margin, in [0.8, 0.94]
-    (the authors' range)."""
+def progress_threshold(policy: DiffusionPolicy, episodes: list[Episode]) -> float:
+    """Progress level that marks a sub-task as done, from held-out episodes (or the
+    training episodes when ``val_fraction`` is 0): the policy's predicted progress on
+    their last windows, less a margin, in [0.8, 0.94] (the authors' range)."""
     finals = []
-    for ep in val_eps:
+    for ep in episodes:
         s, _ = episode_windows(ep, policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon)
         finals.append(policy.predict(s[-1], seed=0)[:, 10].max())
     return float(np.clip(np.min(finals) - 0.05, 0.8, 0.94))

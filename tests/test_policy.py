@@ -305,3 +305,17 @@ def test_traced_network_samples_exactly_as_the_eager_module(dataset, tmp_path):
     halved = policy.predict(states, seed=2)
     policy.jit = False
     np.testing.assert_allclose(halved, policy.predict(states, seed=2), atol=1e-6)
+
+
+def test_no_validation_split_takes_the_threshold_from_the_training_episodes(dataset, tmp_path, monkeypatch):
+    """val_fraction 0 trains on every episode, and the progress threshold is measured on them."""
+    import acpl.policy as P
+
+    seen = []
+    real = P.progress_threshold
+    monkeypatch.setattr(P, "progress_threshold", lambda pol, eps: seen.append(len(eps)) or real(pol, eps))
+    train(dataset, PolicyConfig(frame="oriented", steps=10, val_fraction=0.0, **TINY), str(tmp_path / "all"),
+          progress=False)
+    train(dataset, PolicyConfig(frame="oriented", steps=10, val_fraction=0.25, **TINY), str(tmp_path / "val"),
+          progress=False)
+    assert seen == [4, 1]  # all four episodes, then the one held out of four
