@@ -244,6 +244,23 @@ def test_missing_weights_say_what_to_do(tmp_path):
         load_pretrained(Dinov2Model, tmp_path / "no-such-model")
 
 
+def test_model_folders_come_from_the_environment_when_not_given(tiny, monkeypatch):
+    """ACPL_GROUNDING_DINO / ACPL_SAM / ACPL_DINOV2 choose the weights (read when a model is built)."""
+    from acpl.perception.features import Dinov2Features
+    from acpl.perception.models import GroundedSam, WeightsNotFound, model_source
+
+    for variable, model in [("ACPL_GROUNDING_DINO", "grounding-dino"), ("ACPL_SAM", "sam"), ("ACPL_DINOV2", "dinov2")]:
+        monkeypatch.setenv(variable, str(tiny[model]))
+        assert model_source(model) == str(tiny[model])
+    assert Dinov2Features().model.config.hidden_size == 16  # the tiny model, not facebook/dinov2-small
+    assert GroundedSam().sam.config.vision_config.hidden_size == 16
+    monkeypatch.setenv("ACPL_DINOV2", str(tiny["dinov2"]) + "-missing")
+    with pytest.raises(WeightsNotFound, match="dinov2-missing"):
+        Dinov2Features()
+    with pytest.raises(ValueError, match="choose from grounding-dino, sam, dinov2"):
+        model_source("clip")
+
+
 def test_tiny_models_run_the_real_code_paths(tiny):
     from acpl.perception.features import Dinov2Features
     from acpl.perception.models import GroundedSam

@@ -55,18 +55,19 @@ IMAGENET_STD = np.array([0.229, 0.224, 0.225], np.float32)
 class Dinov2Features:
     """DINOv2 patch tokens of a crop around the pixels, sampled bilinearly at them.
 
-    ``source``: a transformers model name (``facebook/dinov2-small``) or a local
-    folder; a :class:`transformers.Dinov2Model` may be passed as ``model`` instead.
+    ``source``: a transformers model name or a local folder (default: ``ACPL_DINOV2``,
+    else ``facebook/dinov2-small``); a :class:`transformers.Dinov2Model` may be passed
+    as ``model`` instead.
     """
 
     name = "dinov2"
 
-    def __init__(self, source: str = "facebook/dinov2-small", model=None, crop: int = 224, margin: int = 16):
+    def __init__(self, source: str | None = None, model=None, crop: int = 224, margin: int = 16):
         if model is None:
-            from acpl.perception.models import load_pretrained
+            from acpl.perception.models import load_pretrained, model_source
             from transformers import Dinov2Model
 
-            model = load_pretrained(Dinov2Model, source)
+            model = load_pretrained(Dinov2Model, source or model_source("dinov2"))
         self.model = model.eval()
         self.patch = int(model.config.patch_size)
         self.crop = crop - crop % self.patch

@@ -16,10 +16,20 @@ from pathlib import Path
 
 import numpy as np
 
-#: Real checkpoints (the defaults), overridable by environment variables.
-GROUNDING_DINO = os.environ.get("ACPL_GROUNDING_DINO", "IDEA-Research/grounding-dino-tiny")
-SAM = os.environ.get("ACPL_SAM", "facebook/sam-vit-base")
-DINOV2 = os.environ.get("ACPL_DINOV2", "facebook/dinov2-small")
+#: The real checkpoints: model -> (environment variable that overrides it, default hub name).
+SOURCES: dict[str, tuple[str, str]] = {
+    "grounding-dino": ("ACPL_GROUNDING_DINO", "IDEA-Research/grounding-dino-tiny"),
+    "sam": ("ACPL_SAM", "facebook/sam-vit-base"),
+    "dinov2": ("ACPL_DINOV2", "facebook/dinov2-small"),
+}
+
+
+def model_source(model: str) -> str:
+    """Where ``model``'s weights come from: its environment variable (read now) or its default."""
+    if model not in SOURCES:
+        raise ValueError(f"unknown vision model {model!r}; choose from {', '.join(SOURCES)}")
+    variable, default = SOURCES[model]
+    return os.environ.get(variable, default)
 
 
 class WeightsNotFound(OSError):
@@ -59,8 +69,8 @@ def weights_available() -> bool:
     from transformers import AutoConfig
 
     try:
-        for source in (GROUNDING_DINO, SAM, DINOV2):
-            AutoConfig.from_pretrained(str(source), local_files_only=True)
+        for model in SOURCES:
+            AutoConfig.from_pretrained(model_source(model), local_files_only=True)
         return True
     except OSError:
         return False
@@ -71,9 +81,13 @@ class GroundedSam:
 
     name = "grounded-sam"
 
-    def __init__(self, detector: str | Path = GROUNDING_DINO, segmenter: str | Path = SAM,
+    def __init__(self, detector: str | Path | None = None, segmenter: str | Path | None = None,
                  box_threshold: float = 0.3, text_threshold: float = 0.25):
+        """``detector``, ``segmenter``: hub names or local folders (default: :func:`model_source`)."""
         from transformers import AutoProcessor, GroundingDinoForObjectDetection, SamModel, SamProcessor
+
+        detector = detector or model_source("grounding-dino")
+        segmenter = segmenter or model_source("sam")
 
         self.det_processor = load_pretrained(AutoProcessor, detector)
         self.detector = load_pretrained(GroundingDinoForObjectDetection, detector).eval()
