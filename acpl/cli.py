@@ -52,6 +52,8 @@ def _add_eval(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a checkpoint closed-loop")
     p.add_argument("checkpoint")
     p.add_argument("--task", help="sub-task (default: the one the checkpoint was trained on)")
+    p.add_argument("--other-task", action="store_true",
+                   help="allow --task to differ from the checkpoint's own sub-task (a transfer test)")
     p.add_argument("--split", default="ind", choices=["ind", "ood", "train"])
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
@@ -176,7 +178,7 @@ def _dispatch(args) -> int:
 
         use_threads(args.threads or inference_threads())
         res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
-                                  perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps)
+                                  other_task=args.other_task, perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps)
         print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
               f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
         return 0
@@ -184,17 +186,15 @@ def _dispatch(args) -> int:
         from acpl.chain import evaluate_chain, get_composition, load_chain
         from acpl.compute import inference_threads, use_threads
         from acpl.frames import check_frame
+        from acpl.jsonio import write_json
 
         use_threads(args.threads or inference_threads())
         get_composition(args.composition)
         policies = load_chain(args.checkpoints, args.composition, check_frame(args.frame))
         res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed)
         res["frame"] = args.frame
-        os.makedirs(args.out, exist_ok=True)
         path = os.path.join(args.out, "results.json")
-        with open(path + ".tmp", "w") as f:
-            json.dump(res, f, indent=2)
-        os.replace(path + ".tmp", path)
+        write_json(path, res)
         reach = ", ".join(f"{t} {r:.0%}" for t, r in res["reach_rate"].items())
         print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] reached: {reach}; "
               f"failures {res['failures']}; wrote {path}")

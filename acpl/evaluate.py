@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import os
 from collections import Counter
 
 import numpy as np
 from tqdm import tqdm
 
+from acpl.jsonio import write_json
 from acpl.runtime import run_policy
 from acpl.sim.env import TeaEnv
 
@@ -64,9 +64,10 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
 
 def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, out: str,
                         task: str | None = None, perception: str = "truth", sampler: str | None = None,
-                        inference_steps: int | None = None) -> dict:
+                        inference_steps: int | None = None, other_task: bool = False) -> dict:
     """Evaluate a checkpoint folder and write ``out/results.json``; ``sampler`` and
-    ``inference_steps`` override the checkpoint's (a diffusion policy: ddpm or ddim)."""
+    ``inference_steps`` override the checkpoint's. ``task`` defaults to the checkpoint's
+    own sub-task; another one is refused unless ``other_task`` (a transfer test)."""
     from acpl.policy import load
 
     policy = load(checkpoint)
@@ -75,14 +76,15 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
     if inference_steps is not None:
         policy.cfg.inference_steps = inference_steps
     policy.cfg.validate()
-    task = task or policy.task
-    if task is None:
+    if task is None and policy.task is None:
         raise ValueError(f"{checkpoint} does not record its task; pass --task")
+    if task is not None and policy.task is not None and task != policy.task and not other_task:
+        raise ValueError(f"{checkpoint} was trained on {policy.task!r}, not {task!r}; "
+                         f"leave out --task, or pass --other-task to run it on {task!r} anyway")
+    task = task or policy.task
     res = evaluate(policy, task, split, episodes, seed, perception=perception)
     res.update({"checkpoint": checkpoint, "sampler": policy.cfg.sampler, "inference_steps": policy.cfg.inference_steps})
-    os.makedirs(out, exist_ok=True)
-    with open(os.path.join(out, "results.json"), "w") as f:
-        json.dump(res, f, indent=2)
+    write_json(os.path.join(out, "results.json"), res)
     return res
 
 

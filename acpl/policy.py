@@ -30,6 +30,7 @@ from tqdm import tqdm
 
 from acpl import frames as F
 from acpl.compute import train_threads, use_threads
+from acpl.jsonio import write_json
 from acpl.data import DatasetError, Episode, Normaliser, augment, episode_windows, load_store
 from acpl.unet import ConditionalUnet1D
 
@@ -269,15 +270,8 @@ class DiffusionPolicy:
         os.makedirs(out, exist_ok=True)
         tmp = os.path.join(out, "model.safetensors.tmp")
         save_file({k: v.contiguous() for k, v in self.model.state_dict().items()}, tmp)
-        _write_json(os.path.join(out, "config.json"), self.config_json())
+        write_json(os.path.join(out, "config.json"), self.config_json())
         os.replace(tmp, os.path.join(out, "model.safetensors"))
-
-
-def _write_json(path: str, obj) -> None:
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2)
-    os.replace(tmp, path)
 
 
 def load(path: str) -> DiffusionPolicy:
@@ -422,7 +416,7 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
     # with no episode held out, the threshold comes from the training episodes (a looser check)
     policy.progress_threshold = progress_threshold(policy, val_eps or train_eps)
     policy.save(out)
-    _write_json(os.path.join(out, "history.json"), history)
+    write_json(os.path.join(out, "history.json"), history)
     return history
 
 
@@ -449,7 +443,7 @@ def _save_train_state(out, step, model, ema, opt, history, policy, cfg) -> None:
     tmp = os.path.join(out, "train_state.safetensors.tmp")
     save_file(tensors, tmp)
     meta = {"step": step, "ema_step": ema.step, "history": history, "config": cfg.to_json()}
-    _write_json(os.path.join(out, "train_state.json"), meta)
+    write_json(os.path.join(out, "train_state.json"), meta)
     os.replace(tmp, os.path.join(out, "train_state.safetensors"))
     policy_snapshot = DiffusionPolicy(cfg, policy.state_norm, policy.action_norm)
     policy_snapshot.model = ema.model

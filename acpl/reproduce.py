@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, replace
 
 from acpl import frames as F
+from acpl.jsonio import write_json
 from acpl.sim.tasks import TASKS
 
 #: The paper's Table 2 (real robot, 11 trials): (IND, OOD) per frame; state dims 16 / 19 / 19.
@@ -100,14 +101,6 @@ FULL = Plan(tuple(TASKS), (*F.FRAMES, PAPER_SETTING), 10, 50, 3000,
 QUICK_FIG6B = (1, 3, 10, 20)
 
 
-def _json(path: str, obj) -> None:
-    os.makedirs(os.path.dirname(path), exist_ok=True)
-    tmp = path + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(obj, f, indent=2)
-    os.replace(tmp, path)
-
-
 def run(args: argparse.Namespace) -> int:
     plan = FULL if getattr(args, "full", False) else QUICK
     if getattr(args, "fig6b", False) and not plan.demo_counts:
@@ -164,7 +157,7 @@ def _run_job(job: tuple) -> tuple[str, float]:
         res = evaluate_chain(name, load_chain(ck_root, name, frame), split, episodes, seed=1000, progress=False)
         res["frame"] = frame
         key = f"eval-task {name}/{frame}/{split}"
-    _json(path, res)
+    write_json(path, res)
     return key, time.perf_counter() - t
 
 
@@ -234,10 +227,10 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                     policy = policy or load(ck)
                     res["coverage"] = start_state_coverage(policy, task, split, [e["seed"] for e in res["per_episode"]],
                                                            train_episodes=load_store(data))
-                    _json(res_path, res)
+                    write_json(res_path, res)
                 rows.append({**{k: res[k] for k in ("task", "split", "episodes", "success_rate",
                                                     "ci_low", "ci_high", "failures", "coverage")}, "frame": frame})
-    _json(os.path.join(out, "table1.json"), rows)
+    write_json(os.path.join(out, "table1.json"), rows)
     demo_rows = demo_sweep(plan, out, timings, progress) if plan.demo_counts else []
     chain_rows = table2(plan, out, timings, progress) if plan.compositions else []
     perception_rows = perception_ablation(plan, out, timings, progress) if plan.perception_ablation else []
@@ -295,7 +288,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
                 rows.append({"composition": n, "frame": f, "split": s, "state_dim": F.state_dim(cell_setting(f)[0]),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})
-    _json(os.path.join(out, "table2.json"), rows)
+    write_json(os.path.join(out, "table2.json"), rows)
     return rows
 
 
@@ -332,10 +325,10 @@ def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> li
                     t = time.perf_counter()
                     res = evaluate(load(ck), task, split, plan.episodes, seed=1000, progress=progress)
                     timings[f"eval sweep {frame}/n{n}/{split}"] = time.perf_counter() - t
-                    _json(res_path, res)
+                    write_json(res_path, res)
                 with open(res_path) as f:
                     res = json.load(f)
                 rows.append({"task": task, "frame": frame, "demos": n, "split": split,
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high")}})
-    _json(os.path.join(out, "fig6b.json"), rows)
+    write_json(os.path.join(out, "fig6b.json"), rows)
     return rows

@@ -42,7 +42,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.evaluate import FAILURE_CLASSES, wilson_interval
-from acpl.reproduce import _json  # the one atomic JSON writer of the experiments
+from acpl.jsonio import write_json
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs")
@@ -237,7 +237,7 @@ def _check_same_variants(out: str, cfg: StudyConfig) -> None:
         merged = {**old, **{v.name: _record(v) for v in cfg.variants}}
     else:
         merged = {v.name: _record(v) for v in cfg.variants}
-    _json(path, {**cfg.to_json(), "variants": list(merged.values())})
+    write_json(path, {**cfg.to_json(), "variants": list(merged.values())})
 
 
 def _record(v: Variant) -> dict:
@@ -289,7 +289,7 @@ def _cell_job(job: tuple) -> dict:
         res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
                     "train_seconds": train_s, "checkpoint": ck, "sampler": policy.cfg.sampler,
                     "inference_steps": policy.cfg.inference_steps})
-        _json(path, res)
+        write_json(path, res)
         done[split] = res["success_rate"]
     return {"variant": v.name, "task": task, "seed": seed, "done": done}
 
@@ -350,7 +350,7 @@ def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool) -> None:
 def report_study(cfg: StudyConfig, out: str) -> dict:
     """Pool the cells of ``cfg`` that exist in ``out`` into ``study.json``, ``study.md`` and ``study.png``."""
     summary = summarise(cfg, out)
-    _json(os.path.join(out, "study.json"), summary)
+    write_json(os.path.join(out, "study.json"), summary)
     with open(os.path.join(out, "study.md"), "w") as f:
         f.write(study_markdown(summary) + "\n")
     plot_study(summary, os.path.join(out, "study.png"))

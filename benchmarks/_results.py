@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import os
 
-from acpl.reproduce import _json
+from acpl.jsonio import write_json
 
 
 def write_results(out: str, res: dict, md: str) -> None:
     """``res`` to ``out`` (JSON) and ``md`` to the same path ending in ``.md``; prints both names."""
-    _json(os.path.abspath(out), res)
+    write_json(os.path.abspath(out), res)
     with open(os.path.splitext(out)[0] + ".md", "w") as f:
         f.write(md + "\n")
     print(md)

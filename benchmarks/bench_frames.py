@@ -9,7 +9,6 @@ The steps are grouped in histories of 3 observations, as the policy sees them.
 from __future__ import annotations
 
 import argparse
-import json
 import platform
 import time
 
@@ -18,6 +17,7 @@ import torch
 
 from acpl import frames as F
 from acpl import geometry as g
+from acpl.jsonio import write_json
 
 
 def main() -> None:
@@ -57,11 +57,7 @@ def main() -> None:
         print(f"{r['frame']:<14} {r['poses']:>9} {r['median_s']:>9.3f} {r['min_s']:>7.3f}")
     meta = {"machine": platform.machine(), "threads": torch.get_num_threads(), "repeats": args.repeats,
             "chunk": args.chunk}
-    import os
-
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"benchmark": "frames", "meta": meta, "rows": rows}, f, indent=2)
+    write_json(args.out, {"benchmark": "frames", "meta": meta, "rows": rows})
     print(f"wrote {args.out}")
 
 

@@ -10,7 +10,6 @@ then per process, and lower than with one job where cores are shared.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import time
 from multiprocessing import Pool
@@ -21,6 +20,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from tqdm import tqdm  # noqa: E402
 
 from acpl.collect import record_episode  # noqa: E402
+from acpl.jsonio import write_json  # noqa: E402
 from acpl.sim.env import TICKS_PER_STEP, TeaEnv  # noqa: E402
 from acpl.sim.tasks import TASKS  # noqa: E402
 
@@ -66,9 +66,7 @@ def main() -> None:
     for r in rows:
         print(f"{r['task']:<22} {r['split']:<6} {r['seeds']:>5} {r['success_rate']:>8.0%} "
               f"{r['control_steps_per_s']:>8.0f} {r['sim_seconds_per_wall_second']:>7.1f}")
-    os.makedirs(os.path.dirname(args.out), exist_ok=True)
-    with open(args.out, "w") as f:
-        json.dump({"benchmark": "sim", "jobs": args.jobs, "rows": rows}, f, indent=2)
+    write_json(args.out, {"benchmark": "sim", "jobs": args.jobs, "rows": rows})
     print(f"wrote {args.out}")
 
 

@@ -319,3 +319,14 @@ def test_no_validation_split_takes_the_threshold_from_the_training_episodes(data
     train(dataset, PolicyConfig(frame="oriented", steps=10, val_fraction=0.25, **TINY), str(tmp_path / "val"),
           progress=False)
     assert seen == [4, 1]  # all four episodes, then the one held out of four
+
+
+def test_cli_eval_refuses_a_task_the_checkpoint_was_not_trained_on(dataset, tmp_path, capsys):
+    from acpl.cli import main
+
+    ck = str(tmp_path / "ck")
+    train(dataset, PolicyConfig(frame="oriented", steps=5, **TINY), ck, progress=False)
+    rc = main(["eval", ck, "--task", "pour-tea", "--episodes", "1", "--out", str(tmp_path / "res")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "trained on 'synthetic', not 'pour-tea'" in err and "--other-task" in err
+    assert not os.path.exists(tmp_path / "res")

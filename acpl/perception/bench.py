@@ -17,13 +17,12 @@ its yaw cannot be seen.
 
 from __future__ import annotations
 
-import json
-import os
 import time
 
 import numpy as np
 from tqdm import tqdm
 
+from acpl.jsonio import write_json
 from acpl.perception.tracking import ArucoTracker, pose_error
 from acpl.sim.demo import DEMONSTRATORS
 from acpl.sim.env import TeaEnv
@@ -176,9 +175,7 @@ def run(out: str, episodes: int = 2, tasks: list[str] | None = None, progress: b
         print(f"{kind}: update (render depth + labels of 2 cameras at 320x240, register) {v['update_ms_median']:.1f} ms "
               f"= {v['update_hz_median']:.0f} Hz; detection of all objects {v['detect_s_median']:.2f} s (median)")
         _print_rows(v["tasks"])
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    with open(out, "w") as f:
-        json.dump(res, f, indent=2)
+    write_json(out, res)
     print(f"wrote {out}")
     return res
 
