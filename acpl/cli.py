@@ -1,4 +1,4 @@
-"""The ``acpl`` command line: collect | render | train | eval | eval-task | bench | reproduce."""
+"""The ``acpl`` command line: collect | render | train | eval | eval-task | meshes | bench | reproduce | study."""
 
 from __future__ import annotations
 
@@ -9,12 +9,28 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
+from acpl.chain import COMPOSITIONS  # noqa: E402
+from acpl.frames import FRAMES  # noqa: E402
+from acpl.policy import PolicyConfig  # noqa: E402
+from acpl.sim.tasks import TASKS  # noqa: E402
+
+SPLITS = ["train", "ind", "ood"]
+
+
+class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows an option's default, unless it has none or its help already says it."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.default is False or "default" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
+
 
 def _add_collect(sub) -> None:
     p = sub.add_parser("collect", help="record scripted demonstrations (world frame, zarr)")
-    p.add_argument("task")
+    p.add_argument("task", choices=list(TASKS))
     p.add_argument("--episodes", type=int, default=10)
-    p.add_argument("--split", default="train", choices=["train", "ind", "ood"])
+    p.add_argument("--split", default="train", choices=SPLITS)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--start", default="approach", choices=["approach", "home"],
                    help="approach: the robot moves to the sub-task's pre-pose before the demonstration "
@@ -24,8 +40,8 @@ def _add_collect(sub) -> None:
 
 def _add_render(sub) -> None:
     p = sub.add_parser("render", help="draw a recorded episode (or a fresh demonstration) to MP4/GIF")
-    p.add_argument("task")
-    p.add_argument("--split", default="train", choices=["train", "ind", "ood"])
+    p.add_argument("task", choices=list(TASKS))
+    p.add_argument("--split", default="train", choices=SPLITS)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", help="checkpoint folder: render a rollout instead of a demonstration")
     p.add_argument("--camera", default="scene", choices=["scene", "wrist"])
@@ -37,9 +53,9 @@ def _add_render(sub) -> None:
 def _add_train(sub) -> None:
     p = sub.add_parser("train", help="train a diffusion policy in a task frame")
     p.add_argument("dataset")
-    p.add_argument("--frame", default="oriented")
+    p.add_argument("--frame", default="oriented", choices=FRAMES)
     p.add_argument("--out", required=True)
-    p.add_argument("--steps", type=int)
+    p.add_argument("--steps", type=int, help=f"training steps (default: {PolicyConfig.steps})")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--sampler", default="ddpm", choices=["ddpm", "ddim", "flow"],
                    help="ddpm/ddim: a diffusion policy (noise prediction); flow: a rectified flow sampled in "
@@ -51,10 +67,10 @@ def _add_train(sub) -> None:
 def _add_eval(sub) -> None:
     p = sub.add_parser("eval", help="evaluate a checkpoint closed-loop")
     p.add_argument("checkpoint")
-    p.add_argument("--task", help="sub-task (default: the one the checkpoint was trained on)")
+    p.add_argument("--task", choices=list(TASKS), help="sub-task (default: the one the checkpoint was trained on)")
     p.add_argument("--other-task", action="store_true",
                    help="allow --task to differ from the checkpoint's own sub-task (a transfer test)")
-    p.add_argument("--split", default="ind", choices=["ind", "ood", "train"])
+    p.add_argument("--split", default="ind", choices=SPLITS)
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--perception", default="truth", choices=["truth", "aruco", "vision", "vision-oracle"],
@@ -68,10 +84,10 @@ def _add_eval(sub) -> None:
 
 def _add_eval_task(sub) -> None:
     p = sub.add_parser("eval-task", help="evaluate a composition: sub-policies chained by self-progress")
-    p.add_argument("composition", help="cup-rearrangement | utilise-teapot | add-sugar | serve-tea")
+    p.add_argument("composition", choices=list(COMPOSITIONS))
     p.add_argument("--checkpoints", required=True, help="folder laid out as DIR/TASK/FRAME/ (reproduce's checkpoints)")
-    p.add_argument("--frame", default="oriented")
-    p.add_argument("--split", default="ind", choices=["ind", "ood", "train"])
+    p.add_argument("--frame", default="oriented", choices=FRAMES)
+    p.add_argument("--split", default="ind", choices=SPLITS)
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--threads", type=int, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
@@ -93,7 +109,7 @@ def _add_bench(sub) -> None:
     p.add_argument("--depth-noise", type=float, default=0.0,
                    help="vision: Gaussian depth noise, m of standard deviation at 1 m (grows with distance squared)")
     p.add_argument("--episodes", type=int, default=2, help="scripted episodes per sub-task")
-    p.add_argument("--tasks", nargs="+", metavar="TASK")
+    p.add_argument("--tasks", nargs="+", metavar="TASK", choices=list(TASKS))
     p.add_argument("--out", required=True, help="JSON file")
 
 
@@ -106,9 +122,10 @@ def _add_reproduce(sub) -> None:
     p.add_argument("--jobs", type=int, help="evaluation processes side by side (default 2)")
     p.add_argument("--perception", "--aruco", action="store_true", dest="perception",
                    help="add the perception ablation (Fig. 8: ArUco and vision tracking in the loop) to --quick")
-    p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks (default: the mode's)")
-    p.add_argument("--frames", nargs="+", metavar="FRAME", help="only these frames (default: the mode's)")
-    p.add_argument("--compositions", nargs="+", metavar="NAME",
+    p.add_argument("--tasks", nargs="+", metavar="TASK", choices=list(TASKS),
+                   help="only these sub-tasks (default: the mode's)")
+    p.add_argument("--frames", nargs="+", metavar="FRAME", choices=FRAMES, help="only these frames (default: the mode's)")
+    p.add_argument("--compositions", nargs="+", metavar="NAME", choices=list(COMPOSITIONS),
                    help="Table 2 compositions to chain (those whose sub-tasks are all in the run)")
     p.add_argument("--threads", type=int, help="torch CPU threads for training (default: OMP_NUM_THREADS, else half "
                                                "the cores, at most 4); evaluations take 1 each")
@@ -120,7 +137,7 @@ def _add_study(sub) -> None:
     p.add_argument("config", help="study config JSON (see acpl.study)")
     p.add_argument("--seeds", type=int, nargs="+", help="only these training seeds (default: the config's)")
     p.add_argument("--episodes", type=int, help="evaluation episodes per cell and split (default: the config's)")
-    p.add_argument("--tasks", nargs="+", metavar="TASK", help="only these sub-tasks")
+    p.add_argument("--tasks", nargs="+", metavar="TASK", choices=list(TASKS), help="only these sub-tasks")
     p.add_argument("--variants", nargs="+", metavar="NAME", help="only these variants of the config")
     p.add_argument("--jobs", type=int, help="cells side by side, one process each (default: the config's, 2)")
     p.add_argument("--report-only", action="store_true",
@@ -129,11 +146,17 @@ def _add_study(sub) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="acpl", description=__doc__)
+    parser = argparse.ArgumentParser(prog="acpl", description=__doc__, formatter_class=_HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_meshes, _add_bench, _add_reproduce,
                 _add_study):
         add(sub)
+    for p in sub.choices.values():
+        p.formatter_class = _HelpFormatter
+        for action in p._actions:  # argparse prints no default for an option without help
+            if action.help is None and action.default is not None and action.default is not False \
+                    and action.option_strings:
+                action.help = "default: %(default)s"
     return parser
 
 
@@ -170,7 +193,13 @@ def _dispatch(args) -> int:
         if args.inference_steps is not None:
             cfg.inference_steps = args.inference_steps
         hist = train(args.dataset, cfg.validate(), args.out, threads=args.threads)
-        print(f"trained {cfg.steps} steps; final loss {hist['train_loss'][-1]:.4f}; checkpoint in {args.out}")
+        done = cfg.steps - hist["resumed_at"]
+        if done == 0:
+            print(f"already trained ({cfg.steps} steps), nothing to do; checkpoint in {args.out}")
+        else:
+            resumed = f" (resumed at step {hist['resumed_at']})" if hist["resumed_at"] else ""
+            print(f"trained {done} steps{resumed}; final loss {hist['final_loss']:.4f} (smoothed, as the bar "
+                  f"shows); checkpoint in {args.out}")
         return 0
     if args.command == "eval":
         from acpl.compute import inference_threads, use_threads

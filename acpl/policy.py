@@ -381,12 +381,14 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
     ema = EMA(model, cfg.ema_power)
     history = {"step": [], "train_loss": [], "val_step": [], "val_loss": []}
     start = 0
+    running = None
+    # one generator draws every batch and every noise sample; its state is saved with the weights, so a
+    # resumed run continues bit for bit as the uninterrupted one would have
+    gen = torch.Generator().manual_seed(cfg.seed * 1_000_003)
     state_path = os.path.join(out, "train_state.safetensors")
     if os.path.isfile(state_path):
-        start, history = _load_train_state(out, model, ema, opt, cfg)
-    gen = torch.Generator().manual_seed(cfg.seed * 1_000_003 + start)
+        start, history, running = _load_train_state(out, model, ema, opt, cfg, gen)
     bar = tqdm(range(start, cfg.steps), desc=f"train {cfg.frame}", disable=not progress, initial=start, total=cfg.steps)
-    running = None
     t0 = time.perf_counter()
     for step in bar:
         for group in opt.param_groups:
@@ -410,8 +412,11 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
             history["val_loss"].append(vl)
         bar.set_postfix(loss=f"{running:.4f}")
         if (step + 1) % cfg.save_every == 0 or step == cfg.steps - 1:
-            _save_train_state(out, step + 1, model, ema, opt, history, policy, cfg)
+            _save_train_state(out, step + 1, model, ema, opt, gen, running, history, policy, cfg)
     history["seconds"] = time.perf_counter() - t0
+    history["resumed_at"] = start  # steps already done when this call began (0: a fresh run)
+    if running is not None:  # the smoothed loss the progress bar showed last
+        history["final_loss"] = running
     policy.model = ema.model
     # with no episode held out, the threshold comes from the training episodes (a looser check)
     policy.progress_threshold = progress_threshold(policy, val_eps or train_eps)
@@ -431,7 +436,7 @@ def progress_threshold(policy: DiffusionPolicy, episodes: list[Episode]) -> floa
     return float(np.clip(np.min(finals) - 0.05, 0.8, 0.94))
 
 
-def _save_train_state(out, step, model, ema, opt, history, policy, cfg) -> None:
+def _save_train_state(out, step, model, ema, opt, gen, running, history, policy, cfg) -> None:
     os.makedirs(out, exist_ok=True)
     tensors = {f"model.{k}": v.contiguous() for k, v in model.state_dict().items()}
     tensors.update({f"ema.{k}": v.contiguous() for k, v in ema.model.state_dict().items()})
@@ -440,9 +445,10 @@ def _save_train_state(out, step, model, ema, opt, history, policy, cfg) -> None:
         for k, v in st.items():
             if torch.is_tensor(v):
                 tensors[f"opt.{i}.{k}"] = v.contiguous()
+    tensors["generator"] = gen.get_state()
     tmp = os.path.join(out, "train_state.safetensors.tmp")
     save_file(tensors, tmp)
-    meta = {"step": step, "ema_step": ema.step, "history": history, "config": cfg.to_json()}
+    meta = {"step": step, "ema_step": ema.step, "running_loss": running, "history": history, "config": cfg.to_json()}
     write_json(os.path.join(out, "train_state.json"), meta)
     os.replace(tmp, os.path.join(out, "train_state.safetensors"))
     policy_snapshot = DiffusionPolicy(cfg, policy.state_norm, policy.action_norm)
@@ -452,7 +458,9 @@ def _save_train_state(out, step, model, ema, opt, history, policy, cfg) -> None:
     policy_snapshot.save(out)
 
 
-def _load_train_state(out, model, ema, opt, cfg) -> tuple[int, dict]:
+def _load_train_state(out, model, ema, opt, cfg, gen) -> tuple[int, dict, float | None]:
+    """Restore a run saved by :func:`_save_train_state` into the model, EMA, optimiser and generator;
+    returns (steps done, history, smoothed loss)."""
     with open(os.path.join(out, "train_state.json")) as f:
         meta = json.load(f)
     if meta["config"] != cfg.to_json():
@@ -470,4 +478,8 @@ def _load_train_state(out, model, ema, opt, cfg) -> tuple[int, dict]:
             state.setdefault(int(i), {})[name] = v
     sd["state"] = state
     opt.load_state_dict(sd)
-    return int(meta["step"]), meta["history"]
+    if "generator" in t:
+        gen.set_state(t["generator"])
+    else:  # saved before the generator's state was: the old reseeding
+        gen.manual_seed(cfg.seed * 1_000_003 + int(meta["step"]))
+    return int(meta["step"]), meta["history"], meta.get("running_loss")

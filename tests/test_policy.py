@@ -11,6 +11,7 @@ from acpl.data import DatasetError, write_store
 from acpl.geometry import make_pose, rot_z
 from acpl.policy import PolicyConfig, load, train
 from acpl.unet import ConditionalUnet1D
+from safetensors.torch import load_file
 
 TINY = dict(down_dims=(16, 32), step_embed_dim=16, groups=4, batch_size=32, warmup_steps=10,
             noise_copies=1, save_every=20)
@@ -96,6 +97,17 @@ def test_resumed_run_continues_from_saved_step(dataset, tmp_path):
     hist = train(dataset, short, out, progress=False)
     assert hist["step"][0] == 0 and hist["step"][-1] == 39  # history kept, run finished
     assert len([s for s in hist["step"] if s >= 20]) == 1 + 1  # steps 25 and 39 only logged after resume
+    assert hist["resumed_at"] == 20
+    # exact: the same weights, EMA and optimiser state as a run that was never interrupted
+    whole = str(tmp_path / "whole")
+    train(dataset, cfg, whole, progress=False)
+    a = load_file(os.path.join(out, "train_state.safetensors"))
+    b = load_file(os.path.join(whole, "train_state.safetensors"))
+    assert a.keys() == b.keys()
+    for k in a:
+        assert torch.equal(a[k], b[k]), k
+    again = train(dataset, cfg, whole, progress=False)  # a finished run runs nothing
+    assert again["resumed_at"] == 40 and again["step"][-1] == 39
 
 
 def test_bad_datasets_give_clear_errors(tmp_path):
