@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acpl.outcome import Outcome, Reason
 from acpl.runtime import Policy, SafetyFilter, run_policy
 from acpl.sim.env import TeaEnv
 from acpl.sim.tasks import (
@@ -138,6 +139,7 @@ class ChainResult:
     reached: list[str]  # sub-tasks started, in order
     done: list[str]  # sub-tasks whose success predicate held during their segment
     steps: int
+    reason: str | None = None  # None or "REASON@SUB-TASK" (acpl.outcome.Reason)
 
 
 def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
@@ -174,8 +176,9 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
             break
         if not r.handed_over or not seen["success"]:
             # Stuck (time out), failed (joint limit, tipped, dropped), or handed over unfinished.
-            failure = r.outcome.failure or "out_of_distribution"
-            return ChainResult(False, f"{failure}@{task_name}", reached, done, steps)
+            outcome = r.outcome if r.outcome.failure is not None else Outcome.failed(Reason.UNFINISHED, steps)
+            return ChainResult(False, f"{outcome.failure}@{task_name}", reached, done, steps,
+                               reason=f"{outcome.reason}@{task_name}")
     return ChainResult(True, None, reached, done, steps)
 
 
@@ -211,7 +214,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     bar = tqdm(range(seed, seed + episodes), desc=f"eval-task {name}/{split}", disable=not progress)
     for s in bar:
         r = run_chain(env, name, policies, s)
-        rows.append({"seed": s, "success": r.success, "failure": r.failure, "reached": r.reached,
+        rows.append({"seed": s, "success": r.success, "failure": r.failure, "reason": r.reason, "reached": r.reached,
                      "done": r.done, "steps": r.steps})
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     k = sum(x["success"] for x in rows)
@@ -226,6 +229,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
         "ci_low": lo,
         "ci_high": hi,
         "failures": dict(Counter(x["failure"] for x in rows if not x["success"])),
+        "reasons": dict(Counter(x["reason"] for x in rows if not x["success"])),
         "reach_rate": {t: float(np.mean([t in x["reached"] for x in rows])) for t in tasks},
         "done_rate": {t: float(np.mean([t in x["done"] for x in rows])) for t in tasks},
         "per_episode": rows,

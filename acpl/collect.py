@@ -42,6 +42,7 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
         "start_mode": env.start_mode,
         "success": bool(success),
         "failure": outcome.failure,
+        "reason": outcome.reason,
         "p_world_tool_start": env.p_world_tool_start.tolist(),
         "p_world_reference": env.p_world_reference.tolist(),
         "start": {k: list(map(float, v)) for k, v in env.start.objects.items()},

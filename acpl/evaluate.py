@@ -9,10 +9,10 @@ import numpy as np
 from tqdm import tqdm
 
 from acpl.jsonio import write_json
+from acpl.outcome import FAILURE_CLASSES, REASONS
 from acpl.runtime import run_policy
 from acpl.sim.env import TeaEnv
 
-FAILURE_CLASSES = ("joint_limit", "out_of_distribution", "tracking_error")
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
@@ -33,12 +33,14 @@ def summarise(episodes: list[dict]) -> dict:
     k = sum(e["success"] for e in episodes)
     lo, hi = wilson_interval(k, n)
     counts = Counter(e["failure"] for e in episodes if not e["success"])
+    reasons = Counter(e.get("reason") for e in episodes if not e["success"] and e.get("reason"))
     return {
         "episodes": n,
         "success_rate": k / n,
         "ci_low": lo,
         "ci_high": hi,
         "failures": {c: counts.get(c, 0) for c in FAILURE_CLASSES},
+        "reasons": {r: reasons.get(r, 0) for r in REASONS if reasons.get(r, 0)},
         "per_episode": episodes,
     }
 
@@ -54,6 +56,7 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
     for s in bar:
         r = run_policy(env, policy, s)
         rows.append({"seed": s, "success": bool(r.outcome.success), "failure": r.outcome.failure,
+                     "reason": r.outcome.reason,
                      "steps": r.outcome.steps, "approach_steps": env.approach_steps})
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     out = summarise(rows)

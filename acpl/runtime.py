@@ -17,7 +17,8 @@ import numpy as np
 from acpl import frames as F
 from acpl.geometry import step_towards
 from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT
-from acpl.sim.env import Outcome, TeaEnv
+from acpl.outcome import Outcome, Reason
+from acpl.sim.env import TeaEnv
 
 
 class Policy(Protocol):
@@ -86,7 +87,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     for step in range(limit):
         age = env.tracking_age()
         if age > LOST_TIMEOUT:
-            outcome = Outcome(False, "tracking_error", env.steps)
+            outcome = Outcome.failed(Reason.TRACKING_LOST, env.steps)
             break
         holding = age > HOLD_AFTER or obs[1] is None
         if holding:  # tracking lost: hold still on the last command and wait for the object
@@ -120,8 +121,8 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
             break
         if prog is not None and progress_stop is not None and prog >= progress_stop and outcome.failure is None:
             return Rollout(outcome, np.array(path), progress, chunks, handed_over=True)
-    if not outcome.success and outcome.failure is None:
-        outcome = Outcome(False, "out_of_distribution", outcome.steps)
+    if not outcome.success and outcome.failure is None:  # the step budget ran out
+        outcome = Outcome.failed(Reason.TIMED_OUT, outcome.steps)
     return Rollout(outcome, np.array(path), progress, chunks)
 
 

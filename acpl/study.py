@@ -41,7 +41,8 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from acpl import frames as F
-from acpl.evaluate import FAILURE_CLASSES, wilson_interval
+from acpl.evaluate import wilson_interval
+from acpl.outcome import FAILURE_CLASSES
 from acpl.jsonio import write_json
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
@@ -374,14 +375,16 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
                 k = sum(int(e["success"]) for c in cells for e in c["per_episode"])
                 n = sum(c["episodes"] for c in cells)
                 lo, hi = wilson_interval(k, n)
-                fails = Counter()
+                fails, reasons = Counter(), Counter()
                 for c in cells:
                     fails.update(c["failures"])
+                    reasons.update(c.get("reasons", {}))  # cells before acpl.outcome have none
                 rows.append({
                     "variant": v.name, "frame": v.frame, "start": v.start, "policy": v.policy, "task": task,
                     "split": split, "successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi,
                     "per_seed": {str(c["train_seed"]): c["success_rate"] for c in cells},
                     "failures": {c: int(fails.get(c, 0)) for c in FAILURE_CLASSES},
+                    "reasons": dict(reasons),
                     "seconds_per_episode": (sum(c["eval_seconds"] for c in cells) / n
                                             if all("eval_seconds" in c for c in cells) else None),
                 })

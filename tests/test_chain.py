@@ -55,7 +55,7 @@ def test_stuck_sub_policy_ends_the_episode_naming_it():
     policies = [HoldPolicy(env, gripper=0.0), HoldPolicy(env, gripper=1.0)]
     r = run_chain(env, "cup-rearrangement", policies, seed=0)
     assert not r.success
-    assert r.failure == "out_of_distribution@rotate-grasp-cup"
+    assert r.failure == "out_of_distribution@rotate-grasp-cup" and r.reason == "timed_out@rotate-grasp-cup"
     assert r.reached == ["rotate-grasp-cup"] and r.done == []
 
 

@@ -55,7 +55,7 @@ def test_lost_tracking_holds_still_then_reports_tracking_error():
     env.reset(seed=0)
     _look_away(env, True)  # the camera sees no marker from here on
     r = run_policy(env, ScriptedPolicy(env, "rotate-grasp-cup"), seed=0, reset=False)
-    assert r.outcome.failure == "tracking_error"
+    assert r.outcome.failure == "tracking_error" and r.outcome.reason == "tracking_lost"
     assert r.outcome.steps - env.approach_steps <= int(LOST_TIMEOUT / 0.1) + 2
     # It may act on the last estimate for HOLD_AFTER, then holds still: no wild motion.
     held = r.tool_path[int(np.ceil(HOLD_AFTER / 0.1)) + 1:]

@@ -73,7 +73,7 @@ def test_scripted_demo_succeeds_and_idle_robot_fails(name):
         env.step_pose(T0, grip)
     assert not env.task.success(env.world, env.memo)
     env.steps = env.approach_steps + int(env.task.time_limit / 0.1)  # the limit starts after the approach
-    assert env.outcome().failure == "out_of_distribution"
+    assert env.outcome().failure == "out_of_distribution" and env.outcome().reason == "timed_out"
 
 
 def test_collect_writes_store_and_summary(tmp_path):
@@ -207,7 +207,7 @@ def test_spoon_tipped_past_spill_angle_fails():
     import mujoco
 
     mujoco.mj_forward(env.world.model, env.world.data)
-    assert task.failure(env.world) == "out_of_distribution"
+    assert task.failure(env.world) == "spilt" and task.failure(env.world).failure_class == "out_of_distribution"
 
 
 @pytest.mark.parametrize("name", ["pour-tea", "place-teapot", "stir-spoon"])
@@ -274,4 +274,25 @@ def test_time_limit_starts_after_the_approach():
     env.steps = env.approach_steps + int(env.task.time_limit / 0.1) - 1
     assert env.outcome().failure is None
     env.steps += 1
-    assert env.outcome().failure == "out_of_distribution"
+    assert env.outcome().failure == "out_of_distribution" and env.outcome().reason == "timed_out"
+
+
+def test_a_tipped_cup_is_out_of_distribution_because_it_tipped():
+    import json
+
+    import mujoco
+
+    from acpl.outcome import FailureClass, Outcome, Reason
+
+    env = TeaEnv("rotate-grasp-cup", "train")
+    env.reset(seed=0)
+    T = env.world.object_pose("cup")
+    env.world.set_object_pose("cup", T @ make_pose(np.array([[1, 0, 0], [0, 0, -1], [0, 1, 0.0]]), np.zeros(3)))
+    mujoco.mj_forward(env.world.model, env.world.data)
+    out = env.outcome()
+    assert (out.success, out.failure, out.reason) == (False, FailureClass.OUT_OF_DISTRIBUTION, Reason.TIPPED)
+    # results files hold the plain strings
+    assert json.loads(json.dumps({"failure": out.failure, "reason": out.reason})) == {
+        "failure": "out_of_distribution", "reason": "tipped"}
+    assert Outcome.failed(Reason.JOINT_LIMIT, 3).failure == "joint_limit"
+    assert Reason.TRACKING_LOST.failure_class == "tracking_error"

@@ -8,12 +8,12 @@ previous command. Observations are world-frame poses (the truth source).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import gymnasium as gym
 import numpy as np
 
 from acpl.geometry import interpolate_pose, invert_pose, make_pose, rotation_angle, rotation_from_6d, rotation_to_6d, step_towards
+from acpl.outcome import Outcome, Reason
 from acpl.sim.tasks import STEP_DT, TOOL_HOME, SubTask, approach_pose, check_start_mode, get_task
 from acpl.sim.world import World, site_in_object
 
@@ -24,13 +24,6 @@ APPROACH_TIMEOUT = 10.0  # s
 APPROACH_TOL = 0.005  # m between the tool and the pre-pose when the approach is done
 APPROACH_SETTLE = 3  # steps held at the pre-pose (a held object stops swinging)
 APPROACH_WAIT = 1.5  # s the approach waits for an affordance not seen yet
-
-
-@dataclass
-class Outcome:
-    success: bool
-    failure: str | None  # None, "joint_limit", "out_of_distribution", "tracking_error"
-    steps: int
 
 
 PERCEPTION = ("truth", "aruco", "vision", "vision-oracle")
@@ -97,7 +90,7 @@ class TeaEnv(gym.Env):
         self.task = task
         self.steps = 0
         self.approach_steps = 0
-        self.approach_failure: str | None = None
+        self.approach_failure: Reason | None = None
         self.memo: dict = {}  # what the task remembers during this episode
         self.t_begin = self.world.time
         if self.start_mode == "approach":
@@ -152,7 +145,7 @@ class TeaEnv(gym.Env):
         if self.tracker is not None:
             self.tracker.update()
         if not ok:
-            self.approach_failure = "joint_limit"
+            self.approach_failure = Reason.JOINT_LIMIT
         return ok
 
     def _drive(self, T_world_target: np.ndarray, gripper: float) -> bool:
@@ -182,15 +175,15 @@ class TeaEnv(gym.Env):
 
     def outcome(self, joint_limit: bool = False) -> Outcome:
         if joint_limit:
-            return Outcome(False, "joint_limit", self.steps)
+            return Outcome.failed(Reason.JOINT_LIMIT, self.steps)
         if self.approach_failure is not None:
-            return Outcome(False, self.approach_failure, self.steps)
+            return Outcome.failed(self.approach_failure, self.steps)
         if self.task.success(self.world, self.memo):
-            return Outcome(True, None, self.steps)
-        fail = self.task.failure(self.world)
-        if fail is None and (self.steps - self.approach_steps) * STEP_DT >= self.task.time_limit:
-            fail = "out_of_distribution"
-        return Outcome(False, fail, self.steps)
+            return Outcome.succeeded(self.steps)
+        reason = self.task.failure(self.world)
+        if reason is None and (self.steps - self.approach_steps) * STEP_DT >= self.task.time_limit:
+            reason = Reason.TIMED_OUT
+        return Outcome.running(self.steps) if reason is None else Outcome.failed(reason, self.steps)
 
     def observation(self) -> dict:
         """Tool pose and gripper from the robot; the affordance frame from the perception

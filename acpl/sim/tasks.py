@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from acpl.geometry import make_pose, rot_z
+from acpl.outcome import Reason
 from acpl.sim.objects import GRASP_SITES, TEA_SET
 from acpl.sim.world import StartState, World
 
@@ -138,13 +139,13 @@ class SubTask:
     def track(self, world: World, memo: dict) -> None:
         """Update the episode's memory after a step (default: nothing to remember)."""
 
-    def failure(self, world: World) -> str | None:
-        """A failure that ends the episode early (object dropped or tipped), or None."""
+    def failure(self, world: World) -> Reason | None:
+        """Why the episode ends early (an object tipped, a held one dropped), or None."""
         for name in self.upright:
             if world.tilt(name) > TIP_ANGLE or world.object_pose(name)[2, 3] < -0.02:
-                return "out_of_distribution"
+                return Reason.TIPPED
         if self.held is not None and self.held_dropped(world):
-            return "out_of_distribution"
+            return Reason.DROPPED
         return None
 
     def held_dropped(self, world: World) -> bool:
@@ -234,7 +235,7 @@ class PlaceHeld(SubTask):
 
     def failure(self, world):
         if world.object_pose(self.held)[2, 3] < -0.01 or world.tilt(self.held) > TIP_ANGLE:
-            return "out_of_distribution"
+            return Reason.TIPPED
         return None
 
 
@@ -307,8 +308,10 @@ class PickSpoon(SubTask):
         return bool(bowl[2] > rim[2] + self.CLEAR and world.tilt("spoon") < self.BOWL_TILT and held_by_gripper(world, "spoon"))
 
     def failure(self, world):
-        if world.tilt("spoon") > self.SPILL_TILT or world.tilt("basin") > TIP_ANGLE:
-            return "out_of_distribution"
+        if world.tilt("spoon") > self.SPILL_TILT:
+            return Reason.SPILT
+        if world.tilt("basin") > TIP_ANGLE:
+            return Reason.TIPPED
         return None
 
 
