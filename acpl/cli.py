@@ -254,7 +254,7 @@ def _dispatch(args) -> int:
             if unknown:
                 raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
             keep = set(args.variants)
-            keep |= {v.checkpoints for v in cfg.variants if v.name in keep and v.checkpoints}  # their sources
+            keep |= {v.trained_as for v in cfg.variants if v.name in keep}  # the sources of reused checkpoints
             cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in keep])
         if args.seeds is not None:
             cfg = replace(cfg, seeds=tuple(args.seeds))

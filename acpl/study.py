@@ -69,11 +69,16 @@ class Variant:
     seeds: tuple[int, ...] | None = None
     #: evaluate this other variant's checkpoints (only INFERENCE_SETTINGS may differ)
     checkpoints: str | None = None
+    #: distil this flow variant's checkpoints into one-step students (acpl.distil); ``distil``
+    #: holds :class:`acpl.distil.DistilConfig` settings
+    teacher: str | None = None
+    distil: dict | None = None
 
     @property
     def trained_as(self) -> str:
-        """The variant whose checkpoints this one evaluates (itself unless ``checkpoints``)."""
-        return self.checkpoints or self.name
+        """The variant whose checkpoints this one evaluates (``checkpoints``) or distils
+        (``teacher``); itself otherwise."""
+        return self.checkpoints or self.teacher or self.name
 
     def validate(self) -> "Variant":
         from acpl.policy import PolicyConfig
@@ -93,7 +98,18 @@ class Variant:
         unknown = [t for t in (self.tasks or ()) if t not in TASKS]
         if unknown:
             raise StudyConfigError(f"variant {self.name!r}: unknown tasks {unknown}; available: {', '.join(TASKS)}")
-        if self.checkpoints is not None:
+        if self.checkpoints is not None and self.teacher is not None:
+            raise StudyConfigError(f"variant {self.name!r}: give checkpoints or teacher, not both")
+        if (self.teacher is None) != (self.distil is None):
+            raise StudyConfigError(f"variant {self.name!r}: teacher and distil go together")
+        if self.distil is not None:
+            from acpl.distil import DistilConfig
+
+            try:
+                DistilConfig(**self.distil)
+            except (TypeError, ValueError) as e:
+                raise StudyConfigError(f"variant {self.name!r}: bad distil settings {self.distil}: {e}") from None
+        if self.checkpoints is not None or self.teacher is not None:
             training = sorted(set(self.policy) - set(INFERENCE_SETTINGS))
             if training:
                 raise StudyConfigError(f"variant {self.name!r} evaluates {self.checkpoints!r}'s checkpoints, so it may "
@@ -139,12 +155,17 @@ class StudyConfig:
             raise StudyConfigError(f"variant names must be unique; repeated: {dup}")
         by_name = {v.name: v for v in self.variants}
         for v in self.variants:
-            if v.checkpoints is None:
+            if v.checkpoints is None and v.teacher is None:
                 continue
-            src = by_name.get(v.checkpoints)
-            if src is None or src.checkpoints is not None:
-                raise StudyConfigError(f"variant {v.name!r}: checkpoints {v.checkpoints!r} must name a variant of the "
-                                       f"config that trains its own ({', '.join(n for n in names if not by_name[n].checkpoints)})")
+            other = v.checkpoints or v.teacher
+            src = by_name.get(other)
+            trains = [n for n in names if not (by_name[n].checkpoints or by_name[n].teacher)]
+            if src is None or src.name not in trains:
+                raise StudyConfigError(f"variant {v.name!r}: {'checkpoints' if v.checkpoints else 'teacher'} {other!r} "
+                                       f"must name a variant of the config that trains its own ({', '.join(trains)})")
+            if v.teacher is not None and src.policy_config(0).objective != "flow":
+                raise StudyConfigError(f"variant {v.name!r}: its teacher {src.name!r} must be a flow policy "
+                                       f"(\"sampler\": \"flow\"), not {src.policy_config(0).sampler!r}")
             if (v.frame, v.start) != (src.frame, src.start):
                 raise StudyConfigError(f"variant {v.name!r} evaluates {src.name!r}'s checkpoints, so it needs its frame "
                                        f"{src.frame!r} and start {src.start!r}, not {v.frame!r} and {v.start!r}")
@@ -252,7 +273,7 @@ def _record(v: Variant) -> dict:
 def _settings(v: dict) -> dict:
     """What a variant's cells depend on (not its description, nor where it is measured);
     the resolved policy settings where both records have them."""
-    d = {k: v.get(k) for k in ("frame", "start", "policy", "checkpoints")}
+    d = {k: v.get(k) for k in ("frame", "start", "policy", "checkpoints", "teacher", "distil")}
     if "resolved" in v:
         d["resolved"] = v["resolved"]
     return d
@@ -274,6 +295,14 @@ def _cell_job(job: tuple) -> dict:
     if not os.path.isfile(os.path.join(ck, "history.json")):
         train(data, src.policy_config(seed), ck, progress=False, threads=1)
         train_s = time.perf_counter() - t
+    if v.teacher is not None:  # src is the teacher; the student is this variant's own checkpoint
+        from acpl.distil import DistilConfig, distil
+
+        teacher_ck, ck = ck, os.path.join(out, "checkpoints", v.name, task, f"s{seed}")
+        if not os.path.isfile(os.path.join(ck, "history.json")):
+            t = time.perf_counter()
+            distil(teacher_ck, data, ck, DistilConfig(**{"seed": seed, **v.distil}), progress=False, threads=1)
+            train_s = time.perf_counter() - t
     policy = load(ck)
     for key in INFERENCE_SETTINGS:  # a variant evaluating another's checkpoints samples its own way
         if key in v.policy:
@@ -315,7 +344,7 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True) -> dict:
         missing = [s for s in cfg.splits if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
         if missing:
             src = by_name[v.trained_as]
-            phases[v.checkpoints is not None].append(
+            phases[v.checkpoints is not None or v.teacher is not None].append(
                 (out, _variant_json(v), _variant_json(src), task, seed, os.path.join(out, "data", v.start, task),
                  tuple(missing), cfg.episodes, cfg.eval_seed))
     for jobs in phases:
@@ -420,6 +449,8 @@ def study_markdown(summary: dict) -> str:
         pol = ", ".join(f"{k}={v2}" for k, v2 in v["policy"].items()) or "defaults"
         if v.get("checkpoints"):
             pol = f"{v['checkpoints']}'s policies, {pol}"
+        if v.get("teacher"):
+            pol = f"{v['teacher']} distilled ({', '.join(f'{k}={x}' for k, x in v['distil'].items())}), {pol}"
         secs = [x["seconds_per_episode"] for sp in ("ind", "ood") if (x := cells.get((name, task, sp)))
                 and x.get("seconds_per_episode") is not None]
         sec = f"{sum(secs) / len(secs):.1f}" if secs else "—"

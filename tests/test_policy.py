@@ -342,3 +342,41 @@ def test_cli_eval_refuses_a_task_the_checkpoint_was_not_trained_on(dataset, tmp_
     err = capsys.readouterr().err
     assert rc == 2 and "trained on 'synthetic', not 'pour-tea'" in err and "--other-task" in err
     assert not os.path.exists(tmp_path / "res")
+
+
+def test_distilled_student_jumps_to_the_teachers_sample_in_one_step(dataset, tmp_path):
+    """The one-step student reproduces the teacher's 4-step sample from the same noise
+    more closely than the teacher's own single step does."""
+    from acpl.distil import DistilConfig, distil
+
+    teacher = str(tmp_path / "teacher")
+    train(dataset, PolicyConfig(frame="oriented", steps=200, lr=2e-3, sampler="flow", inference_steps=4,
+                                **{**TINY, "down_dims": (32, 64)}), teacher, progress=False)
+    hist = distil(teacher, dataset, str(tmp_path / "student"), DistilConfig(steps=300, teacher_steps=4, lr=1e-3),
+                  progress=False)
+    assert hist["distil_loss"][-1] < hist["distil_loss"][0]
+    t, s = load(teacher), load(str(tmp_path / "student"))
+    assert (s.cfg.sampler, s.cfg.inference_steps) == ("flow", 1) and s.task == t.task
+    states = np.stack([synthetic_states(t, dataset, i) for i in range(4)])
+    target = t.predict(states, seed=3, steps=4)
+    student_err = np.abs(s.predict(states, seed=3) - target).mean()
+    teacher_1_err = np.abs(t.predict(states, seed=3, steps=1) - target).mean()
+    assert student_err < teacher_1_err, (student_err, teacher_1_err)
+
+
+def test_distillation_refuses_a_diffusion_teacher(dataset, tmp_path):
+    from acpl.distil import distil
+    from acpl.policy import PolicyConfigError
+
+    teacher = str(tmp_path / "ddpm")
+    train(dataset, PolicyConfig(frame="oriented", steps=2, **TINY), teacher, progress=False)
+    with pytest.raises(PolicyConfigError, match="needs a flow teacher"):
+        distil(teacher, dataset, str(tmp_path / "student"), progress=False)
+
+
+def synthetic_states(policy, dataset: str, i: int) -> np.ndarray:
+    """The policy's input states at the start of the dataset's episode ``i``."""
+    from acpl.data import episode_windows, load_store
+
+    s, _ = episode_windows(load_store(dataset)[i], policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon)
+    return s[0]

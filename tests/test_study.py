@@ -27,6 +27,12 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
      r"it may only change sampler, inference_steps, n_action_steps, not \['steps'\]"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "frame": "global"}]},
      "needs its frame 'oriented' and start 'approach'"),
+    ({"variants": [{"name": "a"}, {"name": "b", "teacher": "a", "distil": {}}]},
+     "its teacher 'a' must be a flow policy"),
+    ({"variants": [{"name": "a", "policy": {"sampler": "flow"}}, {"name": "b", "teacher": "a"}]},
+     "teacher and distil go together"),
+    ({"variants": [{"name": "a", "policy": {"sampler": "flow"}}, {"name": "b", "teacher": "a", "distil": {"steps": 0}}]},
+     "distillation steps must be >= 1"),
 ])
 def test_bad_configs_name_what_is_wrong(d, match):
     with pytest.raises(StudyConfigError, match=match):
@@ -89,6 +95,25 @@ def test_tiny_study_runs_resumes_and_refuses_a_changed_variant(tmp_path):
     assert cell["checkpoint"].endswith(os.path.join("checkpoints", "tiny", "place-cup-on-saucer", "s0"))
     assert cell["per_episode"][0]["seed"] == 1000  # the same evaluation seeds as tiny's cell
     assert "tiny's policies, sampler=ddim" in study_markdown(report_study(grown, out))
+
+
+def test_a_distilled_variant_trains_its_teacher_then_its_student(tmp_path):
+    out = str(tmp_path / "study")
+    teacher = Variant("flow", policy={**TINY_POLICY, "sampler": "flow", "inference_steps": 2})
+    student = Variant("flow-1d", policy={"sampler": "flow", "inference_steps": 1}, teacher="flow",
+                      distil={"steps": 2, "teacher_steps": 2, "batch_size": 8})
+    cfg = StudyConfig([teacher, student], tasks=("place-cup-on-saucer",), seeds=(0,), episodes=1, demos=2,
+                      splits=("ood",), jobs=1).validate()
+    rows = run_study(cfg, out, progress=False)["rows"]
+    assert [r["variant"] for r in rows] == ["flow", "flow-1d"]
+    with open(cell_path(out, "flow-1d", "place-cup-on-saucer", 0, "ood")) as f:
+        cell = json.load(f)
+    assert cell["checkpoint"].endswith(os.path.join("checkpoints", "flow-1d", "place-cup-on-saucer", "s0"))
+    assert (cell["sampler"], cell["inference_steps"]) == ("flow", 1) and cell["train_seconds"] > 0
+    with open(os.path.join(cell["checkpoint"], "config.json")) as f:
+        meta = json.load(f)
+    assert meta["policy"]["extra"]["distilled"]["teacher_steps"] == 2
+    assert "flow distilled (steps=2" in study_markdown(report_study(cfg, out))
 
 
 def test_a_changed_default_is_noticed_through_the_recorded_settings(tmp_path):
