@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from acpl.collect import record_episode
-from acpl.perception.markers import marker_texture
+from acpl.sim.markers import marker_texture
 from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT, pose_error
 from acpl.runtime import ScriptedPolicy, run_policy
 from acpl.sim.env import TeaEnv

@@ -18,6 +18,7 @@ from functools import lru_cache
 
 import mujoco
 
+from acpl.sim.markers import add_markers
 from acpl.sim.objects import TEA_SET
 
 #: Grasp site between the finger pads, in link7 coordinates (pads span z 0.20-0.25).
@@ -89,14 +90,12 @@ def _patch_robot(spec: mujoco.MjSpec) -> None:
 def build_model(objects: Mapping[str, object] | None = None, markers: bool = False) -> mujoco.MjModel:
     """Compile the tea world with ``objects`` (body name -> object from
     :mod:`acpl.sim.objects`; default: the whole tea set). ``markers`` puts an
-    ArUco sticker on each object (visual only; see :mod:`acpl.perception.markers`)."""
+    ArUco sticker on each object (visual only; see :mod:`acpl.sim.markers`)."""
     objects = TEA_SET if objects is None else objects
     bodies = [obj.mjcf(name) for name, obj in objects.items()]
     spec = mujoco.MjSpec.from_string(_robot_xml("\n    ".join(bodies)))
     _patch_robot(spec)
     if markers:
-        from acpl.perception.markers import add_markers
-
         add_markers(spec, dict(objects))
     return spec.compile()
 
