@@ -87,6 +87,7 @@ class RotateGraspDemo(Demonstrator):
 
     DONE_TOL = np.deg2rad(6.0)
     GOOD_ENOUGH = np.deg2rad(12.0)  # stop a push that has stalled this close (success allows 20)
+    RETREAT = 0.25  # rad along the arc, away from the handle, before the hand rises (docs/generalisation)
     flip = 0.0
 
     def tool_at(self, angle: float, radius: float, z: float) -> np.ndarray:
@@ -111,7 +112,7 @@ class RotateGraspDemo(Demonstrator):
         obj = self.world.objects[task.obj]
         handle_z = obj.handle_centre[2]
         push_z, grasp_z = handle_z + 0.01, handle_z + 0.003  # pads cover the handle
-        safe_z = max(0.13, obj.height + 0.06)
+        safe_z = max(0.13, obj.top + 0.06)  # the fingers reach 3 cm below the tool point
         r_push = obj.radius + obj.handle_reach * 0.7
         beta = (obj.handle_thickness + 0.02) / r_push  # clearance beside the handle
         e = task.handle_error(self.world)
@@ -134,9 +135,11 @@ class RotateGraspDemo(Demonstrator):
                 goal = self.tool_at(self.handle_angle() + s * (beta - lead), r_push, push_z)
                 self.cmd = step_towards(self.cmd, goal, self.speed * STEP_DT, self.turn * STEP_DT)
                 yield self.cmd, 1.0
-            up = self.cmd.copy()
-            up[2, 3] = safe_z
-            yield from self.move(up, 1.0, tol=0.01)
+            # Back away from the handle along the arc and outwards while rising, so that no
+            # blend of the push's end with what follows sweeps the tool through the handle.
+            away = lambda: self.tool_at(self.handle_angle() + s * (beta + self.RETREAT), r_push + 0.02, safe_z)
+            yield from self.move(away, 1.0, tol=0.01)
+            up = self.cmd
             if self.flip:  # turn back through yaw 0, away from the wrist's limits
                 yaw = np.arctan2(up[1, 0], up[0, 0])
                 back = yaw - np.pi if yaw > 0 else yaw + np.pi

@@ -11,6 +11,7 @@ along the object's +x. All lengths in metres, masses in kg.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -93,6 +94,11 @@ class Cup:
         """Handle affordance position in the cup frame: the middle of the outer bar."""
         return np.array([self.radius + self.handle_reach, 0.0, self.height * 0.5])
 
+    @property
+    def top(self) -> float:
+        """Height (m) of the cup's highest point above its base: the rim."""
+        return self.height
+
     def mjcf(self, name: str) -> str:
         geoms = _vessel(self.radius, self.height, self.wall, self.mass * 0.9, self.segments, self.rgba)
         x0, x1 = self.radius - self.wall, self.radius + self.handle_reach
@@ -149,11 +155,19 @@ class Teapot:
     spout_base: float = 0.3  # spout root height as a fraction of the body height
     lid_radius: float = 0.035
     mass: float = 0.3
+    LID_THICKNESS: ClassVar[float] = 0.01
+    KNOB_RADIUS: ClassVar[float] = 0.008
+    KNOB_SINK: ClassVar[float] = 0.002  # how far the knob's sphere sits into the lid
     rgba: str = "0.75 0.85 0.8 1"
 
     @property
     def handle_centre(self) -> np.ndarray:
         return np.array([self.radius + self.handle_reach, 0.0, self.height * 0.55])
+
+    @property
+    def top(self) -> float:
+        """Height (m) of the teapot's highest point above its base: the top of the lid's knob."""
+        return self.height + self.LID_THICKNESS + 2 * self.KNOB_RADIUS - self.KNOB_SINK
 
     @property
     def spout_root(self) -> np.ndarray:
@@ -166,11 +180,11 @@ class Teapot:
 
     def mjcf(self, name: str) -> str:
         r, h, rgba = self.radius, self.height, self.rgba
-        lid_top = h + 0.01
+        lid_top = h + self.LID_THICKNESS
         geoms = [
             f'<geom type="cylinder" size="{r:.4g} {h / 2:.4g}" pos="0 0 {h / 2:.4g}" mass="{self.mass * 0.8:.4g}" rgba="{rgba}"/>',
-            f'<geom name="{name}/lid" type="cylinder" size="{self.lid_radius:.4g} 0.005" pos="0 0 {h + 0.005:.4g}" mass="{self.mass * 0.05:.4g}" rgba="{rgba}"/>',
-            f'<geom type="sphere" size="0.008" pos="0 0 {lid_top + 0.006:.4g}" mass="{self.mass * 0.02:.4g}" rgba="{rgba}"/>',
+            f'<geom name="{name}/lid" type="cylinder" size="{self.lid_radius:.4g} {self.LID_THICKNESS / 2:.4g}" pos="0 0 {h + self.LID_THICKNESS / 2:.4g}" mass="{self.mass * 0.05:.4g}" rgba="{rgba}"/>',
+            f'<geom type="sphere" size="{self.KNOB_RADIUS:.4g}" pos="0 0 {lid_top + self.KNOB_RADIUS - self.KNOB_SINK:.4g}" mass="{self.mass * 0.02:.4g}" rgba="{rgba}"/>',
             f'<geom name="{name}/spout" type="capsule" size="{self.spout_radius:.4g}" fromto="{_fmt(self.spout_root)} {_fmt(self.spout_tip)}"'
             f' mass="{self.mass * 0.05:.4g}" rgba="{rgba}"/>',
         ]
@@ -179,7 +193,7 @@ class Teapot:
         sites = [
             _site(f"{name}/handle", self.handle_centre, "1 0 0 1"),
             _site(f"{name}/spout", self.spout_tip, "1 0.5 0 1"),
-            _site(f"{name}/lid", [0, 0, lid_top + 0.014], "0 0 1 1"),
+            _site(f"{name}/lid", [0, 0, self.top], "0 0 1 1"),
         ]
         return _body(name, geoms, sites)
 
