@@ -11,6 +11,7 @@ from tqdm import tqdm
 from acpl.jsonio import write_json
 from acpl.outcome import FAILURE_CLASSES, REASONS
 from acpl.runtime import run_policy
+from acpl.perception.sources import make_env
 from acpl.sim.env import TeaEnv
 
 
@@ -50,7 +51,7 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
     """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``; the affordance
     frame comes from ``perception`` (truth, aruco, vision, vision-oracle; see TeaEnv).
     Episodes start as the policy's demonstrations did (``policy.start_mode``)."""
-    env = env or TeaEnv(task, split, perception=perception, start=getattr(policy, "start_mode", "home"))
+    env = env or make_env(task, split, perception=perception, start=getattr(policy, "start_mode", "home"))
     rows = []
     bar = tqdm(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", disable=not progress)
     for s in bar:

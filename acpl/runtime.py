@@ -16,9 +16,14 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.geometry import step_towards
-from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT
 from acpl.outcome import Outcome, Reason
 from acpl.sim.env import TeaEnv
+
+#: Tracking loss: when the task's affordance has not been seen for HOLD_AFTER seconds the robot
+#: holds still on its last command (no wild motion on a stale pose); still unseen after
+#: LOST_TIMEOUT seconds, the episode ends as a tracking error. Seen again before, the policy resumes.
+HOLD_AFTER = 0.25  # s
+LOST_TIMEOUT = 1.5  # s
 
 
 class Policy(Protocol):

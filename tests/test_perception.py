@@ -5,8 +5,9 @@ import pytest
 
 from acpl.collect import record_episode
 from acpl.sim.markers import marker_texture
-from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT, pose_error
-from acpl.runtime import ScriptedPolicy, run_policy
+from acpl.perception.tracking import pose_error
+from acpl.perception.sources import make_env
+from acpl.runtime import HOLD_AFTER, LOST_TIMEOUT, ScriptedPolicy, run_policy
 from acpl.sim.env import TeaEnv
 
 
@@ -22,7 +23,7 @@ def test_marker_texture_decodes_to_its_id():
 @pytest.mark.parametrize("task", ["place-cup-on-saucer", "rotate-grasp-cup", "place-teapot"])
 def test_detected_affordance_is_within_stated_errors(task):
     """Rendered stickers at OOD placements: the affordance frame within 6 mm and 6 degrees."""
-    env = TeaEnv(task, "ood", perception="aruco")
+    env = make_env(task, "ood", perception="aruco")
     seen = 0
     for seed in range(3):
         obs, _ = env.reset(seed=seed)
@@ -38,7 +39,7 @@ def test_detected_affordance_is_within_stated_errors(task):
 def test_markers_do_not_change_the_physics():
     # Home start: the approach would aim at the tracked pose, which is off by a few mm.
     a = record_episode(TeaEnv("place-cup-on-saucer", "train", start="home"), seed=1)
-    b = record_episode(TeaEnv("place-cup-on-saucer", "train", perception="aruco", start="home"), seed=1)
+    b = record_episode(make_env("place-cup-on-saucer", "train", perception="aruco", start="home"), seed=1)
     np.testing.assert_allclose(a["T_world_tool"], b["T_world_tool"], atol=1e-9)
     np.testing.assert_allclose(a["afford/cup/rim"], b["afford/cup/rim"], atol=1e-9)
 
@@ -51,7 +52,7 @@ def _look_away(env, away: bool):
 
 
 def test_lost_tracking_holds_still_then_reports_tracking_error():
-    env = TeaEnv("rotate-grasp-cup", "train", perception="aruco")
+    env = make_env("rotate-grasp-cup", "train", perception="aruco")
     env.reset(seed=0)
     _look_away(env, True)  # the camera sees no marker from here on
     r = run_policy(env, ScriptedPolicy(env, "rotate-grasp-cup"), seed=0, reset=False)
@@ -63,7 +64,7 @@ def test_lost_tracking_holds_still_then_reports_tracking_error():
 
 
 def test_tracking_that_recovers_lets_the_policy_go_on():
-    env = TeaEnv("rotate-grasp-cup", "train", perception="aruco")
+    env = make_env("rotate-grasp-cup", "train", perception="aruco")
     env.reset(seed=0)
     _look_away(env, True)
     steps = {"n": 0}

@@ -6,10 +6,11 @@ import pytest
 from acpl.geometry import invert_pose, make_pose, rot_z
 from acpl.perception.meshes import export_meshes, load_mesh, object_mesh
 from acpl.perception.registration import MeshModel, back_project, detect_pose, refine, thin
-from acpl.perception.tracking import HOLD_AFTER, LOST_TIMEOUT, pose_error, site_in_object
+from acpl.perception.tracking import pose_error, site_in_object
 from acpl.perception.vision import (PROMPTS, Reference, SimulatorMasks, VisionTracker, object_prompts,
                                    vote_affordance)
-from acpl.runtime import ScriptedPolicy, run_policy
+from acpl.perception.sources import make_env
+from acpl.runtime import HOLD_AFTER, LOST_TIMEOUT, ScriptedPolicy, run_policy
 from acpl.sim.env import TeaEnv
 from acpl.sim.world import World
 
@@ -58,7 +59,7 @@ def test_registration_recovers_a_known_pose_from_a_partial_view(tea_world):
 def test_detected_objects_on_rendered_scenes_are_within_stated_errors(task):
     """Simulator masks + rendered depth of two cameras: every object's pose within 3 mm and
     3 degrees at OOD placements (yaw of the rotationally symmetric basin left out)."""
-    env = TeaEnv(task, "ood", perception="vision-oracle")
+    env = make_env(task, "ood", perception="vision-oracle")
     for seed in range(2):
         env.reset(seed=seed)
         for body in env.world.bodies:
@@ -98,7 +99,7 @@ def test_detection_tolerates_depth_noise():
 def test_tracking_follows_a_pushed_cup():
     # Home start, as this test was written. With the approach start the same seed loses the
     # cup at step 55 of the push (72 mm off; seed 4 tracks within 3 mm): an open issue.
-    env = TeaEnv("rotate-grasp-cup", "ood", perception="vision-oracle", start="home")
+    env = make_env("rotate-grasp-cup", "ood", perception="vision-oracle", start="home")
     env.reset(seed=3)
     errors, moved = [], []
     p0 = env.world.site("cup/handle")[:3, 3].copy()
@@ -139,7 +140,7 @@ class PositionFeatures:
 def test_reference_votes_find_the_affordance_point():
     """Matched reference points vote through their offsets: with descriptors that match truly,
     the handle's centre comes out within 3 mm of the site, on the registered pose."""
-    env = TeaEnv("rotate-grasp-cup", "ood", perception="vision-oracle")
+    env = make_env("rotate-grasp-cup", "ood", perception="vision-oracle")
     env.reset(seed=1)
     tracker, m = env.tracker, env.world.model
     views = tracker.views(detect=True)
@@ -188,7 +189,7 @@ def _look_away(env, away: bool):
 
 
 def test_lost_registration_holds_still_then_reports_tracking_error():
-    env = TeaEnv("rotate-grasp-cup", "train", perception="vision-oracle")
+    env = make_env("rotate-grasp-cup", "train", perception="vision-oracle")
     env.reset(seed=0)
     _look_away(env, True)  # too far up to see the cup: too few points for a fit
     r = run_policy(env, ScriptedPolicy(env, "rotate-grasp-cup"), seed=0, reset=False)
@@ -201,7 +202,7 @@ def test_lost_registration_holds_still_then_reports_tracking_error():
 
 def test_an_object_moved_while_unseen_is_found_again():
     """Lost, moved beyond ICP's reach, seen again: detection runs again and the pose is right."""
-    env = TeaEnv("rotate-grasp-cup", "train", perception="vision-oracle")
+    env = make_env("rotate-grasp-cup", "train", perception="vision-oracle")
     env.reset(seed=0)
     tracker, world = env.tracker, env.world
     _look_away(env, True)
@@ -222,7 +223,9 @@ def test_an_object_moved_while_unseen_is_found_again():
 
 def test_unknown_perception_is_refused():
     with pytest.raises(ValueError, match="vision-oracle"):
-        TeaEnv("rotate-grasp-cup", perception="lidar")
+        make_env("rotate-grasp-cup", perception="lidar")
+    with pytest.raises(ValueError, match="acpl.perception.sources.make_env"):  # the simulator knows no names
+        TeaEnv("rotate-grasp-cup", perception="aruco")
 
 
 # ---- the foundation-model pipeline with tiny random models ---------------------------
@@ -313,7 +316,7 @@ def test_vision_pipeline_runs_end_to_end_with_tiny_models(tiny):
 
 
 def test_simulator_masks_are_the_prompted_object():
-    env = TeaEnv("place-cup-on-saucer", "train", perception="vision-oracle")
+    env = make_env("place-cup-on-saucer", "train", perception="vision-oracle")
     env.reset(seed=0)
     view = env.tracker.views(detect=True)[1]  # the side camera sees both
     seg = SimulatorMasks(env.world.model, object_prompts(env.world.objects))

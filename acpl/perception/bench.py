@@ -25,6 +25,7 @@ from tqdm import tqdm
 from acpl.jsonio import write_json
 from acpl.perception.tracking import ArucoTracker, pose_error
 from acpl.sim.demo import DEMONSTRATORS
+from acpl.perception.sources import make_env
 from acpl.sim.env import TeaEnv
 from acpl.sim.tasks import TASKS
 
@@ -32,7 +33,7 @@ from acpl.sim.tasks import TASKS
 def bench_aruco(tasks: list[str], episodes: int, split: str = "ood", seed: int = 500, progress: bool = True) -> dict:
     rows, t_update, t_detect = [], [], []
     for task in tasks:
-        env = TeaEnv(task, split, perception="aruco")
+        env = make_env(task, split, perception="aruco")
         tracker: ArucoTracker = env.tracker
         obj = tracker.object_of(env.task.afford)
         pos, rot, seen, n = [], [], 0, 0

@@ -5,11 +5,8 @@ detects the objects' stickers and keeps the latest ``T_world_obj`` of each
 object with the time it was seen. An affordance frame is the object's estimate
 times the site's fixed offset in the object (read from the model).
 
-Tracking loss: when the task's object has not been seen for ``HOLD_AFTER``
-seconds the runtime holds the robot still (no wild motion on a stale pose); if
-it is still not seen after ``LOST_TIMEOUT`` seconds the episode ends with the
-failure class ``tracking_error``. An object seen again before that resumes the
-policy.
+A tracker reports how old each estimate is; what the robot does with a stale one
+is the runtime's rule (:data:`acpl.runtime.HOLD_AFTER`, :data:`acpl.runtime.LOST_TIMEOUT`).
 """
 
 from __future__ import annotations
@@ -20,9 +17,6 @@ from acpl.geometry import invert_pose, rotation_angle
 from acpl.perception.camera import Camera
 from acpl.perception.markers import ArucoDetector
 from acpl.sim.world import body_of_site, site_in_object  # noqa: F401  (re-exported)
-
-HOLD_AFTER = 0.25  # s unseen: hold still
-LOST_TIMEOUT = 1.5  # s unseen: tracking_error
 
 
 class Tracker:

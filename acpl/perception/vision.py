@@ -22,7 +22,7 @@ A fit with too few points or too few inliers is refused: the object's pose is
 then stale, detection is tried again every ``REDETECT_EVERY`` s once it has been
 stale for ``REDETECT_AFTER`` s, and the runtime's tracking-loss rule applies (hold after
 ``HOLD_AFTER`` s, ``tracking_error`` after ``LOST_TIMEOUT`` s; see
-:mod:`acpl.perception.tracking`). Rotationally symmetric objects (saucer,
+:mod:`acpl.runtime`). Rotationally symmetric objects (saucer,
 coaster, basin) have no observable yaw; only their position and tilt mean anything.
 """
 

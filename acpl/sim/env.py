@@ -8,6 +8,7 @@ previous command. Observations are world-frame poses (the truth source).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 
 import gymnasium as gym
 import numpy as np
@@ -26,19 +27,17 @@ APPROACH_SETTLE = 3  # steps held at the pre-pose (a held object stops swinging)
 APPROACH_WAIT = 1.5  # s the approach waits for an affordance not seen yet
 
 
-PERCEPTION = ("truth", "aruco", "vision", "vision-oracle")
 
 
 class TeaEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
-                 perception: str = "truth", start: str = "approach"):
+                 perception: Callable | None = None, start: str = "approach"):
         """``perception``: where the affordance frame in the observations comes from:
-        ``truth`` (the simulator), ``aruco`` (stickers seen by the perception camera;
-        the world is then built with markers), ``vision`` (Grounding DINO, SAM, DINOv2
-        and mesh registration), ``vision-oracle`` (mesh registration on the
-        simulator's masks), or a callable ``world -> tracker`` (a tracker of one's own).
+        None (the simulator's truth) or a callable ``world -> tracker`` (an object with
+        ``update()``, ``estimate(site)`` and ``age(site)``). The named trackers
+        (``aruco``, ``vision``, ...) are built by :func:`acpl.perception.sources.make_env`.
         ``start``: ``approach`` (each sub-task begins with a scripted move from where the
         tool is to the sub-task's pre-pose, computed from the observed affordance; see
         ``acpl.sim.tasks.approach_pose``) or ``home`` (the policy starts where the tool is).
@@ -47,20 +46,13 @@ class TeaEnv(gym.Env):
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
         self.start_mode = check_start_mode(start)
-        if not callable(perception) and perception not in PERCEPTION:
-            raise ValueError(f"unknown perception {perception!r}; choose one of {', '.join(PERCEPTION)}")
-        self.world = world or World(self.task.objects, markers=perception == "aruco")
-        self.tracker = None
-        if callable(perception):
-            self.tracker = perception(self.world)
-        elif perception == "aruco":
-            from acpl.perception.tracking import ArucoTracker
-
-            self.tracker = ArucoTracker(self.world)
-        elif perception.startswith("vision"):
-            from acpl.perception.vision import make_tracker
-
-            self.tracker = make_tracker(self.world, perception)
+        if perception == "truth":
+            perception = None
+        if perception is not None and not callable(perception):
+            raise ValueError(f"perception must be a callable world -> tracker or None, not {perception!r}; "
+                             f"build an environment with a named tracker by acpl.perception.sources.make_env")
+        self.world = world or World(self.task.objects)
+        self.tracker = None if perception is None else perception(self.world)
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
         pose = gym.spaces.Box(-np.inf, np.inf, (4, 4), np.float64)
         self.observation_space = gym.spaces.Dict(

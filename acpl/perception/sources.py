@@ -1,0 +1,51 @@
+"""Where the affordance frame comes from, by name: the trackers behind ``--perception``.
+
+The simulator (:class:`acpl.sim.env.TeaEnv`) takes a tracker factory, ``world -> tracker``,
+and knows no tracker by name; this module, above both, maps the names:
+
+``truth``          the simulator's own poses (no tracker)
+``aruco``          stickers seen by the perception camera (the world is built with them)
+``vision``         Grounding DINO + SAM masks, DINOv2 reference points, mesh registration
+``vision-oracle``  mesh registration on the simulator's masks
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from acpl.sim.env import TeaEnv
+from acpl.sim.world import World
+
+PERCEPTION: tuple[str, ...] = ("truth", "aruco", "vision", "vision-oracle")
+
+
+def check_perception(name: str) -> str:
+    if name not in PERCEPTION:
+        raise ValueError(f"unknown perception {name!r}; choose one of {', '.join(PERCEPTION)}")
+    return name
+
+
+def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
+    """The ``world -> tracker`` of perception ``name`` (None for ``truth``)."""
+    check_perception(name)
+    if name == "truth":
+        return None
+    if name == "aruco":
+        from acpl.perception.tracking import ArucoTracker
+
+        return ArucoTracker
+    from acpl.perception.vision import make_tracker
+
+    return lambda world: make_tracker(world, name, depth_noise)
+
+
+def make_env(task, split: str = "ind", perception: str = "truth", start: str = "approach",
+             world: World | None = None, depth_noise: float = 0.0) -> TeaEnv:
+    """A :class:`TeaEnv` observing the affordance through perception ``name`` (see the module)."""
+    factory = tracker_factory(perception, depth_noise)
+    if world is None and perception == "aruco":
+        from acpl.sim.tasks import get_task
+
+        objects = (get_task(task) if isinstance(task, str) else task).objects
+        world = World(objects, markers=True)
+    return TeaEnv(task, split, world=world, perception=factory, start=start)
