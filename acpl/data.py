@@ -28,6 +28,8 @@ import zarr
 from acpl import frames as F
 from acpl.geometry import check_pose
 
+S = F.StateLayout
+
 ARRAYS = ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd", "progress")
 
 
@@ -150,7 +152,7 @@ def augment(states: np.ndarray, copies: int, sigma: float, rng: np.random.Genera
     if copies <= 0:
         return states
     noisy = np.repeat(states[None], copies, axis=0)
-    noisy[..., :15] += rng.normal(scale=sigma, size=noisy[..., :15].shape)
+    noisy[..., S.POSES] += rng.normal(scale=sigma, size=noisy[..., S.POSES].shape)
     return np.concatenate([states[None], noisy]).reshape(-1, *states.shape[1:])
 
 
@@ -187,12 +189,13 @@ class Normaliser:
         n = states.shape[-1]
         flat = states.reshape(-1, n)
         low, high = flat.min(0).copy(), flat.max(0).copy()
-        pos = [0, 1, 2] + ([16, 17, 18] if n == 19 else [])
+        positions = [S.TOOL_POSITION] + ([S.AFFORD_POSITION] if n > S.AFFORD_POSITION.start else [])
+        pos = np.concatenate([np.arange(n)[p] for p in positions])
         centre = (low[pos] + high[pos]) / 2
         half = np.maximum(high[pos] - low[pos], min_position_span) / 2
         low[pos], high[pos] = centre - half, centre + half
-        low[3:15], high[3:15] = -1.0, 1.0
-        low[15], high[15] = 0.0, 1.0
+        low[S.ROTATIONS], high[S.ROTATIONS] = -1.0, 1.0
+        low[S.GRIPPER], high[S.GRIPPER] = 0.0, 1.0
         return cls(low, high)
 
     def _scale(self) -> np.ndarray:

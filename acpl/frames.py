@@ -52,6 +52,30 @@ AFFORDANCE_FRAMES: tuple[str, ...] = ("affordance", "oriented", "oriented-alg1",
 #: Frames turned to face a world anchor, and the anchor each faces.
 ANCHORED_FRAMES: dict[str, str] = {"oriented": "tool_start", "oriented-alg1": "tool_start", "oriented-yaw": "reference"}
 ACTION_DIM = 11
+
+
+class StateLayout:
+    """Where each quantity sits on the last axis of a state (one observation)."""
+
+    TOOL_POSITION = slice(0, 3)  # m, in the frame
+    TOOL_ROTATION = slice(3, 9)  # 6-D (the first two columns of R_frame_tool)
+    AFFORD_ROTATION = slice(9, 15)  # 6-D, R_frame_afford
+    GRIPPER = 15  # 0 open, 1 closed
+    AFFORD_POSITION = slice(16, 19)  # m; only in frames whose origin is not the affordance
+    POSES = slice(0, 15)  # every pose entry (what augmentation perturbs)
+    ROTATIONS = slice(3, 15)  # both 6-D rotations (entries in [-1, 1])
+
+
+class ActionLayout:
+    """Where each quantity sits on the last axis of an action."""
+
+    POSITION = slice(0, 3)  # m, end-effector target in the frame
+    ROTATION = slice(3, 9)  # 6-D
+    GRIPPER = 9  # command, >= 0.5 closes
+    PROGRESS = 10  # self-progress in [0, 1]
+
+
+S, A = StateLayout, ActionLayout
 #: Points closer than this (metres) define no direction.
 COINCIDENT_TOL = 1e-6
 #: |sin| below which the funnel direction counts as (anti)parallel to x.
@@ -208,15 +232,14 @@ def encode_state(
     T_frame_tool = T_frame_world @ T_world_tool
     T_frame_afford = T_frame_world @ T_world_afford
     gripper = check_shape(np.asarray(gripper)[..., None], (1,), "gripper")
-    parts = [
-        T_frame_tool[..., :3, 3],
-        rotation_to_6d(T_frame_tool[..., :3, :3]),
-        rotation_to_6d(T_frame_afford[..., :3, :3]),
-        gripper,
-    ]
+    out = np.empty(T_frame_tool.shape[:-2] + (state_dim(frame),))
+    out[..., S.TOOL_POSITION] = T_frame_tool[..., :3, 3]
+    out[..., S.TOOL_ROTATION] = rotation_to_6d(T_frame_tool[..., :3, :3])
+    out[..., S.AFFORD_ROTATION] = rotation_to_6d(T_frame_afford[..., :3, :3])
+    out[..., S.GRIPPER] = gripper[..., 0]
     if frame not in AFFORDANCE_FRAMES:
-        parts.append(T_frame_afford[..., :3, 3])
-    return np.concatenate(parts, axis=-1)
+        out[..., S.AFFORD_POSITION] = T_frame_afford[..., :3, 3]
+    return out
 
 
 def encode_action(
@@ -234,10 +257,12 @@ def encode_action(
     T_frame_ee = invert_pose(T_world_frame)[..., None, :, :] @ T_world_ee
     gripper = check_shape(np.asarray(gripper)[..., None], (1,), "gripper")
     progress = check_shape(np.asarray(progress)[..., None], (1,), "progress")
-    return np.concatenate(
-        [T_frame_ee[..., :3, 3], rotation_to_6d(T_frame_ee[..., :3, :3]), gripper, progress],
-        axis=-1,
-    )
+    out = np.empty(T_frame_ee.shape[:-2] + (ACTION_DIM,))
+    out[..., A.POSITION] = T_frame_ee[..., :3, 3]
+    out[..., A.ROTATION] = rotation_to_6d(T_frame_ee[..., :3, :3])
+    out[..., A.GRIPPER] = gripper[..., 0]
+    out[..., A.PROGRESS] = progress[..., 0]
+    return out
 
 
 def decode_action(
@@ -251,6 +276,6 @@ def decode_action(
     """
     action = check_shape(action, (ACTION_DIM,), "action")
     T_world_frame = check_pose(T_world_frame, "T_world_frame")
-    T_frame_ee = make_pose(rotation_from_6d(action[..., 3:9]), action[..., :3])
+    T_frame_ee = make_pose(rotation_from_6d(action[..., A.ROTATION]), action[..., A.POSITION])
     T_world_ee = T_world_frame[..., None, :, :] @ T_frame_ee
-    return T_world_ee, action[..., 9], action[..., 10]
+    return T_world_ee, action[..., A.GRIPPER], action[..., A.PROGRESS]

@@ -432,7 +432,7 @@ def progress_threshold(policy: DiffusionPolicy, episodes: list[Episode]) -> floa
     finals = []
     for ep in episodes:
         s, _ = episode_windows(ep, policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon)
-        finals.append(policy.predict(s[-1], seed=0)[:, 10].max())
+        finals.append(policy.predict(s[-1], seed=0)[:, F.ActionLayout.PROGRESS].max())
     return float(np.clip(np.min(finals) - 0.05, 0.8, 0.94))
 
 

@@ -238,3 +238,26 @@ def test_unknown_frame_is_named():
 def test_action_with_wrong_width_raises():
     with pytest.raises(ValueError, match=r"action must have shape \(\.\.\., 11\)"):
         F.decode_action(np.eye(4), np.zeros((16, 10)))
+
+
+def test_state_and_action_layouts_tile_their_vectors():
+    """Every entry of a state / action has exactly one name, and encoding puts each quantity there."""
+    from acpl.frames import ACTION_DIM, ActionLayout, StateLayout
+
+    def cover(parts, n):
+        hits = np.zeros(n, int)
+        for p in parts:
+            hits[np.arange(n)[p]] += 1
+        return hits
+
+    S, A = StateLayout, ActionLayout
+    assert (cover([S.TOOL_POSITION, S.TOOL_ROTATION, S.AFFORD_ROTATION, S.GRIPPER, S.AFFORD_POSITION], 19) == 1).all()
+    assert (cover([A.POSITION, A.ROTATION, A.GRIPPER, A.PROGRESS], ACTION_DIM) == 1).all()
+    T_tool = g.make_pose(g.rot_z(0.3), [0.4, 0.1, 0.2])[None]
+    T_aff = g.make_pose(g.rot_z(-0.2), [0.6, -0.1, 0.05])[None]
+    s = F.encode_state("global", np.eye(4), T_tool, T_aff, np.array([1.0]))[0]
+    np.testing.assert_allclose(s[S.TOOL_POSITION], [0.4, 0.1, 0.2])
+    np.testing.assert_allclose(s[S.AFFORD_POSITION], [0.6, -0.1, 0.05])
+    assert s[S.GRIPPER] == 1.0
+    a = F.encode_action(np.eye(4), T_tool, np.array([1.0]), np.array([0.25]))[0]
+    assert (a[A.GRIPPER], a[A.PROGRESS]) == (1.0, 0.25)

@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from acpl.geometry import interpolate_pose, invert_pose, make_pose, rotation_angle, rotation_from_6d, rotation_to_6d, step_towards
+from acpl.frames import ActionLayout as ACTION
 from acpl.outcome import Outcome, Reason
 from acpl.sim.tasks import STEP_DT, TOOL_HOME, SubTask, approach_pose, check_start_mode, get_task
 from acpl.sim.world import World, site_in_object
@@ -151,9 +152,11 @@ class TeaEnv(gym.Env):
         return ok
 
     def step(self, action: np.ndarray):
+        """``action``: a world-frame target laid out as the first 10 entries of
+        :class:`acpl.frames.ActionLayout` (position, 6-D rotation, gripper)."""
         action = np.asarray(action, dtype=np.float64)
-        target = make_pose(rotation_from_6d(action[3:9]), action[:3])
-        return self.step_pose(target, float(action[9]))
+        target = make_pose(rotation_from_6d(action[ACTION.ROTATION]), action[ACTION.POSITION])
+        return self.step_pose(target, float(action[ACTION.GRIPPER]))
 
     def step_pose(self, T_world_target: np.ndarray, gripper: float):
         """Like :meth:`step`, with the target as a 4x4 pose."""
