@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acpl.errors import InputError, MissingError
 from acpl.outcome import Outcome, Reason
 from acpl.runtime import Policy, SafetyFilter, run_policy
 from acpl.sim.env import TeaEnv
@@ -55,7 +56,7 @@ SERVE_OOD_REGION = ((0.33, 0.66), (-0.32, 0.32))
 
 def get_composition(name: str) -> tuple[str, ...]:
     if name not in COMPOSITIONS:
-        raise ValueError(f"unknown composition {name!r}; available: {', '.join(COMPOSITIONS)}")
+        raise InputError(f"unknown composition {name!r}; available: {', '.join(COMPOSITIONS)}")
     return COMPOSITIONS[name]
 
 
@@ -88,7 +89,7 @@ def sample_start(name: str, split: str, rng: np.random.Generator, max_tries: int
     no two footprints overlapping, so relative placements vary too.
     """
     if split not in SPLITS:
-        raise ValueError(f"unknown split {split!r}; choose one of {', '.join(SPLITS)}")
+        raise InputError(f"unknown split {split!r}; choose one of {', '.join(SPLITS)}")
     tasks = get_composition(name)
     objs = _table_objects(name)
     (x0, x1), (y0, y1) = OOD_REGION if len(objs) <= 3 else SERVE_OOD_REGION
@@ -150,7 +151,7 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
     threshold or its time limit, as a single sub-task's evaluation does."""
     tasks = get_composition(name)
     if len(policies) != len(tasks):
-        raise ValueError(f"{name} has {len(tasks)} sub-tasks, got {len(policies)} policies")
+        raise InputError(f"{name} has {len(tasks)} sub-tasks, got {len(policies)} policies")
     rng = np.random.default_rng([seed, 17])
     env.task = get_task(tasks[0])
     env.reset(seed=seed, options={"start": sample_start(name, env.split, rng)})
@@ -195,7 +196,7 @@ def load_chain(checkpoints: str, name: str, frame: str = "oriented") -> list:
             continue
         policies.append(load(path))
     if missing:
-        raise FileNotFoundError(f"{name} needs a checkpoint per sub-task; missing: {', '.join(missing)}")
+        raise MissingError(f"{name} needs a checkpoint per sub-task; missing: {', '.join(missing)}")
     return policies
 
 

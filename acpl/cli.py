@@ -10,6 +10,7 @@ import sys
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
 from acpl.chain import COMPOSITIONS  # noqa: E402
+from acpl.errors import AcplError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
 from acpl.policy import PolicyConfig  # noqa: E402
 from acpl.sim.tasks import TASKS  # noqa: E402
@@ -162,11 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from acpl.perception.models import WeightsNotFound
-
     try:
         return _dispatch(args)
-    except (ValueError, FileNotFoundError, WeightsNotFound) as e:
+    except (AcplError, OSError) as e:  # bad input or an unusable path: one line; anything else is a bug
         print(f"acpl {args.command}: error: {e}", file=sys.stderr)
         return 2
 

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 from tqdm import tqdm
 
 from acpl.data import write_store
+from acpl.errors import InputError
 from acpl.sim.demo import DEMONSTRATORS
 from acpl.sim.env import TeaEnv
 
@@ -56,7 +59,8 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
     ``start`` is the start mode (``acpl.sim.tasks.START_MODES``): with ``approach`` the
     scripted approach to the pre-pose runs before the recording begins."""
     if episodes < 1:
-        raise ValueError("--episodes must be at least 1")
+        raise InputError("--episodes must be at least 1")
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # an unusable path fails before the work
     env = TeaEnv(task, split, start=start)
     eps = []
     bar = tqdm(range(seed, seed + episodes), desc=f"collect {task}/{split}", disable=not progress)

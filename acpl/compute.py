@@ -17,6 +17,8 @@ import os
 
 import torch
 
+from acpl.errors import InputError
+
 #: most threads training takes by default (a 1.1 M-parameter network at batch 64 gains little beyond)
 MAX_TRAIN_THREADS = 4
 
@@ -31,7 +33,7 @@ def env_threads() -> int | None:
     except ValueError:
         n = 0
     if n < 1:
-        raise ValueError(f"OMP_NUM_THREADS={raw!r} is not a positive whole number of threads")
+        raise InputError(f"OMP_NUM_THREADS={raw!r} is not a positive whole number of threads")
     return n
 
 
@@ -48,6 +50,6 @@ def train_threads() -> int:
 def use_threads(n: int) -> int:
     """Set torch's intra-op threads to ``n`` (>= 1) and return it."""
     if int(n) < 1:
-        raise ValueError(f"threads must be at least 1, got {n}")
+        raise InputError(f"threads must be at least 1, got {n}")
     torch.set_num_threads(int(n))
     return int(n)

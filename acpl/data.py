@@ -26,6 +26,7 @@ import numpy as np
 import zarr
 
 from acpl import frames as F
+from acpl.errors import InputError
 from acpl.geometry import check_pose
 
 S = F.StateLayout
@@ -53,7 +54,7 @@ class Episode:
         return F.frame_anchor(frame, self.p_world_tool_start, self.p_world_reference)
 
 
-class DatasetError(ValueError):
+class DatasetError(InputError):
     """A dataset that is missing, empty, corrupt or of the wrong shape."""
 
 

@@ -8,6 +8,7 @@ from collections import Counter
 import numpy as np
 from tqdm import tqdm
 
+from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.outcome import FAILURE_CLASSES, REASONS
 from acpl.runtime import run_policy
@@ -19,9 +20,9 @@ from acpl.sim.env import TeaEnv
 def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float, float]:
     """95% Wilson score interval for a binomial proportion."""
     if n <= 0:
-        raise ValueError("wilson_interval needs n >= 1")
+        raise InputError("wilson_interval needs n >= 1")
     if not 0 <= successes <= n:
-        raise ValueError(f"successes must be in [0, {n}], got {successes}")
+        raise InputError(f"successes must be in [0, {n}], got {successes}")
     p = successes / n
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
@@ -81,9 +82,9 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
         policy.cfg.inference_steps = inference_steps
     policy.cfg.validate()
     if task is None and policy.task is None:
-        raise ValueError(f"{checkpoint} does not record its task; pass --task")
+        raise InputError(f"{checkpoint} does not record its task; pass --task")
     if task is not None and policy.task is not None and task != policy.task and not other_task:
-        raise ValueError(f"{checkpoint} was trained on {policy.task!r}, not {task!r}; "
+        raise InputError(f"{checkpoint} was trained on {policy.task!r}, not {task!r}; "
                          f"leave out --task, or pass --other-task to run it on {task!r} anyway")
     task = task or policy.task
     res = evaluate(policy, task, split, episodes, seed, perception=perception)

@@ -33,6 +33,7 @@ from typing import Literal
 
 import numpy as np
 
+from acpl.errors import InputError
 from acpl.geometry import (
     check_pose,
     check_rotation,
@@ -99,7 +100,7 @@ def frame_anchor(frame: str, p_world_tool_start: np.ndarray, p_world_reference: 
 
 def check_frame(frame: str) -> str:
     if frame not in FRAMES:
-        raise ValueError(f"unknown frame {frame!r}; choose one of {', '.join(FRAMES)}")
+        raise InputError(f"unknown frame {frame!r}; choose one of {', '.join(FRAMES)}")
     return frame
 
 
@@ -108,7 +109,7 @@ def _direction(p_from: np.ndarray, p_to: np.ndarray, what: str) -> np.ndarray:
     n = np.linalg.norm(d, axis=-1, keepdims=True)
     if np.any(n < COINCIDENT_TOL):
         i = tuple(np.argwhere(n[..., 0] < COINCIDENT_TOL)[0])
-        raise ValueError(
+        raise InputError(
             f"{what}: points coincide within {COINCIDENT_TOL} m "
             f"(p_a={np.round(p_from[i], 6).tolist()}, p_b={np.round(p_to[i], 6).tolist()})"
         )
@@ -160,7 +161,7 @@ def yaw_funnel_rotation(
     p_afford = check_shape(p_afford, (3,), "p_afford")
     d = p_reference - p_afford
     if np.any(np.linalg.norm(d[..., :2], axis=-1) < COINCIDENT_TOL):
-        raise ValueError(
+        raise InputError(
             "yaw_funnel_rotation: the reference is directly above or below the affordance "
             f"(horizontal distance < {COINCIDENT_TOL} m), so no heading is defined"
         )
@@ -189,7 +190,7 @@ def frame_pose(
         T_world_tool = check_pose(T_world_tool, "T_world_tool")
         T_world_afford = check_pose(T_world_afford, "T_world_afford")
     if T_world_tool.ndim < 3 or T_world_tool.shape != T_world_afford.shape:
-        raise ValueError(
+        raise InputError(
             "T_world_tool and T_world_afford must both be (..., n_obs, 4, 4), got "
             f"{T_world_tool.shape} and {T_world_afford.shape}"
         )
@@ -201,7 +202,7 @@ def frame_pose(
     if frame == "affordance":
         return T_world_afford0.copy()
     if p_world_anchor is None:
-        raise ValueError(f"frame {frame!r} needs p_world_anchor")
+        raise InputError(f"frame {frame!r} needs p_world_anchor")
     p_afford = T_world_afford0[..., :3, 3]
     if frame == "oriented-alg1":
         R = funnel_rotation(p_world_anchor, p_afford)

@@ -16,6 +16,8 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
+from acpl.errors import InputError
+
 #: Largest |R^T R - I| entry accepted as orthonormal.
 ORTHONORMAL_TOL = 1e-4
 
@@ -24,7 +26,7 @@ def check_finite(x: np.ndarray, name: str) -> np.ndarray:
     """Return ``x`` as a float array; raise ValueError if it holds NaN or inf."""
     x = np.asarray(x, dtype=np.float64)
     if not np.all(np.isfinite(x)):
-        raise ValueError(f"{name} contains NaN or infinite values")
+        raise InputError(f"{name} contains NaN or infinite values")
     return x
 
 
@@ -33,7 +35,7 @@ def check_shape(x: np.ndarray, tail: tuple[int, ...], name: str) -> np.ndarray:
     x = np.asarray(x, dtype=np.float64)
     if x.ndim < len(tail) or x.shape[x.ndim - len(tail):] != tail:
         want = "(..., " + ", ".join(map(str, tail)) + ")"
-        raise ValueError(f"{name} must have shape {want}, got {x.shape}")
+        raise InputError(f"{name} must have shape {want}, got {x.shape}")
     return check_finite(x, name)
 
 
@@ -44,7 +46,7 @@ def check_rotation(R: np.ndarray, name: str = "R", tol: float = ORTHONORMAL_TOL)
     E[..., [0, 1, 2], [0, 1, 2]] -= 1.0
     err = max(E.max(initial=0.0), -E.min(initial=0.0))
     if err > tol:
-        raise ValueError(f"{name} is not orthonormal (max |R^T R - I| = {err:.2e} > {tol:.0e})")
+        raise InputError(f"{name} is not orthonormal (max |R^T R - I| = {err:.2e} > {tol:.0e})")
     # For an orthonormal matrix det = c2 . (c0 x c1) is +1 or -1.
     c0, c1, c2 = R[..., :, 0], R[..., :, 1], R[..., :, 2]
     det = (
@@ -53,7 +55,7 @@ def check_rotation(R: np.ndarray, name: str = "R", tol: float = ORTHONORMAL_TOL)
         + c2[..., 2] * (c0[..., 0] * c1[..., 1] - c0[..., 1] * c1[..., 0])
     )
     if np.any(det < 0):
-        raise ValueError(f"{name} is a reflection (det = -1), not a rotation")
+        raise InputError(f"{name} is a reflection (det = -1), not a rotation")
     return R
 
 
@@ -62,7 +64,7 @@ def check_pose(T: np.ndarray, name: str = "T", tol: float = ORTHONORMAL_TOL) -> 
     T = check_shape(T, (4, 4), name)
     last = T[..., 3, :]
     if np.abs(last[..., :3]).max(initial=0.0) > tol or np.abs(last[..., 3] - 1.0).max(initial=0.0) > tol:
-        raise ValueError(f"{name} last row must be [0, 0, 0, 1]")
+        raise InputError(f"{name} last row must be [0, 0, 0, 1]")
     check_rotation(T[..., :3, :3], f"{name}[..., :3, :3]", tol)
     return T
 
@@ -140,12 +142,12 @@ def rotation_from_6d(x: np.ndarray) -> np.ndarray:
     a, b = x[..., :3], x[..., 3:]
     na = np.linalg.norm(a, axis=-1, keepdims=True)
     if np.any(na < 1e-9):
-        raise ValueError("6-D rotation has a zero first column")
+        raise InputError("6-D rotation has a zero first column")
     c0 = a / na
     b = b - np.sum(c0 * b, axis=-1, keepdims=True) * c0
     nb = np.linalg.norm(b, axis=-1, keepdims=True)
     if np.any(nb < 1e-9):
-        raise ValueError("6-D rotation has parallel columns")
+        raise InputError("6-D rotation has parallel columns")
     c1 = b / nb
     c2 = np.cross(c0, c1)
     return np.stack([c0, c1, c2], axis=-1)

@@ -30,6 +30,7 @@ from tqdm import tqdm
 
 from acpl import frames as F
 from acpl.compute import train_threads, use_threads
+from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
 from acpl.data import DatasetError, Episode, Normaliser, augment, episode_windows, load_store
 from acpl.unet import ConditionalUnet1D
@@ -39,7 +40,7 @@ SAMPLERS = {"ddpm": "diffusion", "ddim": "diffusion", "flow": "flow"}
 STATE_NORMS = ("minmax", "bounded")
 
 
-class PolicyConfigError(ValueError):
+class PolicyConfigError(InputError):
     """A policy setting with a bad value."""
 
 
@@ -231,7 +232,7 @@ class DiffusionPolicy:
         if single:
             states = states[None]
         if states.shape[1:] != (self.cfg.n_obs, self.state_dim):
-            raise ValueError(f"states must be (n_obs={self.cfg.n_obs}, {self.state_dim}), got {states.shape[1:]}")
+            raise InputError(f"states must be (n_obs={self.cfg.n_obs}, {self.state_dim}), got {states.shape[1:]}")
         sampler = self.check_sampler(sampler or self.cfg.sampler)
         cond = torch.as_tensor(self.state_norm.normalise(states), dtype=torch.float32).flatten(1)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
@@ -278,18 +279,30 @@ def load(path: str) -> DiffusionPolicy:
     """Load a checkpoint folder written by :func:`train` (safetensors + JSON only)."""
     cfg_path, w_path = os.path.join(path, "config.json"), os.path.join(path, "model.safetensors")
     if not (os.path.isfile(cfg_path) and os.path.isfile(w_path)):
-        raise FileNotFoundError(f"no checkpoint at {path!r} (needs config.json and model.safetensors)")
-    with open(cfg_path) as f:
-        meta = json.load(f)
+        raise MissingError(f"no checkpoint at {path!r} (needs config.json and model.safetensors)")
+    try:
+        with open(cfg_path) as f:
+            meta = json.load(f)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise InputError(f"{cfg_path} is not a readable checkpoint config: {e}") from None
+    if not isinstance(meta, dict):
+        raise InputError(f"{cfg_path} is not a checkpoint config (a JSON object), got {type(meta).__name__}")
+    missing = [k for k in ("format", "policy", "state_norm", "action_norm") if k not in meta]
+    if missing:
+        raise InputError(f"{cfg_path} is not a complete checkpoint config: it has no {', '.join(missing)}")
     fmt = meta.get("format")
     if fmt not in ("acpl-policy-1", CHECKPOINT_FORMAT):
-        raise ValueError(f"{cfg_path} is not an acpl policy config (format {fmt!r}; "
+        raise InputError(f"{cfg_path} is not an acpl policy config (format {fmt!r}; "
                          f"readable: acpl-policy-1, {CHECKPOINT_FORMAT})")
     cfg = PolicyConfig.from_json(meta["policy"])
     if fmt == "acpl-policy-1" and cfg.frame == "oriented":
         cfg.frame = "oriented-alg1"  # format 1's "oriented" was Algorithm 1's minimal rotation
     policy = DiffusionPolicy(cfg, Normaliser.from_dict(meta["state_norm"]), Normaliser.from_dict(meta["action_norm"]))
-    policy.model.load_state_dict(load_file(w_path))
+    try:
+        policy.model.load_state_dict(load_file(w_path))
+    except Exception as e:  # safetensors' own errors, or weights of another shape
+        raise InputError(f"{w_path} does not hold this policy's weights (truncated, corrupt or another network): "
+                         f"{str(e).splitlines()[0]}") from None
     policy.progress_threshold = float(meta.get("progress_threshold", 0.9))
     policy.task = meta.get("task")
     policy.start_mode = meta.get("start_mode", "home")
@@ -464,7 +477,7 @@ def _load_train_state(out, model, ema, opt, cfg, gen) -> tuple[int, dict, float 
     with open(os.path.join(out, "train_state.json")) as f:
         meta = json.load(f)
     if meta["config"] != cfg.to_json():
-        raise ValueError(f"{out} holds a run with another configuration; use a new --out or the same settings")
+        raise InputError(f"{out} holds a run with another configuration; use a new --out or the same settings")
     t = load_file(os.path.join(out, "train_state.safetensors"))
     model.load_state_dict({k[6:]: v for k, v in t.items() if k.startswith("model.")})
     ema.model.load_state_dict({k[4:]: v for k, v in t.items() if k.startswith("ema.")})

@@ -8,6 +8,7 @@ import imageio.v3 as iio
 import mujoco
 import numpy as np
 
+from acpl.errors import InputError
 from acpl.sim.demo import DEMONSTRATORS
 from acpl.sim.env import TeaEnv
 
@@ -19,7 +20,7 @@ def render(task: str, split: str, seed: int, out: str, policy: str | None = None
     start mode. The scripted approach (part of the reset) is not drawn."""
     ext = os.path.splitext(out)[1].lower()
     if ext not in (".mp4", ".gif"):
-        raise ValueError(f"--out must end in .mp4 or .gif, got {out!r}")
+        raise InputError(f"--out must end in .mp4 or .gif, got {out!r}")
     if policy is not None:
         from acpl.policy import load
 

@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, replace
 
 from acpl import frames as F
+from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.sim.tasks import TASKS
 
@@ -48,7 +49,7 @@ def cell_setting(name: str) -> tuple[str, str]:
     try:
         return F.check_frame(name), DEFAULT_START
     except ValueError:
-        raise ValueError(f"unknown frame {name!r}; choose one of {', '.join((*F.FRAMES, *SETTINGS))}") from None
+        raise InputError(f"unknown frame {name!r}; choose one of {', '.join((*F.FRAMES, *SETTINGS))}") from None
 
 
 def data_dir(out: str, task: str, start: str) -> str:
@@ -114,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     if getattr(args, "tasks", None):
         unknown = [t for t in args.tasks if t not in TASKS]
         if unknown:
-            raise ValueError(f"unknown task(s) {', '.join(unknown)}; available: {', '.join(TASKS)}")
+            raise InputError(f"unknown task(s) {', '.join(unknown)}; available: {', '.join(TASKS)}")
         plan = replace(plan, tasks=tuple(args.tasks))
     if getattr(args, "compositions", None):
         from acpl.chain import get_composition

@@ -41,6 +41,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from acpl import frames as F
+from acpl.errors import InputError, MissingError
 from acpl.evaluate import wilson_interval
 from acpl.outcome import FAILURE_CLASSES
 from acpl.jsonio import write_json
@@ -51,7 +52,7 @@ CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "
 INFERENCE_SETTINGS = ("sampler", "inference_steps", "n_action_steps")
 
 
-class StudyConfigError(ValueError):
+class StudyConfigError(InputError):
     """A study config that names an unknown setting or holds a bad value."""
 
 
@@ -215,7 +216,7 @@ class StudyConfig:
 
 def load_config(path: str) -> StudyConfig:
     if not os.path.isfile(path):
-        raise FileNotFoundError(f"no study config at {path!r}")
+        raise MissingError(f"no study config at {path!r}")
     with open(path) as f:
         try:
             d = json.load(f)

@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 import trimesh
 
+from acpl.errors import InputError, MissingError
 from acpl.geometry import make_pose, quat_to_matrix
 
 FORMATS = ("obj", "stl", "glb")
@@ -43,7 +44,7 @@ def _primitive(model: mujoco.MjModel, gid: int) -> trimesh.Trimesh:
         v0, nv = model.mesh_vertadr[mid], model.mesh_vertnum[mid]
         f0, nf = model.mesh_faceadr[mid], model.mesh_facenum[mid]
         return trimesh.Trimesh(model.mesh_vert[v0:v0 + nv].copy(), model.mesh_face[f0:f0 + nf].copy(), process=False)
-    raise ValueError(f"geom {model.geom(gid).name or gid} has a type ({kind}) with no mesh")
+    raise InputError(f"geom {model.geom(gid).name or gid} has a type ({kind}) with no mesh")
 
 
 def object_mesh(model: mujoco.MjModel, body: str) -> trimesh.Trimesh:
@@ -57,14 +58,14 @@ def object_mesh(model: mujoco.MjModel, body: str) -> trimesh.Trimesh:
         m.apply_transform(make_pose(quat_to_matrix(model.geom_quat[gid]), model.geom_pos[gid]))
         parts.append(m)
     if not parts:
-        raise ValueError(f"body {body!r} has no geoms to make a mesh from")
+        raise InputError(f"body {body!r} has no geoms to make a mesh from")
     return trimesh.util.concatenate(parts)
 
 
 def export_meshes(model: mujoco.MjModel, bodies: list[str], out_dir: str | Path, fmt: str = "obj") -> dict[str, Path]:
     """Write each body's mesh to ``out_dir/<body>.<fmt>``; returns the paths."""
     if fmt not in FORMATS:
-        raise ValueError(f"unknown mesh format {fmt!r}; choose one of {', '.join(FORMATS)}")
+        raise InputError(f"unknown mesh format {fmt!r}; choose one of {', '.join(FORMATS)}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = {}
@@ -79,12 +80,12 @@ def load_mesh(path: str | Path) -> trimesh.Trimesh:
     """One mesh from an OBJ, STL or GLB file (a GLB scene's parts are merged), in metres."""
     p = Path(path)
     if not p.exists():
-        raise FileNotFoundError(f"no mesh file at {p}")
+        raise MissingError(f"no mesh file at {p}")
     if p.suffix.lower().lstrip(".") not in FORMATS:
-        raise ValueError(f"{p}: mesh files must be one of {', '.join(FORMATS)}")
+        raise InputError(f"{p}: mesh files must be one of {', '.join(FORMATS)}")
     mesh = trimesh.load(p, force="mesh")
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise ValueError(f"{p} holds no triangles")
+        raise InputError(f"{p} holds no triangles")
     return mesh
 
 

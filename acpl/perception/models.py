@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from acpl.errors import AcplError, InputError
+
 #: The real checkpoints: model -> (environment variable that overrides it, default hub name).
 SOURCES: dict[str, tuple[str, str]] = {
     "grounding-dino": ("ACPL_GROUNDING_DINO", "IDEA-Research/grounding-dino-tiny"),
@@ -27,12 +29,12 @@ SOURCES: dict[str, tuple[str, str]] = {
 def model_source(model: str) -> str:
     """Where ``model``'s weights come from: its environment variable (read now) or its default."""
     if model not in SOURCES:
-        raise ValueError(f"unknown vision model {model!r}; choose from {', '.join(SOURCES)}")
+        raise InputError(f"unknown vision model {model!r}; choose from {', '.join(SOURCES)}")
     variable, default = SOURCES[model]
     return os.environ.get(variable, default)
 
 
-class WeightsNotFound(OSError):
+class WeightsNotFound(AcplError, OSError):
     """A model's weights are neither on this machine nor reachable on the hub."""
 
 

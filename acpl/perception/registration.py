@@ -20,6 +20,7 @@ import small_gicp
 import trimesh
 from scipy.spatial import cKDTree
 
+from acpl.errors import InputError
 from acpl.geometry import invert_pose, make_pose, rot_z, rotation_angle
 from acpl.perception.meshes import surface_points
 
@@ -146,7 +147,7 @@ def detect_pose(model: MeshModel, points_world: np.ndarray, yaws: int = 12,
     explains most points (then the lowest rmse) is kept and refined on the surface facing
     ``cameras`` (positions, world frame). ``points_world``: thinned (:func:`thin`)."""
     if len(points_world) < MIN_FIT_POINTS:
-        raise ValueError(f"too few points to register a mesh ({len(points_world)})")
+        raise InputError(f"too few points to register a mesh ({len(points_world)})")
     centre = points_world.mean(axis=0)
     best = None
     for yaw in np.arange(yaws) * 2 * np.pi / yaws:

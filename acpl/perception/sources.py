@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from acpl.errors import InputError
 from acpl.sim.env import TeaEnv
 from acpl.sim.world import World
 
@@ -21,7 +22,7 @@ PERCEPTION: tuple[str, ...] = ("truth", "aruco", "vision", "vision-oracle")
 
 def check_perception(name: str) -> str:
     if name not in PERCEPTION:
-        raise ValueError(f"unknown perception {name!r}; choose one of {', '.join(PERCEPTION)}")
+        raise InputError(f"unknown perception {name!r}; choose one of {', '.join(PERCEPTION)}")
     return name
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from acpl.errors import InputError
 from acpl.geometry import invert_pose, rotation_angle
 from acpl.perception.camera import Camera
 from acpl.perception.markers import ArucoDetector
@@ -43,7 +44,7 @@ class ArucoTracker(Tracker):
 
     def __init__(self, world, camera: str = "perception", width: int = 640, height: int = 480):
         if not any("/marker" in world.model.geom(i).name for i in range(world.model.ngeom)):
-            raise ValueError("ArucoTracker needs a world built with markers=True (World(..., markers=True))")
+            raise InputError("ArucoTracker needs a world built with markers=True (World(..., markers=True))")
         self.world = world
         self.camera = Camera(world.model, world.data, camera, width, height)
         self.detector = ArucoDetector(world.objects, self.camera.K)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from acpl.errors import InputError
 from acpl.geometry import invert_pose, make_pose
 from acpl.perception.camera import Camera
 from acpl.perception.features import Features
@@ -193,7 +194,7 @@ class VisionTracker(Tracker):
                  meshes: dict | None = None, references: dict[str, Reference] | None = None,
                  affordance: str = "features", depth_noise: float = 0.0):
         if affordance not in ("features", "mesh"):
-            raise ValueError(f"unknown affordance source {affordance!r}; choose features or mesh")
+            raise InputError(f"unknown affordance source {affordance!r}; choose features or mesh")
         self.world, self.segmenter, self.features = world, segmenter, features
         self.affordance_source = affordance
         m = world.model
@@ -339,4 +340,4 @@ def make_tracker(world, kind: str, depth_noise: float = 0.0):
     if kind == "vision-oracle":
         masks = SimulatorMasks(world.model, object_prompts(world.objects))
         return VisionTracker(world, masks, None, affordance="mesh", depth_noise=depth_noise)
-    raise ValueError(f"unknown vision tracker {kind!r}; choose vision or vision-oracle")
+    raise InputError(f"unknown vision tracker {kind!r}; choose vision or vision-oracle")

@@ -13,6 +13,7 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from acpl.errors import InputError
 from acpl.geometry import invert_pose, make_pose, rot_z, rotation_angle, step_towards
 from acpl.sim.objects import GRASP_SITES
 from acpl.sim.tasks import STEP_DT, PourTea, RotateGrasp, SubTask, wrap
@@ -223,7 +224,7 @@ class PourTeaDemo(Demonstrator):
         yield from self.move(lambda: self.tool_for(0.0, 0.1), 1.0, tol=0.008)
         yield from self.move(lambda: self.tool_for(0.0, 0.05), 1.0, tol=0.005)
         if self.POUR_END_TILT <= task.POUR_TILT:
-            raise ValueError("the pour must end tilted past the task's pouring tilt")
+            raise InputError("the pour must end tilted past the task's pouring tilt")
         rate = self.turn * 0.6  # the hand swings about the spout tip: turn slowly
         for tilt in np.append(np.arange(rate * STEP_DT, self.PEAK_TILT, rate * STEP_DT), self.PEAK_TILT):
             self.cmd = self.tool_for(tilt, 0.05)

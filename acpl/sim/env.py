@@ -13,6 +13,7 @@ from collections.abc import Callable
 import gymnasium as gym
 import numpy as np
 
+from acpl.errors import InputError
 from acpl.geometry import interpolate_pose, invert_pose, make_pose, rotation_angle, rotation_from_6d, rotation_to_6d, step_towards
 from acpl.frames import ActionLayout as ACTION
 from acpl.outcome import Outcome, Reason
@@ -50,7 +51,7 @@ class TeaEnv(gym.Env):
         if perception == "truth":
             perception = None
         if perception is not None and not callable(perception):
-            raise ValueError(f"perception must be a callable world -> tracker or None, not {perception!r}; "
+            raise InputError(f"perception must be a callable world -> tracker or None, not {perception!r}; "
                              f"build an environment with a named tracker by acpl.perception.sources.make_env")
         self.world = world or World(self.task.objects)
         self.tracker = None if perception is None else perception(self.world)

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from acpl.errors import InputError
 from acpl.geometry import make_pose, rot_z
 from acpl.outcome import Reason
 from acpl.sim.objects import GRASP_SITES, TEA_SET
@@ -54,7 +55,7 @@ def wrap(a: float) -> float:
 
 def _place(split: str, nominal: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     if split not in SPLITS:
-        raise ValueError(f"unknown split {split!r}; choose one of {', '.join(SPLITS)}")
+        raise InputError(f"unknown split {split!r}; choose one of {', '.join(SPLITS)}")
     if split in ("train", "ind"):
         return nominal + rng.uniform(-TRAIN_JITTER, TRAIN_JITTER, 2)
     (x0, x1), (y0, y1) = OOD_REGION
@@ -79,7 +80,7 @@ START_MODES = ("approach", "home")
 
 def check_start_mode(mode: str) -> str:
     if mode not in START_MODES:
-        raise ValueError(f"unknown start mode {mode!r}; choose one of {', '.join(START_MODES)}")
+        raise InputError(f"unknown start mode {mode!r}; choose one of {', '.join(START_MODES)}")
     return mode
 
 
@@ -392,5 +393,5 @@ TASKS: dict[str, SubTask] = {
 
 def get_task(name: str) -> SubTask:
     if name not in TASKS:
-        raise ValueError(f"unknown task {name!r}; available: {', '.join(TASKS)}")
+        raise InputError(f"unknown task {name!r}; available: {', '.join(TASKS)}")
     return TASKS[name]

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from acpl.errors import InputError
 from acpl.geometry import invert_pose, make_pose, quat_to_matrix, rot_z
 from acpl.sim.objects import GRASP_SITES, TEA_SET
 from acpl.sim.robot import Panda, site_pose
@@ -54,7 +55,7 @@ class World:
         if not isinstance(objects, dict):
             unknown = [n for n in objects if n not in TEA_SET]
             if unknown:
-                raise ValueError(f"unknown objects {unknown}; the tea set has {', '.join(TEA_SET)}")
+                raise InputError(f"unknown objects {unknown}; the tea set has {', '.join(TEA_SET)}")
             objects = {n: TEA_SET[n] for n in objects}
         self.objects = dict(objects)
         self.model = build_model(self.objects, markers=markers)

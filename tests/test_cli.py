@@ -1,0 +1,94 @@
+"""The command line on bad input: exit status 2, one line naming what was wrong, no traceback,
+and nothing written or changed."""
+
+import json
+import os
+
+import pytest
+from test_policy import TINY, synthetic_episode
+
+from acpl.cli import main
+from acpl.data import write_store
+from acpl.policy import PolicyConfig, train
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cli")
+    data = str(root / "data")
+    write_store(data, [synthetic_episode(i) for i in range(3)], {"task": "synthetic"})
+    ck = str(root / "ck")
+    train(data, PolicyConfig(frame="oriented", steps=2, **TINY), ck, progress=False)
+    return ck
+
+
+def _copy(ck, dest):
+    import shutil
+
+    shutil.copytree(ck, dest)
+    return str(dest)
+
+
+def run(argv, capsys):
+    rc = main(argv)
+    err = capsys.readouterr().err.strip()
+    return rc, err
+
+
+def test_missing_checkpoint(tmp_path, capsys):
+    rc, err = run(["eval", str(tmp_path / "nothing"), "--out", str(tmp_path / "res")], capsys)
+    assert rc == 2 and "no checkpoint at" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "res").exists()
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda ck: open(os.path.join(ck, "config.json"), "w").write("{not json"), "not a readable checkpoint config"),
+    (lambda ck: open(os.path.join(ck, "config.json"), "w").write("[1, 2]"), "not a checkpoint config"),
+    (lambda ck: open(os.path.join(ck, "config.json"), "w").write('{"format": "acpl-policy-2"}'),
+     "not a complete checkpoint config: it has no policy, state_norm, action_norm"),
+    (lambda ck: os.truncate(os.path.join(ck, "model.safetensors"), 100), "does not hold this policy's weights"),
+])
+def test_damaged_checkpoint(checkpoint, tmp_path, capsys, damage, message):
+    ck = _copy(checkpoint, tmp_path / "ck")
+    damage(ck)
+    rc, err = run(["eval", ck, "--out", str(tmp_path / "res")], capsys)
+    assert rc == 2 and message in err and len(err.splitlines()) == 1, err
+    assert not (tmp_path / "res").exists()
+
+
+def test_missing_and_corrupt_datasets(tmp_path, capsys):
+    rc, err = run(["train", str(tmp_path / "none"), "--out", str(tmp_path / "ck")], capsys)
+    assert rc == 2 and "no dataset" in err
+    os.makedirs(tmp_path / "corrupt" / "episodes.zarr")
+    rc, err = run(["train", str(tmp_path / "corrupt"), "--out", str(tmp_path / "ck")], capsys)
+    assert rc == 2 and len(err.splitlines()) == 1
+    assert not (tmp_path / "ck").exists()
+
+
+def test_bad_counts_and_configs(tmp_path, capsys):
+    rc, err = run(["collect", "rotate-grasp-cup", "--episodes", "0", "--out", str(tmp_path / "d")], capsys)
+    assert rc == 2 and "--episodes must be at least 1" in err
+    assert not (tmp_path / "d").exists()
+    bad = tmp_path / "study.json"
+    bad.write_text("{broken")
+    rc, err = run(["study", str(bad), "--out", str(tmp_path / "s")], capsys)
+    assert rc == 2 and "is not valid JSON" in err
+    bad.write_text(json.dumps({"variants": [{"name": "a", "frame": "camera"}]}))
+    rc, err = run(["study", str(bad), "--out", str(tmp_path / "s")], capsys)
+    assert rc == 2 and "unknown frame 'camera'" in err
+
+
+def test_unknown_names_are_refused_by_the_parser(capsys):
+    for argv in (["collect", "make-coffee", "--out", "x"], ["train", "d", "--frame", "camera", "--out", "x"],
+                 ["eval-task", "breakfast", "--checkpoints", "c", "--out", "x"]):
+        with pytest.raises(SystemExit) as e:
+            main(argv)
+        assert e.value.code == 2 and "invalid choice" in capsys.readouterr().err
+
+
+def test_unwritable_output(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("a file, not a folder")
+    rc, err = run(["collect", "place-cup-on-saucer", "--episodes", "1", "--out", str(blocker / "d")], capsys)
+    assert rc == 2 and len(err.splitlines()) == 1, err
+    assert blocker.read_text() == "a file, not a folder"
