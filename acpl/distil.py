@@ -19,15 +19,14 @@ import os
 import time
 from dataclasses import asdict, dataclass
 
-import numpy as np
 import torch
 from tqdm import tqdm
 
 from acpl.compute import train_threads, use_threads
-from acpl.data import DatasetError, Episode, augment, load_store
+from acpl.data import Episode
 from acpl.frames import ACTION_DIM
 from acpl.jsonio import write_json
-from acpl.policy import EMA, DiffusionPolicy, PolicyConfigError, _flow_sample, build_windows, load, split_episodes
+from acpl.policy import EMA, DiffusionPolicy, PolicyConfigError, _flow_sample, load, training_data
 
 
 @dataclass
@@ -76,14 +75,8 @@ def distil(teacher: str | DiffusionPolicy, dataset: str | list[Episode], out: st
         raise PolicyConfigError(f"distillation needs a flow teacher (sampler 'flow'), not {teacher.cfg.sampler!r}: "
                                 f"a diffusion policy's sample is not a fixed function of its noise")
     use_threads(threads if threads is not None else train_threads())
-    episodes = load_store(dataset) if isinstance(dataset, str) else dataset
-    episodes = [e for e in episodes if e.attrs.get("success", True)]
-    if not episodes:
-        raise DatasetError("the dataset holds no successful episodes to learn from")
     tcfg = teacher.cfg
-    train_eps, _ = split_episodes(episodes, tcfg.val_fraction, tcfg.seed)
-    s_tr, _ = build_windows(train_eps, tcfg)
-    s_aug = augment(s_tr, tcfg.noise_copies, tcfg.noise_sigma, np.random.default_rng(tcfg.seed))
+    *_, s_aug, _ = training_data(dataset, tcfg)
     S = torch.as_tensor(teacher.state_norm.normalise(s_aug), dtype=torch.float32).flatten(1)
 
     student_cfg = copy.deepcopy(tcfg)

@@ -158,6 +158,21 @@ def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarra
     return np.concatenate(s), np.concatenate(a)
 
 
+def training_data(dataset: str | list[Episode], cfg: PolicyConfig):
+    """What a policy with ``cfg`` learns from: the successful episodes, their train /
+    validation split, and the training windows with the noisy copies (states, actions).
+    Returns ``(episodes, train_eps, val_eps, states, actions)``."""
+    episodes = load_store(dataset) if isinstance(dataset, str) else dataset
+    episodes = [e for e in episodes if e.attrs.get("success", True)]
+    if not episodes:
+        raise DatasetError("the dataset holds no successful episodes to learn from")
+    train_eps, val_eps = split_episodes(episodes, cfg.val_fraction, cfg.seed)
+    s_tr, a_tr = build_windows(train_eps, cfg)
+    s_aug = augment(s_tr, cfg.noise_copies, cfg.noise_sigma, np.random.default_rng(cfg.seed))
+    a_aug = np.concatenate([a_tr] * (cfg.noise_copies + 1))
+    return episodes, train_eps, val_eps, s_aug, a_aug
+
+
 def split_episodes(episodes: list[Episode], fraction: float, seed: int) -> tuple[list[Episode], list[Episode]]:
     """Train/validation split by episode (never by window). One episode gives no validation set."""
     n_val = int(round(len(episodes) * fraction)) if len(episodes) > 1 else 0
@@ -363,15 +378,7 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
     """
     cfg.validate()
     use_threads(threads if threads is not None else train_threads())
-    episodes = load_store(dataset) if isinstance(dataset, str) else dataset
-    episodes = [e for e in episodes if e.attrs.get("success", True)]
-    if not episodes:
-        raise DatasetError("the dataset holds no successful episodes to learn from")
-    train_eps, val_eps = split_episodes(episodes, cfg.val_fraction, cfg.seed)
-    s_tr, a_tr = build_windows(train_eps, cfg)
-    rng = np.random.default_rng(cfg.seed)
-    s_aug = augment(s_tr, cfg.noise_copies, cfg.noise_sigma, rng)
-    a_aug = np.concatenate([a_tr] * (cfg.noise_copies + 1))
+    episodes, train_eps, val_eps, s_aug, a_aug = training_data(dataset, cfg)
     state_norm = Normaliser.fit(s_aug) if cfg.state_norm == "minmax" else Normaliser.fit_bounded_state(s_aug)
     action_norm = Normaliser.fit(a_aug)
     torch.manual_seed(cfg.seed)  # before the network is built, so its initial weights follow the seed
