@@ -24,6 +24,7 @@ import numpy as np
 
 from acpl.errors import InputError, MissingError
 from acpl.outcome import Outcome, Reason
+from acpl.progress import progress_bar
 from acpl.runtime import Policy, SafetyFilter, run_policy
 from acpl.sim.env import TeaEnv
 from acpl.sim.tasks import (
@@ -206,13 +207,11 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     classes (``CLASS@SUB-TASK``) and, per sub-task, how often it was reached and done."""
     from collections import Counter
 
-    from tqdm import tqdm
-
     from acpl.evaluate import wilson_interval
 
     env = env or make_env(name, split, start=getattr(policies[0], "start_mode", "home"))
     rows = []
-    bar = tqdm(range(seed, seed + episodes), desc=f"eval-task {name}/{split}", disable=not progress)
+    bar = progress_bar(range(seed, seed + episodes), desc=f"eval-task {name}/{split}", enabled=progress)
     for s in bar:
         r = run_chain(env, name, policies, s)
         rows.append({"seed": s, "success": r.success, "failure": r.failure, "reason": r.reason, "reached": r.reached,

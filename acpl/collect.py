@@ -5,10 +5,10 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from tqdm import tqdm
 
 from acpl.data import write_store
 from acpl.errors import InputError
+from acpl.progress import progress_bar
 from acpl.sim.demo import DEMONSTRATORS
 from acpl.sim.env import TeaEnv
 
@@ -63,7 +63,7 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # an unusable path fails before the work
     env = TeaEnv(task, split, start=start)
     eps = []
-    bar = tqdm(range(seed, seed + episodes), desc=f"collect {task}/{split}", disable=not progress)
+    bar = progress_bar(range(seed, seed + episodes), desc=f"collect {task}/{split}", enabled=progress)
     for s in bar:
         eps.append(record_episode(env, s))
         bar.set_postfix(success=f"{np.mean([e['attrs']['success'] for e in eps]):.0%}")

@@ -20,13 +20,13 @@ import time
 from dataclasses import asdict, dataclass
 
 import torch
-from tqdm import tqdm
 
 from acpl.compute import train_threads, use_threads
 from acpl.data import Episode
 from acpl.frames import ACTION_DIM
 from acpl.jsonio import write_json
 from acpl.policy import EMA, DiffusionPolicy, PolicyConfigError, _flow_sample, load, training_data
+from acpl.progress import progress_bar
 
 
 @dataclass
@@ -96,7 +96,7 @@ def distil(teacher: str | DiffusionPolicy, dataset: str | list[Episode], out: st
     history: dict = {"step": [], "distil_loss": []}
     t0 = time.perf_counter()
     running = None
-    bar = tqdm(range(cfg.steps), desc="distil", disable=not progress)
+    bar = progress_bar(range(cfg.steps), desc="distil", enabled=progress)
     for step in bar:
         for group in opt.param_groups:
             group["lr"] = cfg.lr * 0.5 * (1.0 + math.cos(math.pi * step / cfg.steps))

@@ -6,11 +6,11 @@ import os
 from collections import Counter
 
 import numpy as np
-from tqdm import tqdm
 
 from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.outcome import FAILURE_CLASSES, REASONS
+from acpl.progress import progress_bar
 from acpl.runtime import run_policy
 from acpl.perception.sources import make_env
 from acpl.sim.env import TeaEnv
@@ -54,7 +54,7 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
     Episodes start as the policy's demonstrations did (``policy.start_mode``)."""
     env = env or make_env(task, split, perception=perception, start=getattr(policy, "start_mode", "home"))
     rows = []
-    bar = tqdm(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", disable=not progress)
+    bar = progress_bar(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", enabled=progress)
     for s in bar:
         r = run_policy(env, policy, s)
         rows.append({"seed": s, "success": bool(r.outcome.success), "failure": r.outcome.failure,

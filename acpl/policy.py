@@ -26,13 +26,13 @@ import numpy as np
 import torch
 from diffusers import DDIMScheduler, DDPMScheduler
 from safetensors.torch import load_file, save_file
-from tqdm import tqdm
 
 from acpl import frames as F
 from acpl.compute import train_threads, use_threads
 from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
 from acpl.data import DatasetError, Episode, Normaliser, augment, episode_windows, load_store
+from acpl.progress import progress_bar
 from acpl.unet import ConditionalUnet1D
 
 #: sampler -> the training objective it needs ("diffusion": noise prediction; "flow": velocity)
@@ -408,7 +408,7 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
     state_path = os.path.join(out, "train_state.safetensors")
     if os.path.isfile(state_path):
         start, history, running = _load_train_state(out, model, ema, opt, cfg, gen)
-    bar = tqdm(range(start, cfg.steps), desc=f"train {cfg.frame}", disable=not progress, initial=start, total=cfg.steps)
+    bar = progress_bar(range(start, cfg.steps), desc=f"train {cfg.frame}", enabled=progress, initial=start, total=cfg.steps)
     t0 = time.perf_counter()
     for step in bar:
         for group in opt.param_groups:

@@ -27,6 +27,7 @@ from dataclasses import dataclass, replace
 from acpl import frames as F
 from acpl.errors import InputError
 from acpl.jsonio import write_json
+from acpl.progress import progress_bar
 from acpl.sim.tasks import TASKS
 
 #: The paper's Table 2 (real robot, 11 trials): (IND, OOD) per frame; state dims 16 / 19 / 19.
@@ -166,8 +167,6 @@ def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = Tru
     """Run independent jobs (:func:`_run_job`), ``n_jobs`` processes at a time."""
     if not jobs:
         return
-    from tqdm import tqdm
-
     if n_jobs <= 1:
         results = map(_run_job, jobs)
     else:
@@ -176,7 +175,7 @@ def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = Tru
         pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)))
         results = pool.imap_unordered(_run_job, jobs)
     try:
-        for key, seconds in tqdm(results, total=len(jobs), desc=f"{desc} ({n_jobs} at a time)", disable=not progress):
+        for key, seconds in progress_bar(results, total=len(jobs), desc=f"{desc} ({n_jobs} at a time)", enabled=progress):
             timings[key] = seconds
     finally:
         if n_jobs > 1:

@@ -45,6 +45,7 @@ from acpl.errors import InputError, MissingError
 from acpl.evaluate import wilson_interval
 from acpl.outcome import FAILURE_CLASSES
 from acpl.jsonio import write_json
+from acpl.progress import progress_bar
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs")
@@ -355,8 +356,6 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True) -> dict:
 
 def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool) -> None:
     """Run :func:`_cell_job` over ``jobs``, ``n_jobs`` processes side by side."""
-    from tqdm import tqdm
-
     if not jobs:
         return
     if n_jobs <= 1:
@@ -368,7 +367,7 @@ def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool) -> None:
         pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)))
         results = pool.imap_unordered(_cell_job, jobs)
     try:
-        bar = tqdm(results, total=len(jobs), desc=f"study ({n_jobs} at a time)", disable=not progress)
+        bar = progress_bar(results, total=len(jobs), desc=f"study ({n_jobs} at a time)", enabled=progress)
         for r in bar:
             bar.write(f"{r['variant']} {r['task']} s{r['seed']}: "
                       + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))

@@ -142,3 +142,22 @@ def test_reproduce_keeps_the_papers_setting_beside_the_default(tmp_path):
         assert json.load(f)["start_mode"] == "home"
     assert (tmp_path / "data-home/place-cup-on-saucer/summary.json").is_file()
     assert "| place-cup-on-saucer | paper |" in (tmp_path / "report.md").read_text()
+
+
+def test_progress_into_a_log_writes_a_few_whole_lines():
+    """Not a terminal: no redraws, no line per set_postfix, the final count at the end."""
+    import io
+
+    from acpl.progress import progress_bar
+
+    buf = io.StringIO()
+    bar = progress_bar(range(500), desc="train", file=buf)
+    for i in bar:
+        bar.set_postfix(loss=f"{i:.3f}")
+    text = buf.getvalue()
+    assert "\r" not in text and len(text.strip().splitlines()) <= 3
+    assert "500/500" in text.strip().splitlines()[-1]
+    quiet = io.StringIO()
+    for _ in progress_bar(range(5), file=quiet, enabled=False):
+        pass
+    assert quiet.getvalue() == ""

@@ -20,10 +20,10 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from tqdm import tqdm
 
 from acpl.jsonio import write_json
 from acpl.perception.tracking import ArucoTracker, pose_error
+from acpl.progress import progress_bar
 from acpl.sim.demo import DEMONSTRATORS
 from acpl.perception.sources import make_env
 from acpl.sim.env import TeaEnv
@@ -37,7 +37,7 @@ def bench_aruco(tasks: list[str], episodes: int, split: str = "ood", seed: int =
         tracker: ArucoTracker = env.tracker
         obj = tracker.object_of(env.task.afford)
         pos, rot, seen, n = [], [], 0, 0
-        for s in tqdm(range(seed, seed + episodes), desc=f"perception {task}", disable=not progress):
+        for s in progress_bar(range(seed, seed + episodes), desc=f"perception {task}", enabled=progress):
             env.reset(seed=s)
             demo = DEMONSTRATORS[task](env.task, env.world, np.random.default_rng([s, 1]))
             for T, g in demo.run():
@@ -107,7 +107,7 @@ def bench_vision(tasks: list[str], episodes: int, kind: str = "vision-oracle", s
                 return out
             return update
 
-        for s in tqdm(range(seed, seed + episodes), desc=f"{kind} {task}", disable=not progress):
+        for s in progress_bar(range(seed, seed + episodes), desc=f"{kind} {task}", enabled=progress):
             tracker.update = timed_update(t_detect)  # at reset: detection of every object
             env.reset(seed=s)
             tracker.update = timed_update(t_update)
