@@ -14,6 +14,7 @@ a rectified flow (velocity prediction) on the same network and sampled with
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import json
 import math
@@ -372,13 +373,43 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
           threads: int | None = None) -> dict:
     """Train a policy on a store (or episodes) and write a checkpoint to ``out``.
 
-    Resumable: a rerun with the same ``out`` continues from the last saved step.
+    Resumable: a rerun with the same ``out`` continues from the last saved step. One
+    process at a time: a second training into the same ``out`` is refused while the
+    first runs (a lock the system releases when its process ends, however it ends).
     ``threads``: torch's CPU threads (default: :func:`acpl.compute.train_threads`).
     Returns the training history (losses per logged step).
     """
     cfg.validate()
     use_threads(threads if threads is not None else train_threads())
-    episodes, train_eps, val_eps, s_aug, a_aug = training_data(dataset, cfg)
+    data = training_data(dataset, cfg)
+    with exclusive(out):
+        return _train(data, cfg, out, progress)
+
+
+@contextlib.contextmanager
+def exclusive(out: str):
+    """Hold ``out/.lock`` for the duration; refuse if another process holds it."""
+    import fcntl
+
+    os.makedirs(out, exist_ok=True)
+    with open(os.path.join(out, ".lock"), "a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            f.seek(0)
+            raise InputError(f"{out} is being trained by another process ({f.read().strip() or 'unknown'}); "
+                             f"wait for it or choose another --out") from None
+        f.truncate(0)
+        f.write(f"pid {os.getpid()}")
+        f.flush()
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
+    episodes, train_eps, val_eps, s_aug, a_aug = data
     state_norm = Normaliser.fit(s_aug) if cfg.state_norm == "minmax" else Normaliser.fit_bounded_state(s_aug)
     action_norm = Normaliser.fit(a_aug)
     torch.manual_seed(cfg.seed)  # before the network is built, so its initial weights follow the seed

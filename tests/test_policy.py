@@ -380,3 +380,31 @@ def synthetic_states(policy, dataset: str, i: int) -> np.ndarray:
 
     s, _ = episode_windows(load_store(dataset)[i], policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon)
     return s[0]
+
+
+def test_a_second_training_into_the_same_folder_is_refused_while_the_first_runs(dataset, tmp_path):
+    """Two processes writing one checkpoint would mix their runs; the lock dies with its process."""
+    import subprocess
+    import sys
+    import time
+
+    from acpl.errors import InputError
+    from acpl.policy import exclusive
+
+    out = str(tmp_path / "ck")
+    holder = subprocess.Popen([sys.executable, "-c", "import sys, time; from acpl.policy import exclusive\n"
+                               "with exclusive(sys.argv[1]):\n    print('held', flush=True); time.sleep(30)", out],
+                              stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(InputError, match=r"being trained by another process \(pid \d+\)"):
+            train(dataset, PolicyConfig(frame="oriented", steps=2, **TINY), out, progress=False)
+        assert not os.path.exists(os.path.join(out, "model.safetensors"))
+    finally:
+        holder.kill()
+        holder.wait()
+    time.sleep(0.1)
+    with exclusive(out):  # released by the dead process
+        pass
+    train(dataset, PolicyConfig(frame="oriented", steps=2, **TINY), out, progress=False)
+    assert os.path.exists(os.path.join(out, "model.safetensors"))
