@@ -53,3 +53,21 @@ def use_threads(n: int) -> int:
         raise InputError(f"threads must be at least 1, got {n}")
     torch.set_num_threads(int(n))
     return int(n)
+
+
+def die_with_parent() -> None:
+    """Pool initializer: end this worker when the process that started it ends (Linux;
+    elsewhere a no-op). A killed study otherwise leaves workers that go on training and
+    writing results under a folder the next run is using."""
+    import signal
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except OSError:  # no libc of that name: keep the default
+        pass

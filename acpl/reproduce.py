@@ -25,6 +25,7 @@ import time
 from dataclasses import dataclass, replace
 
 from acpl import frames as F
+from acpl.compute import die_with_parent
 from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.progress import progress_bar
@@ -172,7 +173,7 @@ def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = Tru
     else:
         import multiprocessing as mp
 
-        pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)))
+        pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)), initializer=die_with_parent)
         results = pool.imap_unordered(_run_job, jobs)
     try:
         for key, seconds in progress_bar(results, total=len(jobs), desc=f"{desc} ({n_jobs} at a time)", enabled=progress):

@@ -41,6 +41,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from acpl import frames as F
+from acpl.compute import die_with_parent
 from acpl.errors import InputError, MissingError
 from acpl.evaluate import wilson_interval
 from acpl.outcome import FAILURE_CLASSES
@@ -364,7 +365,7 @@ def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool) -> None:
     else:
         import multiprocessing as mp
 
-        pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)))
+        pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)), initializer=die_with_parent)
         results = pool.imap_unordered(_cell_job, jobs)
     try:
         bar = progress_bar(results, total=len(jobs), desc=f"study ({n_jobs} at a time)", enabled=progress)
