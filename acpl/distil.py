@@ -25,7 +25,7 @@ from acpl.compute import train_threads, use_threads
 from acpl.data import Episode
 from acpl.frames import ACTION_DIM
 from acpl.jsonio import write_json
-from acpl.policy import EMA, DiffusionPolicy, PolicyConfigError, _flow_sample, load, training_data
+from acpl.policy import EMA, DiffusionPolicy, PolicyConfigError, _flow_sample, load, optimise, training_data
 from acpl.progress import progress_bar
 
 
@@ -106,11 +106,7 @@ def distil(teacher: str | DiffusionPolicy, dataset: str | list[Episode], out: st
         with torch.no_grad():
             target = _flow_sample(teacher_net, z, cond, cfg.teacher_steps, tcfg.train_timesteps)
         loss = clipped_loss(z + model(z, t0_student, cond), target)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        ema.update(model)
-        running = loss.item() if running is None else 0.98 * running + 0.02 * loss.item()
+        running = optimise(opt, ema, model, loss, running)
         if step % 25 == 0 or step == cfg.steps - 1:
             history["step"].append(step)
             history["distil_loss"].append(float(loss.item()))

@@ -327,6 +327,16 @@ def load(path: str) -> DiffusionPolicy:
 
 
 # ---- training ----------------------------------------------------------------------
+def optimise(opt, ema: EMA, model: torch.nn.Module, loss: torch.Tensor, running: float | None) -> float:
+    """One optimiser step on ``loss`` and the EMA update; returns the smoothed loss the
+    progress bar shows (``running`` before this step, None at the first)."""
+    opt.zero_grad(set_to_none=True)
+    loss.backward()
+    opt.step()
+    ema.update(model)
+    return loss.item() if running is None else 0.98 * running + 0.02 * loss.item()
+
+
 def _lr_factor(step: int, cfg: PolicyConfig) -> float:
     if step < cfg.warmup_steps:
         return (step + 1) / cfg.warmup_steps
@@ -447,11 +457,7 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
         idx = torch.randint(0, len(S), (cfg.batch_size,), generator=gen)
         model.train()
         loss = _loss(cfg, model, sched, S[idx], A[idx], gen)
-        opt.zero_grad(set_to_none=True)
-        loss.backward()
-        opt.step()
-        ema.update(model)
-        running = loss.item() if running is None else 0.98 * running + 0.02 * loss.item()
+        running = optimise(opt, ema, model, loss, running)
         if step % 25 == 0 or step == cfg.steps - 1:
             history["step"].append(step)
             history["train_loss"].append(float(loss.item()))
