@@ -184,33 +184,43 @@ class PlaceHeldDemo(Demonstrator):
 
 class PourTeaDemo(Demonstrator):
     """Bring the spout tip above the cup's rim, tilt the teapot about the tip, pour while
-    tilting on slowly, tilt back.
+    tilting back and rising, tilt back, withdraw to one side.
 
     The hand pours from the side of the cup nearest a comfortable working point
     15 cm in front of where it starts, so a cup close to the robot is poured
     into from the side instead of from a folded-up arm.
 
-    The pour never stands still and turns back at one tilt: a policy sees the last few
-    poses, and a pose held for two seconds says nothing of how long it has been held, so
-    policies trained on a still pour kept pouring until the time ran out; trained on a
-    pour that tilted on from a random peak, they tilted on past every demonstration.
-    Now the teapot tilts to ``PEAK_TILT`` (the same in every demonstration) and pours
-    while tilting slowly back to ``POUR_END_TILT``: after the peak every motion is
-    back, and the tilt says how far the pour has gone.
+    No pose is passed twice with different continuations, and the hand rests only at
+    the end, at a place it never passed before: a policy sees the last few poses, so a
+    pose that leads on in two ways is one it may stop at. Policies trained on a still
+    pour kept pouring until the time ran out; trained on a pour that tilted on from a
+    random peak, they tilted on past every demonstration. The teapot tilts to
+    ``PEAK_TILT`` (the same in every demonstration) and pours while tilting back to
+    ``POUR_END_TILT`` and rising ``POUR_RISE``, so the way back is not the way up; it tilts
+    upright while drawing the spout back ``UNTILT_BACK`` and then withdraws to ``WITHDRAW``
+    from the cup, level: a demonstration that ended
+    rising above the cup, on the line it came down, left policies hovering there, 7 cm
+    above the rim, until the time ran out (docs/generalisation).
     """
 
     PEAK_TILT = np.deg2rad(50.0)
     POUR_END_TILT = np.deg2rad(32.0)  # still past PourTea.POUR_TILT (30 deg)
+    POUR_HEIGHT = 0.05  # m, spout tip above the rim (plus aim) while tilting up
+    POUR_RISE = 0.03  # m, the tip rises this much while pouring (PourTea.TIP_HEIGHT is 8 cm)
+    UNTILT_BACK = 0.04  # m, horizontal, the tip draws back while the teapot tilts upright
+    WITHDRAW = 0.10  # m, horizontal, away from the cup at the end
 
-    def tool_for(self, tilt: float, height: float) -> np.ndarray:
-        """Tool pose that puts the spout tip ``height`` above the rim centre with the
-        teapot tilted by ``tilt`` (rad, spout down)."""
+    def tool_for(self, tilt: float, height: float, back: float = 0.0) -> np.ndarray:
+        """Tool pose that puts the spout tip ``height`` above the rim centre, ``back``
+        (m) from it horizontally towards the hand, with the teapot tilted by ``tilt``
+        (rad, spout down)."""
         rim = self.world.site("cup/rim")[:3, 3]
         # Teapot +x (its handle) points back at the hand; tilting about its y lowers the spout.
         c, s = np.cos(-tilt), np.sin(-tilt)
         R_world_teapot = rot_z(self.heading + np.pi) @ np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
         tip = self.world.objects["teapot"].spout_tip
-        p = rim + np.array([0.0, 0.0, height]) + self.aim - R_world_teapot @ tip
+        towards_hand = -np.array([np.cos(self.heading), np.sin(self.heading), 0.0])
+        p = rim + np.array([0.0, 0.0, height]) + self.aim + back * towards_hand - R_world_teapot @ tip
         return make_pose(R_world_teapot, p) @ self.T_held_tool
 
     def run(self):
@@ -222,22 +232,24 @@ class PourTeaDemo(Demonstrator):
         self.heading = float(np.arctan2(d[1], d[0])) if np.linalg.norm(d) > 1e-3 else 0.0
         self.turn *= 0.5  # a full teapot swings in the fingers if turned fast
         yield from self.move(lambda: self.tool_for(0.0, 0.1), 1.0, tol=0.008)
-        yield from self.move(lambda: self.tool_for(0.0, 0.05), 1.0, tol=0.005)
+        h0, h1 = self.POUR_HEIGHT, self.POUR_HEIGHT + self.POUR_RISE
+        yield from self.move(lambda: self.tool_for(0.0, h0), 1.0, tol=0.005)
         if self.POUR_END_TILT <= task.POUR_TILT:
             raise InputError("the pour must end tilted past the task's pouring tilt")
         rate = self.turn * 0.6  # the hand swings about the spout tip: turn slowly
         for tilt in np.append(np.arange(rate * STEP_DT, self.PEAK_TILT, rate * STEP_DT), self.PEAK_TILT):
-            self.cmd = self.tool_for(tilt, 0.05)
+            self.cmd = self.tool_for(tilt, h0)
             yield self.cmd, 1.0
         pour_steps = int(round((task.POUR_TIME + 1.0 * self.rng.uniform(0.8, 1.2)) / STEP_DT))
         sweep = self.PEAK_TILT - self.POUR_END_TILT
-        for tilt in self.PEAK_TILT - sweep * np.arange(1, pour_steps + 1) / pour_steps:
-            self.cmd = self.tool_for(tilt, 0.05)
+        for f in np.arange(1, pour_steps + 1) / pour_steps:
+            self.cmd = self.tool_for(self.PEAK_TILT - sweep * f, h0 + (h1 - h0) * f)
             yield self.cmd, 1.0
-        for tilt in np.arange(self.POUR_END_TILT, 0.0, -rate * STEP_DT):
-            self.cmd = self.tool_for(tilt, 0.05)
+        untilt = np.arange(self.POUR_END_TILT, 0.0, -rate * STEP_DT)
+        for k, tilt in enumerate(untilt):  # tilting back, the spout draws back: never down the way it came
+            self.cmd = self.tool_for(tilt, h1, back=self.UNTILT_BACK * k / len(untilt))
             yield self.cmd, 1.0
-        yield from self.move(lambda: self.tool_for(0.0, 0.09), 1.0, tol=0.008)
+        yield from self.move(lambda: self.tool_for(0.0, h1, back=self.WITHDRAW), 1.0, tol=0.008)
         yield from self.hold(1.0, 0.5)
 
 
@@ -254,8 +266,8 @@ class PickSpoonDemo(Demonstrator):
 
 
 class StirSpoonDemo(Demonstrator):
-    """Lower the bowl into the cup, spiral it outwards about the cup's axis 1.3 times,
-    lift it out.
+    """Lower the bowl into the cup, spiral it outwards about the cup's axis ``TURNS`` times,
+    lift it out and withdraw.
 
     One way of stirring, the same in the cup's frame facing the robot: the spiral starts
     on the side nearest the robot (a few degrees of variation) and turns counter-clockwise
@@ -266,13 +278,23 @@ class StirSpoonDemo(Demonstrator):
     cannot tell the passes apart (stir-spoon policies circled at 6 mm, near the 5 mm the
     task counts from, and timed out); on a spiral the radius says how far the stir has
     gone. Policies trained on an 8-16 mm spiral still stirred at 7 mm (median), so the
-    spiral runs 12-20 mm."""
+    spiral runs 12-20 mm.
+
+    The bowl comes out where the spiral ends and the hand then withdraws ``WITHDRAW``
+    towards the robot, to rest at a place it never passed: a demonstration that went
+    back to the axis and came up the way it went down, to rest above the cup, left
+    policies resting above the cup before they had stirred (docs/generalisation)."""
 
     RADIUS_START, RADIUS_END = 0.012, 0.020  # m, the spiral's radius about the cup's axis (the task counts from 5 mm)
+    WITHDRAW = 0.08  # m, horizontal, towards the robot once the bowl is out of the cup
+    #: Revolutions of the spiral. The move out to the spiral's start can count up to -2 rad
+    #: (it starts a few mm off the axis); 1.3 turns then left OOD seed 1001 at 6.1 rad.
+    TURNS = 1.5
 
-    def tool_for(self, angle: float | None, height: float, radius: float = 0.0) -> np.ndarray:
+    def tool_for(self, angle: float | None, height: float, radius: float = 0.0, back: float = 0.0) -> np.ndarray:
         """Tool pose that puts the bowl ``height`` above the cup's floor, ``radius`` off
-        the cup's axis at ``angle`` (None: on the axis); the handle points back at the robot."""
+        the cup's axis at ``angle`` (None: on the axis) and ``back`` (m) horizontally
+        towards the robot; the handle points back at the robot."""
         cup = self.world.objects["cup"]
         rim = self.world.site("cup/rim")[:3, 3]
         heading = np.arctan2(rim[1], rim[0])
@@ -281,6 +303,7 @@ class StirSpoonDemo(Demonstrator):
         p_bowl[:2] += self.bias
         if angle is not None:
             p_bowl[:2] += radius * np.array([np.cos(angle), np.sin(angle)])
+        p_bowl[:2] -= back * np.array([np.cos(heading), np.sin(heading)])
         return make_pose(R, p_bowl - R @ self.p_bowl_in_tool)
 
     def run(self):
@@ -299,13 +322,14 @@ class StirSpoonDemo(Demonstrator):
         a0 = float(np.arctan2(rim[1], rim[0])) + np.pi + self.rng.uniform(-0.2, 0.2)  # the side towards the robot
         yield from self.move(lambda: self.tool_for(a0, depth, self.RADIUS_START), 1.0, tol=0.004)
         omega = 2 * np.pi / 4.0 * self.rng.uniform(0.8, 1.25)  # about 4 s a revolution
-        turns = 2 * np.pi * 1.3
+        turns = 2 * np.pi * self.TURNS
         for a in np.arange(omega * STEP_DT, turns, omega * STEP_DT):
             radius = self.RADIUS_START + (self.RADIUS_END - self.RADIUS_START) * a / turns
             self.cmd = self.tool_for(a0 + a, depth, radius)
             yield self.cmd, 1.0
-        yield from self.move(lambda: self.tool_for(None, depth), 1.0, tol=0.005)
-        yield from self.move(lambda: self.tool_for(None, above), 1.0, tol=0.008)
+        a_end = a0 + turns
+        yield from self.move(lambda: self.tool_for(a_end, above, self.RADIUS_END), 1.0, tol=0.008)
+        yield from self.move(lambda: self.tool_for(a_end, above, self.RADIUS_END, back=self.WITHDRAW), 1.0, tol=0.008)
         yield from self.hold(1.0, 0.5)
 
 
