@@ -51,9 +51,17 @@ def _add_render(sub) -> None:
     p.add_argument("--out", required=True, help="file ending in .mp4 or .gif")
 
 
+def _add_export(sub) -> None:
+    p = sub.add_parser("export", help="convert a dataset: acpl's zarr store <-> a LeRobot v3 folder")
+    p.add_argument("dataset", help="a zarr store (collect's output) or a LeRobot v3 folder")
+    p.add_argument("--format", default="lerobot", choices=["lerobot", "zarr"])
+    p.add_argument("--robot-type", default="panda", help="LeRobot's robot_type in meta/info.json")
+    p.add_argument("--out", required=True)
+
+
 def _add_train(sub) -> None:
     p = sub.add_parser("train", help="train a diffusion policy in a task frame")
-    p.add_argument("dataset")
+    p.add_argument("dataset", help="a zarr store (collect's output) or a LeRobot v3 folder (acpl export's)")
     p.add_argument("--frame", default="oriented", choices=FRAMES)
     p.add_argument("--out", required=True)
     p.add_argument("--steps", type=int, help=f"training steps (default: {PolicyConfig.steps})")
@@ -149,7 +157,7 @@ def _add_study(sub) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acpl", description=__doc__, formatter_class=_HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_collect, _add_render, _add_train, _add_eval, _add_eval_task, _add_meshes, _add_bench, _add_reproduce,
+    for add in (_add_collect, _add_render, _add_export, _add_train, _add_eval, _add_eval_task, _add_meshes, _add_bench, _add_reproduce,
                 _add_study):
         add(sub)
     for p in sub.choices.values():
@@ -181,6 +189,12 @@ def _dispatch(args) -> int:
 
         render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start)
         print(f"wrote {args.out}")
+        return 0
+    if args.command == "export":
+        from acpl.datasets import export
+
+        n = export(args.dataset, args.out, args.format, robot_type=args.robot_type)
+        print(f"wrote {n} episodes to {args.out} ({args.format})")
         return 0
     if args.command == "train":
         from acpl.frames import check_frame

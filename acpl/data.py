@@ -20,7 +20,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import zarr
@@ -32,6 +32,8 @@ from acpl.geometry import check_pose
 S = F.StateLayout
 
 ARRAYS = ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd", "progress")
+#: Recorded beside ``ARRAYS``: ``afford/<site>`` (T, 4, 4), every affordance frame in the scene.
+EXTRA_PREFIX = "afford/"
 
 
 @dataclass
@@ -45,9 +47,18 @@ class Episode:
     p_world_tool_start: np.ndarray
     p_world_reference: np.ndarray
     attrs: dict
+    extras: dict[str, np.ndarray] = field(default_factory=dict)  # afford/<site> poses (T, 4, 4)
 
     def __len__(self) -> int:
         return len(self.progress)
+
+    def record(self) -> dict:
+        """The episode as :func:`write_store` takes it: arrays by name, and ``attrs``."""
+        out = {k: getattr(self, k) for k in ARRAYS}
+        out.update(self.extras)
+        out["attrs"] = {**self.attrs, "p_world_tool_start": self.p_world_tool_start.tolist(),
+                        "p_world_reference": self.p_world_reference.tolist()}
+        return out
 
     def anchor(self, frame: str) -> np.ndarray:
         """World point the oriented frames face (``frames.ANCHORED_FRAMES``)."""
@@ -79,6 +90,41 @@ def write_store(path: str, episodes: list[dict], summary: dict) -> None:
     os.replace(tmp, path)
 
 
+def make_episode(arrays: dict[str, np.ndarray], attrs: dict, where: str) -> Episode:
+    """An :class:`Episode` from its arrays (``ARRAYS``, plus any ``afford/<site>``
+    poses), validated: shapes, at least two steps, proper poses. ``where`` names the
+    episode in errors (for example ``"episode 0003 of 'data/cup'"``). Every reader of
+    episodes (the zarr store, a LeRobot folder) builds them here."""
+    arr = {k: np.asarray(arrays[k], dtype=np.float64) for k in ARRAYS if k in arrays}
+    missing = [k for k in ARRAYS if k not in arr]
+    if missing:
+        raise DatasetError(f"{where} lacks {', '.join(missing)}")
+    T = len(arr["progress"])
+    extras = {k: np.asarray(v, dtype=np.float64) for k, v in arrays.items() if k.startswith(EXTRA_PREFIX)}
+    for k, v in {**arr, **extras}.items():
+        want = (T, 4, 4) if k.startswith("T_") or k.startswith(EXTRA_PREFIX) else (T,)
+        if v.shape != want:
+            raise DatasetError(f"{where}: {k} has shape {v.shape}, expected {want}")
+    if T < 2:
+        raise DatasetError(f"{where} has {T} steps; need at least 2")
+    for k, v in {**arr, **extras}.items():
+        if v.ndim == 3:
+            try:
+                check_pose(v, f"{where} {k}")
+            except ValueError as e:
+                raise DatasetError(str(e)) from e
+    for k in ("p_world_tool_start", "p_world_reference"):
+        if np.shape(attrs.get(k)) != (3,):
+            raise DatasetError(f"{where}: attribute {k} must be 3 numbers, got {attrs.get(k)!r}")
+    return Episode(
+        **arr,
+        p_world_tool_start=np.asarray(attrs["p_world_tool_start"], dtype=np.float64),
+        p_world_reference=np.asarray(attrs["p_world_reference"], dtype=np.float64),
+        attrs=dict(attrs),
+        extras=extras,
+    )
+
+
 def load_store(path: str) -> list[Episode]:
     """Read every episode of a store written by :func:`write_store`, validated."""
     zpath = os.path.join(path, "episodes.zarr")
@@ -94,33 +140,12 @@ def load_store(path: str) -> list[Episode]:
     out = []
     for name in names:
         g = root[name]
+        where = f"episode {name} of {path!r}"
         try:
-            arr = {k: np.asarray(g[k][...], dtype=np.float64) for k in ARRAYS}
-        except KeyError as e:
-            raise DatasetError(f"episode {name} of {path!r} lacks array {e}") from e
+            arrays = {k.replace("__", "/"): g[k][...] for k in g.array_keys()}
         except Exception as e:
-            raise DatasetError(f"episode {name} of {path!r} is corrupt: {e}") from e
-        T = len(arr["progress"])
-        for k in ARRAYS:
-            want = (T, 4, 4) if k.startswith("T_") else (T,)
-            if arr[k].shape != want:
-                raise DatasetError(f"episode {name} of {path!r}: {k} has shape {arr[k].shape}, expected {want}")
-        if T < 2:
-            raise DatasetError(f"episode {name} of {path!r} has {T} steps; need at least 2")
-        for k in ("T_world_tool", "T_world_afford", "T_world_cmd"):
-            try:
-                check_pose(arr[k], f"episode {name} {k}")
-            except ValueError as e:
-                raise DatasetError(str(e)) from e
-        attrs = dict(g.attrs)
-        out.append(
-            Episode(
-                **arr,
-                p_world_tool_start=np.asarray(attrs["p_world_tool_start"], dtype=np.float64),
-                p_world_reference=np.asarray(attrs["p_world_reference"], dtype=np.float64),
-                attrs=attrs,
-            )
-        )
+            raise DatasetError(f"{where} is corrupt: {e}") from e
+        out.append(make_episode(arrays, dict(g.attrs), where))
     return out
 
 

@@ -32,7 +32,8 @@ from acpl import frames as F
 from acpl.compute import train_threads, use_threads
 from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
-from acpl.data import DatasetError, Episode, Normaliser, augment, episode_windows, load_store
+from acpl.data import DatasetError, Episode, Normaliser, augment, episode_windows
+from acpl.datasets import load_episodes
 from acpl.progress import progress_bar
 from acpl.unet import ConditionalUnet1D
 
@@ -163,7 +164,7 @@ def training_data(dataset: str | list[Episode], cfg: PolicyConfig):
     """What a policy with ``cfg`` learns from: the successful episodes, their train /
     validation split, and the training windows with the noisy copies (states, actions).
     Returns ``(episodes, train_eps, val_eps, states, actions)``."""
-    episodes = load_store(dataset) if isinstance(dataset, str) else dataset
+    episodes = load_episodes(dataset) if isinstance(dataset, str) else dataset
     episodes = [e for e in episodes if e.attrs.get("success", True)]
     if not episodes:
         raise DatasetError("the dataset holds no successful episodes to learn from")
