@@ -9,6 +9,7 @@ observation history they were predicted from.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -16,8 +17,9 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.geometry import step_towards
+from acpl.interface import CONTROL_PERIOD, Perception, Robot
 from acpl.outcome import Outcome, Reason
-from acpl.sim.env import TeaEnv
+from acpl.sim.env import SimPerception, SimRobot, TeaEnv
 
 #: Tracking loss: when the task's affordance has not been seen for HOLD_AFTER seconds the robot
 #: holds still on its last command (no wild motion on a stale pose); still unseen after
@@ -66,10 +68,87 @@ def observe(env: TeaEnv) -> tuple[np.ndarray, np.ndarray, float]:
     return obs["T_world_tool"], obs["T_world_afford"], obs["gripper"]
 
 
+def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_start: np.ndarray,
+          p_world_reference: np.ndarray, max_steps: int, safety: SafetyFilter | None = None,
+          judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
+          on_step: Callable[[], None] | None = None, stop_on_success: bool = True) -> Rollout:
+    """Run ``policy`` on ``robot`` for at most ``max_steps`` control periods.
+
+    ``p_world_tool_start`` is where the tool stood when the sub-task began and
+    ``p_world_reference`` the sub-task's reference point (the oriented frames face
+    one of them). ``judge()`` says how the episode stands after each step (the
+    simulator's success and failure checks); without one, only the policy's progress
+    passing ``progress_stop`` (a hand-over), a refused command or the step budget
+    end the loop. ``seed`` seeds the sampler's noise; ``on_step()`` runs after every
+    step. The robot is stopped at the end.
+    """
+    cfg = policy.cfg
+    safety = safety or SafetyFilter()
+    anchor = F.frame_anchor(cfg.frame, p_world_tool_start, p_world_reference)
+    hist: deque = deque(maxlen=cfg.n_obs)
+    queue: deque = deque()
+    path, progress, chunks = [robot.tool_pose()[:3, 3]], [], 0
+    outcome = judge() if judge is not None else Outcome.running(0)
+    grip = float(robot.gripper() >= 0.5)
+    steps = 0
+
+    def observe_now():
+        return robot.tool_pose(), perception.affordance(), robot.gripper()
+
+    obs = observe_now()
+    try:
+        for _ in range(max_steps):
+            age = perception.age()
+            if age > LOST_TIMEOUT:
+                outcome = Outcome.failed(Reason.TRACKING_LOST, outcome.steps)
+                break
+            holding = age > HOLD_AFTER or obs[1] is None
+            if holding:  # tracking lost: hold still on the last command and wait for the object
+                queue.clear()
+                T_safe, prog = robot.last_command(), None
+            else:
+                if not hist:
+                    hist.extend([obs] * cfg.n_obs)
+                if not queue:
+                    T_tool = np.stack([h[0] for h in hist])
+                    T_aff = np.stack([h[1] for h in hist])
+                    grips = np.array([h[2] for h in hist])
+                    T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
+                    states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips)
+                    chunk = policy.predict(states, seed=seed * 7919 + chunks)
+                    T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
+                    queue.extend(zip(T_world_ee, g, p))
+                    chunks += 1
+                T_target, g, prog = queue.popleft()
+                progress.append(float(prog))
+                T_safe, grip = safety(T_target, robot.last_command(), g)
+            ok = robot.command(T_safe, grip)
+            steps += 1
+            outcome = judge() if judge is not None else Outcome.running(steps)
+            if not ok and outcome.failure is None:
+                outcome = Outcome.failed(Reason.JOINT_LIMIT, outcome.steps)
+            obs = observe_now()
+            if not holding:
+                hist.append(obs)
+            if on_step is not None:
+                on_step()
+            path.append(obs[0][:3, 3])
+            if outcome.failure is not None or (outcome.success and stop_on_success):
+                break
+            if prog is not None and progress_stop is not None and prog >= progress_stop:
+                return Rollout(outcome, np.array(path), progress, chunks, handed_over=True)
+        if not outcome.success and outcome.failure is None:  # the step budget ran out
+            outcome = Outcome.failed(Reason.TIMED_OUT, outcome.steps)
+        return Rollout(outcome, np.array(path), progress, chunks)
+    finally:
+        robot.stop()
+
+
 def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | None = None,
                max_steps: int | None = None, progress_stop: float | None = None,
                reset: bool = True, on_step=None, stop_on_success: bool = True) -> Rollout:
-    """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out.
+    """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out:
+    :func:`drive` on the simulated robot, judged by the simulator.
 
     ``progress_stop`` ends the loop once the predicted progress passes it (used
     when chaining sub-policies); the outcome is then judged as it stands. With
@@ -77,58 +156,13 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     (a chain must hand over on the policy's own progress, not on the oracle's).
     ``on_step(env)`` is called after every executed step (rendering, logging).
     """
-    cfg = policy.cfg
-    safety = safety or SafetyFilter()
     if reset:
         env.reset(seed=seed)
-    anchor = F.frame_anchor(cfg.frame, env.p_world_tool_start, env.p_world_reference)
-    hist: deque = deque(maxlen=cfg.n_obs)
-    queue: deque = deque()
-    path, progress, chunks = [env.world.robot.tool_pose()[:3, 3]], [], 0
-    limit = max_steps or int(env.task.time_limit / 0.1)
-    outcome = env.outcome()
-    grip = float(env.world.robot.gripper_state() >= 0.5)
-    obs = observe(env)
-    for step in range(limit):
-        age = env.tracking_age()
-        if age > LOST_TIMEOUT:
-            outcome = Outcome.failed(Reason.TRACKING_LOST, env.steps)
-            break
-        holding = age > HOLD_AFTER or obs[1] is None
-        if holding:  # tracking lost: hold still on the last command and wait for the object
-            queue.clear()
-            T_safe, prog = env.cmd, None
-        else:
-            if not hist:
-                hist.extend([obs] * cfg.n_obs)
-            if not queue:
-                T_tool = np.stack([h[0] for h in hist])
-                T_aff = np.stack([h[1] for h in hist])
-                grips = np.array([h[2] for h in hist])
-                T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
-                states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips)
-                chunk = policy.predict(states, seed=seed * 7919 + chunks)
-                T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
-                queue.extend(zip(T_world_ee, g, p))
-                chunks += 1
-            T_target, g, prog = queue.popleft()
-            progress.append(float(prog))
-            T_safe, grip = safety(T_target, env.cmd, g)
-        _, _, terminated, _, info = env.step_pose(T_safe, grip)
-        outcome = info["outcome"]
-        obs = observe(env)
-        if not holding:
-            hist.append(obs)
-        if on_step is not None:
-            on_step(env)
-        path.append(obs[0][:3, 3])
-        if terminated and (stop_on_success or outcome.failure is not None):
-            break
-        if prog is not None and progress_stop is not None and prog >= progress_stop and outcome.failure is None:
-            return Rollout(outcome, np.array(path), progress, chunks, handed_over=True)
-    if not outcome.success and outcome.failure is None:  # the step budget ran out
-        outcome = Outcome.failed(Reason.TIMED_OUT, outcome.steps)
-    return Rollout(outcome, np.array(path), progress, chunks)
+    robot = SimRobot(env)
+    return drive(robot, SimPerception(env), policy, env.p_world_tool_start, env.p_world_reference,
+                 max_steps or int(env.task.time_limit / CONTROL_PERIOD), safety=safety, judge=lambda: robot.outcome,
+                 seed=seed, progress_stop=progress_stop, on_step=None if on_step is None else (lambda: on_step(env)),
+                 stop_on_success=stop_on_success)
 
 
 class ReplayPolicy:

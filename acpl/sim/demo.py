@@ -287,9 +287,11 @@ class StirSpoonDemo(Demonstrator):
 
     RADIUS_START, RADIUS_END = 0.012, 0.020  # m, the spiral's radius about the cup's axis (the task counts from 5 mm)
     WITHDRAW = 0.08  # m, horizontal, towards the robot once the bowl is out of the cup
-    #: Revolutions of the spiral. The move out to the spiral's start can count up to -2 rad
-    #: (it starts a few mm off the axis); 1.3 turns then left OOD seed 1001 at 6.1 rad.
-    TURNS = 1.5
+    #: Revolutions of the spiral: whole, so that it ends on the robot's side of the cup and
+    #: the withdrawal never passes over the axis the bowl came down (with 1.5 turns it did,
+    #: and the policies mixed the two: 15% / 30% on seed 0). The move out to the spiral's start
+    #: can count up to -2 rad (it starts a few mm off the axis).
+    TURNS = 2.0
 
     def tool_for(self, angle: float | None, height: float, radius: float = 0.0, back: float = 0.0) -> np.ndarray:
         """Tool pose that puts the bowl ``height`` above the cup's floor, ``radius`` off

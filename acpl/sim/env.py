@@ -221,3 +221,44 @@ class TeaEnv(gym.Env):
 def pose_to_action(T_world_target: np.ndarray, gripper: float) -> np.ndarray:
     """A 10-D env action from a 4x4 target and a gripper command."""
     return np.concatenate([T_world_target[:3, 3], rotation_to_6d(T_world_target[:3, :3]), [gripper]])
+
+
+class SimRobot:
+    """The simulated Panda of a :class:`TeaEnv` as an :class:`acpl.interface.Robot`.
+    Each command steps the simulation; ``outcome`` is the episode's outcome after it
+    (the simulator's judgement, which a real robot does not have)."""
+
+    def __init__(self, env: TeaEnv):
+        self.env = env
+        self.outcome: Outcome = env.outcome()
+
+    def tool_pose(self) -> np.ndarray:
+        return self.env.world.robot.tool_pose()
+
+    def gripper(self) -> float:
+        return self.env.world.robot.gripper_state()
+
+    def last_command(self) -> np.ndarray:
+        return self.env.cmd
+
+    def command(self, T_world_target: np.ndarray, gripper: float) -> bool:
+        _, _, _, _, info = self.env.step_pose(T_world_target, gripper)
+        self.outcome = info["outcome"]
+        return self.outcome.reason != Reason.JOINT_LIMIT
+
+    def stop(self) -> None:
+        """The simulation simply is not stepped any more."""
+
+
+class SimPerception:
+    """A :class:`TeaEnv`'s source of the sub-task's affordance (truth or a tracker) as an
+    :class:`acpl.interface.Perception`."""
+
+    def __init__(self, env: TeaEnv):
+        self.env = env
+
+    def affordance(self) -> np.ndarray | None:
+        return self.env.observation()["T_world_afford"]
+
+    def age(self) -> float:
+        return self.env.tracking_age()

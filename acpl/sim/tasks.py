@@ -28,11 +28,12 @@ import numpy as np
 
 from acpl.errors import InputError
 from acpl.geometry import make_pose, rot_z
+from acpl.interface import CONTROL_PERIOD
 from acpl.outcome import Reason
 from acpl.sim.objects import GRASP_SITES, TEA_SET
 from acpl.sim.world import StartState, World
 
-STEP_DT = 0.1  # s, the rate at which track() is called
+STEP_DT = CONTROL_PERIOD  # s, the rate at which commands are sent and track() is called
 
 SPLITS = ("train", "ind", "ood")
 OOD_MIN_DISTANCE = 0.08  # m from the training place

@@ -1,0 +1,56 @@
+"""What acpl's closed loop needs from the world it acts in: a :class:`Robot` and a
+:class:`Perception` source.
+
+:func:`acpl.runtime.drive` runs a policy on any pair; the simulator is one
+implementation (:class:`acpl.sim.env.SimRobot`, :class:`acpl.sim.env.SimPerception`),
+:mod:`acpl.replay` another (a recorded episode played back: a dry run of a policy on
+data from any arm). Poses are 4x4 arrays in the robot-base (world) frame, metres.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+#: Seconds between two commands: policies are trained on 10 Hz recordings.
+CONTROL_PERIOD = 0.1
+
+
+class Robot(Protocol):
+    """An arm with a gripper, driven by end-effector pose targets at 10 Hz."""
+
+    def tool_pose(self) -> np.ndarray:
+        """``T_world_tool`` now: the tool (grasp point between the fingers), z along the fingers."""
+        ...
+
+    def gripper(self) -> float:
+        """Measured closure, 0 open to 1 closed."""
+        ...
+
+    def last_command(self) -> np.ndarray:
+        """The target of the last command (the tool pose before the first); the loop limits
+        each command's motion from it and holds it while the affordance is not seen."""
+        ...
+
+    def command(self, T_world_target: np.ndarray, gripper: float) -> bool:
+        """Move towards ``T_world_target`` with the gripper commanded ``gripper`` (0 open,
+        1 closed) for one control period (returning when it is over); False when the arm
+        could not (a joint limit): the loop then ends the episode."""
+        ...
+
+    def stop(self) -> None:
+        """Hold still (the episode is over)."""
+        ...
+
+
+class Perception(Protocol):
+    """The sub-task's affordance frame, as last seen."""
+
+    def affordance(self) -> np.ndarray | None:
+        """``T_world_afford`` as last seen; None while it has never been seen."""
+        ...
+
+    def age(self) -> float:
+        """Seconds since the affordance was last seen (0 for one seen every step)."""
+        ...
