@@ -197,18 +197,19 @@ class PourTeaDemo(Demonstrator):
     random peak, they tilted on past every demonstration. The teapot tilts to
     ``PEAK_TILT`` (the same in every demonstration) and pours while tilting back to
     ``POUR_END_TILT`` and rising ``POUR_RISE``, so the way back is not the way up; it tilts
-    upright while drawing the spout back ``UNTILT_BACK`` and then withdraws to ``WITHDRAW``
-    from the cup, level: a demonstration that ended
-    rising above the cup, on the line it came down, left policies hovering there, 7 cm
-    above the rim, until the time ran out (docs/generalisation).
+    back to ``STOP_TILT`` over the cup, then upright while drawing back ``WITHDRAW``, so
+    the teapot is level again only far from the line it came down. A demonstration that
+    ended rising above the cup on that line left policies hovering there, 7 cm above the
+    rim; one that tilted upright over the cup and then withdrew left them withdrawing
+    before they had poured (docs/generalisation).
     """
 
     PEAK_TILT = np.deg2rad(50.0)
     POUR_END_TILT = np.deg2rad(32.0)  # still past PourTea.POUR_TILT (30 deg)
     POUR_HEIGHT = 0.05  # m, spout tip above the rim (plus aim) while tilting up
     POUR_RISE = 0.03  # m, the tip rises this much while pouring (PourTea.TIP_HEIGHT is 8 cm)
-    UNTILT_BACK = 0.04  # m, horizontal, the tip draws back while the teapot tilts upright
-    WITHDRAW = 0.10  # m, horizontal, away from the cup at the end
+    STOP_TILT = np.deg2rad(20.0)  # below it the pour has stopped; the hand draws back from here
+    WITHDRAW = 0.10  # m, horizontal, away from the cup, covered while tilting upright from STOP_TILT
 
     def tool_for(self, tilt: float, height: float, back: float = 0.0) -> np.ndarray:
         """Tool pose that puts the spout tip ``height`` above the rim centre, ``back``
@@ -245,9 +246,12 @@ class PourTeaDemo(Demonstrator):
         for f in np.arange(1, pour_steps + 1) / pour_steps:
             self.cmd = self.tool_for(self.PEAK_TILT - sweep * f, h0 + (h1 - h0) * f)
             yield self.cmd, 1.0
-        untilt = np.arange(self.POUR_END_TILT, 0.0, -rate * STEP_DT)
-        for k, tilt in enumerate(untilt):  # tilting back, the spout draws back: never down the way it came
-            self.cmd = self.tool_for(tilt, h1, back=self.UNTILT_BACK * k / len(untilt))
+        for tilt in np.arange(self.POUR_END_TILT, self.STOP_TILT, -rate * STEP_DT):  # the flow stops
+            self.cmd = self.tool_for(tilt, h1)
+            yield self.cmd, 1.0
+        untilt = np.arange(self.STOP_TILT, 0.0, -rate * STEP_DT)
+        for k, tilt in enumerate(untilt, 1):  # upright while drawing back: never down the way it came
+            self.cmd = self.tool_for(tilt, h1, back=self.WITHDRAW * k / len(untilt))
             yield self.cmd, 1.0
         yield from self.move(lambda: self.tool_for(0.0, h1, back=self.WITHDRAW), 1.0, tol=0.008)
         yield from self.hold(1.0, 0.5)
