@@ -138,6 +138,9 @@ def _add_reproduce(sub) -> None:
                    help="Table 2 compositions to chain (those whose sub-tasks are all in the run)")
     p.add_argument("--threads", type=int, help="torch CPU threads for training (default: OMP_NUM_THREADS, else half "
                                                "the cores, at most 4); evaluations take 1 each")
+    p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                   help="run the jobs as Ray tasks: on a Ray started here (no ADDRESS; --jobs CPUs) or on the "
+                        "cluster at ADDRESS ('auto', 'ray://HOST:10001'); needs pip install 'acpl[ray]'")
     p.add_argument("--out", default="runs/reproduce", help="report folder")
 
 
@@ -151,6 +154,9 @@ def _add_study(sub) -> None:
     p.add_argument("--jobs", type=int, help="cells side by side, one process each (default: the config's, 2)")
     p.add_argument("--report-only", action="store_true",
                    help="only pool the cells that exist into study.json, study.md and study.png (run nothing)")
+    p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                   help="run the jobs as Ray tasks: on a Ray started here (no ADDRESS; --jobs CPUs) or on the "
+                        "cluster at ADDRESS ('auto', 'ray://HOST:10001'); needs pip install 'acpl[ray]'")
     p.add_argument("--out", required=True, help="study folder (resumes: existing cells are reused)")
 
 
@@ -276,7 +282,7 @@ def _dispatch(args) -> int:
                 cfg = replace(cfg, **{key: getattr(args, key)})
         if args.tasks:
             cfg = replace(cfg, tasks=tuple(args.tasks))
-        summary = report_study(cfg.validate(), args.out) if args.report_only else run_study(cfg.validate(), args.out)
+        summary = report_study(cfg.validate(), args.out) if args.report_only else run_study(cfg.validate(), args.out, ray=args.ray)
         print(study_markdown(summary))
         return 0
     if args.command == "reproduce":

@@ -71,3 +71,60 @@ def die_with_parent() -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     except OSError:  # no libc of that name: keep the default
         pass
+
+
+#: ``ray`` argument of :func:`run_parallel` that starts a Ray on this machine.
+RAY_LOCAL = "local"
+
+
+def run_parallel(fn, jobs: list, n_jobs: int, ray: str | None = None):
+    """``fn(job)`` for every job, yielded as each finishes (in any order).
+
+    ``ray`` None: ``n_jobs`` local processes side by side (in this process when 1).
+    ``ray="local"``: as Ray tasks on a Ray started here with ``n_jobs`` CPUs; any
+    other string is the address of a running Ray cluster (``"auto"``,
+    ``"ray://HOST:10001"``), whose CPUs set the pace. Every job takes one CPU and
+    writes its own outputs, so on a cluster the output folder must be on storage
+    every node sees, and acpl must be installed on the nodes. Ray is imported only here.
+    """
+    if not jobs:
+        return
+    if ray is not None:
+        yield from _run_ray(fn, jobs, n_jobs, ray)
+        return
+    if n_jobs <= 1 or len(jobs) == 1:
+        yield from map(fn, jobs)
+        return
+    import multiprocessing as mp
+
+    pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)), initializer=die_with_parent)
+    try:
+        yield from pool.imap_unordered(fn, jobs)
+    finally:
+        pool.close()
+        pool.join()
+
+
+def _run_ray(fn, jobs: list, n_jobs: int, address: str):
+    try:
+        import ray
+    except ImportError as e:
+        raise InputError("--ray needs Ray, an optional extra: pip install 'acpl[ray]'") from e
+    env = {k: os.environ[k] for k in ("MUJOCO_GL", "OMP_NUM_THREADS") if k in os.environ}
+    started = not ray.is_initialized()
+    if started:
+        local = address == RAY_LOCAL
+        ray.init(address=None if local else address, num_cpus=max(1, n_jobs) if local else None,
+                 include_dashboard=False, runtime_env={"env_vars": env}, log_to_driver=False,
+                 configure_logging=False)
+    task = ray.remote(num_cpus=1, max_retries=0)(fn)
+    pending = [task.remote(job) for job in jobs]
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield ray.get(done[0])
+    finally:
+        for ref in pending:
+            ray.cancel(ref, force=True)
+        if started:
+            ray.shutdown()

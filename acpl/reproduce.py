@@ -25,7 +25,7 @@ import time
 from dataclasses import dataclass, replace
 
 from acpl import frames as F
-from acpl.compute import die_with_parent
+from acpl.compute import run_parallel
 from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.progress import progress_bar
@@ -93,6 +93,7 @@ class Plan:
     perception_sources: tuple[str, ...] = ("truth", "aruco", "vision-oracle", "vision")
     jobs: int = 2  # evaluation cells run side by side (one process per core)
     threads: int | None = None  # torch threads for training (None: acpl.compute.train_threads)
+    ray: str | None = None  # run the jobs as Ray tasks: "local" or a cluster's address (compute.run_parallel)
 
 
 QUICK = Plan(("place-cup-on-saucer", "rotate-grasp-cup"), ("oriented", PAPER_SETTING, "global"), 10, 10, 3000,
@@ -112,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
         plan = replace(plan, jobs=max(1, int(args.jobs)))
     if getattr(args, "threads", None):
         plan = replace(plan, threads=int(args.threads))
+    if getattr(args, "ray", None):
+        plan = replace(plan, ray=args.ray)
     if getattr(args, "perception", False):
         plan = replace(plan, perception_ablation=True)
     if getattr(args, "tasks", None):
@@ -164,24 +167,13 @@ def _run_job(job: tuple) -> tuple[str, float]:
     return key, time.perf_counter() - t
 
 
-def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = True, desc: str = "evaluate") -> None:
-    """Run independent jobs (:func:`_run_job`), ``n_jobs`` processes at a time."""
-    if not jobs:
-        return
-    if n_jobs <= 1:
-        results = map(_run_job, jobs)
-    else:
-        import multiprocessing as mp
-
-        pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)), initializer=die_with_parent)
-        results = pool.imap_unordered(_run_job, jobs)
-    try:
-        for key, seconds in progress_bar(results, total=len(jobs), desc=f"{desc} ({n_jobs} at a time)", enabled=progress):
-            timings[key] = seconds
-    finally:
-        if n_jobs > 1:
-            pool.close()
-            pool.join()
+def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = True, desc: str = "evaluate",
+             ray: str | None = None) -> None:
+    """Run independent jobs (:func:`_run_job`), ``n_jobs`` at a time (``compute.run_parallel``)."""
+    where = "on Ray" if ray is not None else f"{n_jobs} at a time"
+    for key, seconds in progress_bar(run_parallel(_run_job, jobs, n_jobs, ray), total=len(jobs),
+                                     desc=f"{desc} ({where})", enabled=progress):
+        timings[key] = seconds
 
 
 def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
@@ -208,12 +200,12 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
             if not os.path.isfile(os.path.join(ck, "history.json")):
                 cell_frame, start = cell_setting(frame)
                 train_jobs.append(("train", data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps)
-                                   .to_json(), ck, plan.threads or (1 if plan.jobs > 1 else None)))
-    run_jobs(train_jobs, plan.jobs, timings, progress, desc="train")
+                                   .to_json(), ck, plan.threads or (1 if plan.jobs > 1 or plan.ray else None)))
+    run_jobs(train_jobs, plan.jobs, timings, progress, desc="train", ray=plan.ray)
     jobs = [("eval", os.path.join(out, "checkpoints", task, frame), task, split, plan.episodes, path, "truth")
             for task in plan.tasks for frame in plan.frames for split in ("ind", "ood")
             if not os.path.isfile(path := os.path.join(out, "results", task, frame, f"{split}.json"))]
-    run_jobs(jobs, plan.jobs, timings, progress)
+    run_jobs(jobs, plan.jobs, timings, progress, ray=plan.ray)
     rows = []
     for task in plan.tasks:
         for frame in plan.frames:
@@ -257,7 +249,7 @@ def perception_ablation(plan: Plan, out: str, timings: dict, progress: bool = Tr
     jobs = [("eval", os.path.join(out, "checkpoints", task, "oriented"), task, split, plan.episodes, path, source)
             for task in tasks for source in sources for split in ("ind", "ood")
             if not os.path.isfile(path := os.path.join(out, "results", task, "oriented", name(source, split)))]
-    run_jobs(jobs, plan.jobs, timings, progress, desc="perception ablation")
+    run_jobs(jobs, plan.jobs, timings, progress, desc="perception ablation", ray=plan.ray)
     rows = []
     for task in tasks:
         for source in sources:
@@ -279,7 +271,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
     path = lambda n, f, s: os.path.join(out, "results", "compositions", n, f, f"{s}.json")  # noqa: E731
     jobs = [("chain", os.path.join(out, "checkpoints"), n, f, s, plan.episodes, path(n, f, s))
             for n in names for f in frames for s in ("ind", "ood") if not os.path.isfile(path(n, f, s))]
-    run_jobs(jobs, plan.jobs, timings, progress, desc="compositions")
+    run_jobs(jobs, plan.jobs, timings, progress, desc="compositions", ray=plan.ray)
     rows = []
     for n in names:
         for f in frames:

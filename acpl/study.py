@@ -41,7 +41,7 @@ from dataclasses import asdict, dataclass, field, fields
 import numpy as np
 
 from acpl import frames as F
-from acpl.compute import die_with_parent
+from acpl.compute import run_parallel
 from acpl.errors import InputError, MissingError
 from acpl.evaluate import wilson_interval
 from acpl.outcome import FAILURE_CLASSES
@@ -327,11 +327,12 @@ def _cell_job(job: tuple) -> dict:
     return {"variant": v.name, "task": task, "seed": seed, "done": done}
 
 
-def run_study(cfg: StudyConfig, out: str, progress: bool = True) -> dict:
+def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None = None) -> dict:
     """Collect, train and evaluate every missing cell of ``cfg`` into ``out``; then
     summarise every cell of the config's variants (``study.json``, ``.md``, ``.png``).
     Variants that evaluate another's checkpoints run after every training variant, so
-    no checkpoint is trained by two processes at once."""
+    no checkpoint is trained by two processes at once. ``ray``: run the cells as Ray
+    tasks (``compute.run_parallel``)."""
     from acpl.collect import collect
 
     cfg.validate()
@@ -351,31 +352,20 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True) -> dict:
                 (out, _variant_json(v), _variant_json(src), task, seed, os.path.join(out, "data", v.start, task),
                  tuple(missing), cfg.episodes, cfg.eval_seed))
     for jobs in phases:
-        _run_jobs(jobs, cfg.jobs, progress)
+        _run_jobs(jobs, cfg.jobs, progress, ray)
     return report_study(cfg, out)
 
 
-def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool) -> None:
-    """Run :func:`_cell_job` over ``jobs``, ``n_jobs`` processes side by side."""
+def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool, ray: str | None = None) -> None:
+    """Run :func:`_cell_job` over ``jobs``, ``n_jobs`` side by side (see ``compute.run_parallel``)."""
     if not jobs:
         return
-    if n_jobs <= 1:
-        results = map(_cell_job, jobs)
-        pool = None
-    else:
-        import multiprocessing as mp
-
-        pool = mp.get_context("spawn").Pool(min(n_jobs, len(jobs)), initializer=die_with_parent)
-        results = pool.imap_unordered(_cell_job, jobs)
-    try:
-        bar = progress_bar(results, total=len(jobs), desc=f"study ({n_jobs} at a time)", enabled=progress)
-        for r in bar:
-            bar.write(f"{r['variant']} {r['task']} s{r['seed']}: "
-                      + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
-    finally:
-        if pool is not None:
-            pool.close()
-            pool.join()
+    where = "on Ray" if ray is not None else f"{n_jobs} at a time"
+    bar = progress_bar(run_parallel(_cell_job, jobs, n_jobs, ray), total=len(jobs), desc=f"study ({where})",
+                       enabled=progress)
+    for r in bar:
+        bar.write(f"{r['variant']} {r['task']} s{r['seed']}: "
+                  + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
 
 
 def report_study(cfg: StudyConfig, out: str) -> dict:

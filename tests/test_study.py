@@ -145,3 +145,33 @@ def test_cli_keeps_the_source_of_a_variant_that_reuses_checkpoints(tmp_path):
     path = tmp_path / "study.json"
     path.write_text(json.dumps(cfg))
     assert main(["study", str(path), "--out", str(tmp_path / "out"), "--report-only", "--variants", "b"]) == 0
+
+
+def test_ray_runs_the_same_cells_as_the_process_pool(tmp_path):
+    """``--ray``: the same plan and seeds give the same cells as local processes."""
+    pytest.importorskip("ray")  # in the dev extra, so CI runs this
+    import shutil
+
+    cfg = StudyConfig([Variant("tiny", "oriented", "approach", TINY_POLICY)], tasks=("place-cup-on-saucer",),
+                      seeds=(0, 1), episodes=1, demos=2, splits=("ood",), jobs=2).validate()
+    local, on_ray = str(tmp_path / "local"), str(tmp_path / "ray")
+    a = run_study(cfg, local, progress=False)
+    os.makedirs(on_ray)
+    shutil.copytree(os.path.join(local, "data"), os.path.join(on_ray, "data"))  # the same demonstrations
+    b = run_study(cfg, on_ray, progress=False, ray="local")
+    untimed = [[{k: v for k, v in r.items() if k != "seconds_per_episode"} for r in x["rows"]] for x in (a, b)]
+    assert untimed[0] == untimed[1] and len(untimed[0]) == 1
+    for seed in (0, 1):
+        cells = []
+        for out in (local, on_ray):
+            with open(cell_path(out, "tiny", "place-cup-on-saucer", seed, "ood")) as f:
+                cells.append(json.load(f))
+        assert cells[0]["per_episode"] == cells[1]["per_episode"]
+
+
+def test_the_default_path_does_not_import_ray():
+    import subprocess
+    import sys
+
+    code = "import sys, acpl.cli, acpl.study, acpl.reproduce, acpl.compute; sys.exit('ray' in sys.modules)"
+    assert subprocess.run([sys.executable, "-c", code]).returncode == 0

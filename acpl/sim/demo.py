@@ -284,23 +284,25 @@ class StirSpoonDemo(Demonstrator):
     gone. Policies trained on an 8-16 mm spiral still stirred at 7 mm (median), so the
     spiral runs 12-20 mm.
 
-    The bowl comes out where the spiral ends and the hand then withdraws ``WITHDRAW``
-    towards the robot, to rest at a place it never passed: a demonstration that went
-    back to the axis and came up the way it went down, to rest above the cup, left
-    policies resting above the cup before they had stirred (docs/generalisation)."""
+    The bowl comes out where the spiral ends and withdraws ``WITHDRAW`` further outwards,
+    to rest at a place it never passed, far from where the sub-task starts: a
+    demonstration that went back to the axis and came up the way it went down, to rest
+    above the cup, left policies resting above the cup before they had stirred
+    (docs/generalisation)."""
 
     RADIUS_START, RADIUS_END = 0.012, 0.020  # m, the spiral's radius about the cup's axis (the task counts from 5 mm)
-    WITHDRAW = 0.08  # m, horizontal, towards the robot once the bowl is out of the cup
-    #: Revolutions of the spiral: whole, so that it ends on the robot's side of the cup and
-    #: the withdrawal never passes over the axis the bowl came down (with 1.5 turns it did,
-    #: and the policies mixed the two: 15% / 30% on seed 0). The move out to the spiral's start
-    #: can count up to -2 rad (it starts a few mm off the axis).
-    TURNS = 2.0
+    WITHDRAW = 0.08  # m, horizontal, outwards where the spiral ended, once the bowl is out of the cup
+    #: Revolutions of the spiral: it ends a quarter turn from where it began, to one side of
+    #: the cup, and the bowl withdraws outwards on that side, away from the axis it came
+    #: down and from the robot's side where the sub-task starts (docs/generalisation: ending
+    #: on the far side, 1.5 turns, the withdrawal crossed the axis; ending on the robot's
+    #: side, 2 turns, it rested near the start; both policies mixed the two and stirred in
+    #: 15-30% of episodes). The move out to the spiral's start can count up to -2 rad.
+    TURNS = 2.25
 
-    def tool_for(self, angle: float | None, height: float, radius: float = 0.0, back: float = 0.0) -> np.ndarray:
+    def tool_for(self, angle: float | None, height: float, radius: float = 0.0) -> np.ndarray:
         """Tool pose that puts the bowl ``height`` above the cup's floor, ``radius`` off
-        the cup's axis at ``angle`` (None: on the axis) and ``back`` (m) horizontally
-        towards the robot; the handle points back at the robot."""
+        the cup's axis at ``angle`` (None: on the axis); the handle points back at the robot."""
         cup = self.world.objects["cup"]
         rim = self.world.site("cup/rim")[:3, 3]
         heading = np.arctan2(rim[1], rim[0])
@@ -309,7 +311,6 @@ class StirSpoonDemo(Demonstrator):
         p_bowl[:2] += self.bias
         if angle is not None:
             p_bowl[:2] += radius * np.array([np.cos(angle), np.sin(angle)])
-        p_bowl[:2] -= back * np.array([np.cos(heading), np.sin(heading)])
         return make_pose(R, p_bowl - R @ self.p_bowl_in_tool)
 
     def run(self):
@@ -335,7 +336,7 @@ class StirSpoonDemo(Demonstrator):
             yield self.cmd, 1.0
         a_end = a0 + turns
         yield from self.move(lambda: self.tool_for(a_end, above, self.RADIUS_END), 1.0, tol=0.008)
-        yield from self.move(lambda: self.tool_for(a_end, above, self.RADIUS_END, back=self.WITHDRAW), 1.0, tol=0.008)
+        yield from self.move(lambda: self.tool_for(a_end, above, self.RADIUS_END + self.WITHDRAW), 1.0, tol=0.008)
         yield from self.hold(1.0, 0.5)
 
 
