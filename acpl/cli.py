@@ -40,7 +40,7 @@ def _add_collect(sub) -> None:
 
 
 def _add_render(sub) -> None:
-    p = sub.add_parser("render", help="draw a recorded episode (or a fresh demonstration) to MP4/GIF")
+    p = sub.add_parser("render", help="draw a demonstration or a rollout to MP4/GIF, or to a 3-D rerun recording")
     p.add_argument("task", choices=list(TASKS))
     p.add_argument("--split", default="train", choices=SPLITS)
     p.add_argument("--seed", type=int, default=0)
@@ -48,7 +48,10 @@ def _add_render(sub) -> None:
     p.add_argument("--camera", default="scene", choices=["scene", "wrist"])
     p.add_argument("--start", default="approach", choices=["approach", "home"],
                    help="start mode of a demonstration (a rollout starts as its policy's demonstrations did)")
-    p.add_argument("--out", required=True, help="file ending in .mp4 or .gif")
+    p.add_argument("--out", help="file ending in .mp4 or .gif")
+    p.add_argument("--rerun", metavar="FILE.rrd",
+                   help="also (or only) log the frames, objects and predicted chunks over time for rerun's viewer "
+                        "(needs pip install 'acpl[view]')")
 
 
 def _add_export(sub) -> None:
@@ -193,8 +196,9 @@ def _dispatch(args) -> int:
     if args.command == "render":
         from acpl.render import render
 
-        render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start)
-        print(f"wrote {args.out}")
+        render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,
+               rerun=args.rerun)
+        print(f"wrote {' and '.join(p for p in (args.out, args.rerun) if p)}")
         return 0
     if args.command == "export":
         from acpl.datasets import export

@@ -13,13 +13,16 @@ from acpl.sim.demo import DEMONSTRATORS
 from acpl.sim.env import TeaEnv
 
 
-def render(task: str, split: str, seed: int, out: str, policy: str | None = None, camera: str = "scene",
-           every: int = 1, start: str = "approach") -> int:
-    """Write the episode from ``reset(seed)`` to ``out`` (.mp4 or .gif); returns frames written.
+def render(task: str, split: str, seed: int, out: str | None, policy: str | None = None, camera: str = "scene",
+           every: int = 1, start: str = "approach", rerun: str | None = None) -> int:
+    """Write the episode from ``reset(seed)`` to ``out`` (.mp4 or .gif) and/or to the rerun
+    recording ``rerun`` (.rrd, see :mod:`acpl.view`); returns the steps drawn.
     A rollout starts as its policy's demonstrations did; ``start`` is the demonstration's
     start mode. The scripted approach (part of the reset) is not drawn."""
-    ext = os.path.splitext(out)[1].lower()
-    if ext not in (".mp4", ".gif"):
+    if out is None and rerun is None:
+        raise InputError("give --out VIDEO (.mp4 or .gif), --rerun FILE.rrd, or both")
+    ext = os.path.splitext(out)[1].lower() if out is not None else None
+    if out is not None and ext not in (".mp4", ".gif"):
         raise InputError(f"--out must end in .mp4 or .gif, got {out!r}")
     if policy is not None:
         from acpl.policy import load
@@ -27,12 +30,20 @@ def render(task: str, split: str, seed: int, out: str, policy: str | None = None
         policy_obj = load(policy)
         start = policy_obj.start_mode
     env = TeaEnv(task, split, start=start)
-    renderer = mujoco.Renderer(env.world.model, 480, 640)
-    frames = []
+    renderer = mujoco.Renderer(env.world.model, 480, 640) if out is not None else None
+    frames, drawn = [], [0]
+    log = None
+    if rerun is not None:
+        from acpl.view import RerunLog
+
+        log = RerunLog(rerun, env, frame=policy_obj.cfg.frame if policy is not None else "oriented")
 
     def snap():
-        if env.steps % every == 0:
+        drawn[0] += 1
+        if renderer is not None and env.steps % every == 0:
             frames.append(env.world.render(renderer, camera).copy())
+        if log is not None:
+            log.step()
 
     if policy is None:
         env.reset(seed=seed)
@@ -43,11 +54,21 @@ def render(task: str, split: str, seed: int, out: str, policy: str | None = None
     else:
         from acpl.runtime import run_policy
 
-        run_policy(env, policy_obj, seed, on_step=lambda _: snap())
+        env.reset(seed=seed)
+        snap()
+        first = env.steps + 1
+        r = run_policy(env, policy_obj, seed, reset=False, on_step=lambda _: snap(),
+                       on_chunk=None if log is None else (lambda T, _frame: log.chunk(T)))
+        if log is not None:
+            log.progress(first, r.progress)
+    if log is not None:
+        log.close()
+    if renderer is None:
+        return drawn[0]
     renderer.close()
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
     if ext == ".gif":
         iio.imwrite(out, np.stack(frames[::2]), duration=200, loop=0)
     else:
         iio.imwrite(out, np.stack(frames), fps=10, codec="libx264")
-    return len(frames)
+    return drawn[0]

@@ -71,7 +71,8 @@ def observe(env: TeaEnv) -> tuple[np.ndarray, np.ndarray, float]:
 def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_start: np.ndarray,
           p_world_reference: np.ndarray, max_steps: int, safety: SafetyFilter | None = None,
           judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
-          on_step: Callable[[], None] | None = None, stop_on_success: bool = True) -> Rollout:
+          on_step: Callable[[], None] | None = None, stop_on_success: bool = True,
+          on_chunk: Callable[[np.ndarray, np.ndarray], None] | None = None) -> Rollout:
     """Run ``policy`` on ``robot`` for at most ``max_steps`` control periods.
 
     ``p_world_tool_start`` is where the tool stood when the sub-task began and
@@ -80,7 +81,9 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     simulator's success and failure checks); without one, only the policy's progress
     passing ``progress_stop`` (a hand-over), a refused command or the step budget
     end the loop. ``seed`` seeds the sampler's noise; ``on_step()`` runs after every
-    step. The robot is stopped at the end.
+    step; ``on_chunk(T_world_ee, T_world_frame)`` gets every predicted chunk, its whole
+    horizon decoded into the world, and the frame it was predicted in. The robot is
+    stopped at the end.
     """
     cfg = policy.cfg
     safety = safety or SafetyFilter()
@@ -116,6 +119,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
                     states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips)
                     chunk = policy.predict(states, seed=seed * 7919 + chunks)
+                    if on_chunk is not None:
+                        on_chunk(F.decode_action(T_frame, chunk)[0], T_frame)
                     T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
                     queue.extend(zip(T_world_ee, g, p))
                     chunks += 1
@@ -146,7 +151,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
 
 def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | None = None,
                max_steps: int | None = None, progress_stop: float | None = None,
-               reset: bool = True, on_step=None, stop_on_success: bool = True) -> Rollout:
+               reset: bool = True, on_step=None, stop_on_success: bool = True, on_chunk=None) -> Rollout:
     """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out:
     :func:`drive` on the simulated robot, judged by the simulator.
 
@@ -154,7 +159,8 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     when chaining sub-policies); the outcome is then judged as it stands. With
     ``stop_on_success=False`` the simulator's success check never ends the loop
     (a chain must hand over on the policy's own progress, not on the oracle's).
-    ``on_step(env)`` is called after every executed step (rendering, logging).
+    ``on_step(env)`` is called after every executed step (rendering, logging);
+    ``on_chunk`` as in :func:`drive`.
     """
     if reset:
         env.reset(seed=seed)
@@ -162,7 +168,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     return drive(robot, SimPerception(env), policy, env.p_world_tool_start, env.p_world_reference,
                  max_steps or int(env.task.time_limit / CONTROL_PERIOD), safety=safety, judge=lambda: robot.outcome,
                  seed=seed, progress_stop=progress_stop, on_step=None if on_step is None else (lambda: on_step(env)),
-                 stop_on_success=stop_on_success)
+                 stop_on_success=stop_on_success, on_chunk=on_chunk)
 
 
 class ReplayPolicy:
