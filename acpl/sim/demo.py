@@ -270,29 +270,25 @@ class PickSpoonDemo(Demonstrator):
 
 
 class StirSpoonDemo(Demonstrator):
-    """Bring the bowl into the cup along one line from the start, spiral it outwards about
-    the cup's axis ``TURNS`` times, lift it out to one side and withdraw.
+    """Lower the bowl into the cup, spiral it outwards about the cup's axis 1.3 times,
+    lift it out.
 
     One way of stirring, the same in the cup's frame facing the robot: the spiral starts
     on the side nearest the robot (a few degrees of variation) and turns counter-clockwise
     seen from above. A demonstrator that picked the direction and the starting angle at
     random gave ten demonstrations of several motions from one state, which the policy
-    averaged into a circle of 2-6 mm that never counted a revolution. On a spiral the
-    radius says how far the stir has gone (a circle passes its first turn twice); policies
-    trained on an 8-16 mm spiral still stirred at 7 mm (median), so it runs 12-20 mm.
+    averaged into a circle of 2-6 mm that never counted a revolution. A circle of 1.3
+    turns passes its first 0.3 turn twice, and a policy that sees the last few poses
+    cannot tell the passes apart (stir-spoon policies circled at 6 mm, near the 5 mm the
+    task counts from, and timed out); on a spiral the radius says how far the stir has
+    gone. Policies trained on an 8-16 mm spiral still stirred at 7 mm (median), so the
+    spiral runs 12-20 mm.
 
-    The way in, the stir and the way out share no pose, and the hand rests only at the
-    end, far from where the sub-task starts (docs/generalisation): a demonstration that
-    went down and came up the cup's axis to rest 4 cm above it left policies resting there
-    before they had stirred, and one that came down the axis and lifted out 2 cm beside it
-    left them withdrawing from above the axis."""
+    It still ends at rest 4 cm above the cup, where it passed on the way in. Endings that
+    rest elsewhere were measured and are worse (docs/generalisation, "Demonstrations that
+    rest only at the end"): the policies then lift out and withdraw before 2 pi has turned."""
 
     RADIUS_START, RADIUS_END = 0.012, 0.020  # m, the spiral's radius about the cup's axis (the task counts from 5 mm)
-    WITHDRAW = 0.08  # m, horizontal, outwards where the spiral ended, once the bowl is out of the cup
-    #: Revolutions of the spiral: it ends a quarter turn from where it began, to one side of
-    #: the cup, and the bowl withdraws outwards on that side, away from the way in and from
-    #: the robot's side where the sub-task starts. The way in counts up to -2 rad.
-    TURNS = 2.25
 
     def tool_for(self, angle: float | None, height: float, radius: float = 0.0) -> np.ndarray:
         """Tool pose that puts the bowl ``height`` above the cup's floor, ``radius`` off
@@ -313,24 +309,23 @@ class StirSpoonDemo(Demonstrator):
         self.bias = np.zeros(2)
         cup = self.world.objects["cup"]
         above = cup.height + 0.04
+        yield from self.move(lambda: self.tool_for(None, above), 1.0, tol=0.008)
         depth = 0.016 + self.rng.uniform(0.0, 0.006)
+        yield from self.move(lambda: self.tool_for(None, depth), 1.0, tol=0.005)
+        yield from self.hold(1.0, 0.3)
+        # Look, then correct the circle's centre for where the bowl really is.
+        self.bias = (self.world.site("cup/rim") - self.world.site("spoon/bowl"))[:2, 3]
         rim = self.world.site("cup/rim")[:2, 3]
         a0 = float(np.arctan2(rim[1], rim[0])) + np.pi + self.rng.uniform(-0.2, 0.2)  # the side towards the robot
-        # In along one line from the start, over the robot's side of the rim, to the spiral's start.
         yield from self.move(lambda: self.tool_for(a0, depth, self.RADIUS_START), 1.0, tol=0.004)
-        # Look, then centre the spiral on where the bowl really is (the spoon sits a few mm
-        # off in the fingers; uncorrected, the bowl met the wall and lifted the cup).
-        want = self.world.site("cup/rim")[:2, 3] + self.RADIUS_START * np.array([np.cos(a0), np.sin(a0)])
-        self.bias = want - self.world.site("spoon/bowl")[:2, 3]
         omega = 2 * np.pi / 4.0 * self.rng.uniform(0.8, 1.25)  # about 4 s a revolution
-        turns = 2 * np.pi * self.TURNS
+        turns = 2 * np.pi * 1.3
         for a in np.arange(omega * STEP_DT, turns, omega * STEP_DT):
             radius = self.RADIUS_START + (self.RADIUS_END - self.RADIUS_START) * a / turns
             self.cmd = self.tool_for(a0 + a, depth, radius)
             yield self.cmd, 1.0
-        a_end = a0 + turns
-        yield from self.move(lambda: self.tool_for(a_end, above, self.RADIUS_END), 1.0, tol=0.008)
-        yield from self.move(lambda: self.tool_for(a_end, above, self.RADIUS_END + self.WITHDRAW), 1.0, tol=0.008)
+        yield from self.move(lambda: self.tool_for(None, depth), 1.0, tol=0.005)
+        yield from self.move(lambda: self.tool_for(None, above), 1.0, tol=0.008)
         yield from self.hold(1.0, 0.5)
 
 
