@@ -28,6 +28,7 @@ import zarr
 from acpl import frames as F
 from acpl.errors import InputError
 from acpl.geometry import check_pose
+from acpl.interface import CONTROL_PERIOD
 
 S = F.StateLayout
 
@@ -159,8 +160,17 @@ def window_indices(T: int, n_obs: int, horizon: int) -> tuple[np.ndarray, np.nda
     return obs, act
 
 
-def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int) -> tuple[np.ndarray, np.ndarray]:
-    """States (T, n_obs, D) and actions (T, horizon, 11) of every window in ``frame``."""
+def clocked(states: np.ndarray, seconds: np.ndarray) -> np.ndarray:
+    """``states`` (..., n_obs, D) with the clock appended as their last entry
+    (``StateLayout.CLOCK``): ``seconds`` (..., n_obs) since the sub-task began."""
+    seconds = np.broadcast_to(np.asarray(seconds, dtype=np.float64), states.shape[:-1])
+    return np.concatenate([states, seconds[..., None]], axis=-1)
+
+
+def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,
+                    clock: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """States (T, n_obs, D) and actions (T, horizon, 11) of every window in ``frame``;
+    with ``clock`` the states end with each observation's time (:func:`clocked`)."""
     oi, ai = window_indices(len(ep), n_obs, horizon)
     anchor = ep.anchor(frame)
     if anchor is not None:
@@ -168,6 +178,8 @@ def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int) -> tuple[
     T_frame = F.frame_pose(frame, ep.T_world_tool[oi], ep.T_world_afford[oi], anchor, check=False)
     states = F.encode_state(frame, T_frame, ep.T_world_tool[oi], ep.T_world_afford[oi], ep.gripper[oi], check=False)
     actions = F.encode_action(T_frame, ep.T_world_cmd[ai], ep.gripper_cmd[ai], ep.progress[ai], check=False)
+    if clock:
+        states = clocked(states, oi * CONTROL_PERIOD)
     return states, actions
 
 
@@ -203,18 +215,20 @@ class Normaliser:
         return cls(flat.min(0), flat.max(0))
 
     @classmethod
-    def fit_bounded_state(cls, states: np.ndarray, min_position_span: float = 0.1) -> "Normaliser":
+    def fit_bounded_state(cls, states: np.ndarray, min_position_span: float = 0.1,
+                          clock: bool = False) -> "Normaliser":
         """States scaled by what they can take, not by what ten demonstrations showed.
 
         6-D rotation entries use their natural range [-1, 1] and the gripper [0, 1];
         positions use min-max with a span of at least ``min_position_span`` m.
         Min-max on a near-constant rotation entry (a tool that always starts facing
         the same way) turns a small change at test time into a value far outside
-        [-1, 1]; measured in the reproduction report's coverage table.
+        [-1, 1]; measured in the reproduction report's coverage table. A clock
+        (``clock``, the last entry) keeps min-max.
         """
-        n = states.shape[-1]
-        flat = states.reshape(-1, n)
+        flat = states.reshape(-1, states.shape[-1])
         low, high = flat.min(0).copy(), flat.max(0).copy()
+        n = flat.shape[-1] - int(clock)
         positions = [S.TOOL_POSITION] + ([S.AFFORD_POSITION] if n > S.AFFORD_POSITION.start else [])
         pos = np.concatenate([np.arange(n)[p] for p in positions])
         centre = (low[pos] + high[pos]) / 2

@@ -104,6 +104,7 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_
     the nearest training start (degrees): a shift the demonstrations never showed.
     """
     from acpl import frames as F
+    from acpl.data import clocked
     from acpl.geometry import rotation_angle
 
     env = TeaEnv(task, split, start=getattr(policy, "start_mode", "home"))
@@ -122,13 +123,15 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_
         T_tool = np.repeat(obs["T_world_tool"][None], cfg.n_obs, 0)
         T_aff = np.repeat(obs["T_world_afford"][None], cfg.n_obs, 0)
         T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
-        x = policy.state_norm.normalise(F.encode_state(cfg.frame, T_frame, T_tool, T_aff, np.full(cfg.n_obs, obs["gripper"])))
+        states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, np.full(cfg.n_obs, obs["gripper"]))
+        x = policy.state_norm.normalise(clocked(states, 0.0) if cfg.clock else states)
         worst.append(float(np.abs(x).max()))
         if train_R:
             R = R_frame_tool(obs["T_world_tool"], obs["T_world_afford"], anchor)
             shifts.append(float(np.rad2deg(min(rotation_angle(Rt.T @ R) for Rt in train_R))))
         dims.update(int(d) for d in np.flatnonzero(np.abs(x[-1]) > 1.1))
-    names = ["tool x", "tool y", "tool z"] + [f"tool r{i}" for i in range(6)] + [f"afford r{i}" for i in range(6)] + ["gripper", "afford x", "afford y", "afford z"]
+    names = ["tool x", "tool y", "tool z"] + [f"tool r{i}" for i in range(6)] + [f"afford r{i}" for i in range(6)] + ["gripper"]
+    names += ([] if cfg.frame in F.AFFORDANCE_FRAMES else ["afford x", "afford y", "afford z"]) + (["clock"] if cfg.clock else [])
     return {
         "median_max_abs": float(np.median(worst)),
         "fraction_beyond": float(np.mean(np.array(worst) > 1.1)),

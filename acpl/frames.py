@@ -63,6 +63,7 @@ class StateLayout:
     AFFORD_ROTATION = slice(9, 15)  # 6-D, R_frame_afford
     GRIPPER = 15  # 0 open, 1 closed
     AFFORD_POSITION = slice(16, 19)  # m; only in frames whose origin is not the affordance
+    CLOCK = -1  # s since the sub-task began; the last entry, only for policies with a clock (PolicyConfig.clock)
     POSES = slice(0, 15)  # every pose entry (what augmentation perturbs)
     ROTATIONS = slice(3, 15)  # both 6-D rotations (entries in [-1, 1])
 

@@ -70,6 +70,9 @@ class PolicyConfig:
     batch_size: int = 64
     ema_power: float = 0.75
     state_norm: str = "minmax"  # "minmax" (Diffusion Policy) or "bounded" (Normaliser.fit_bounded_state)
+    #: the network also sees the seconds since the sub-task began (``StateLayout.CLOCK``),
+    #: held at the longest training episode's length: which phase of a sub-task a pose belongs to
+    clock: bool = False
     noise_copies: int = 5
     noise_sigma: float = 0.01
     val_fraction: float = 0.2
@@ -156,7 +159,7 @@ class EMA:
 
 
 def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
-    s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon) for ep in episodes))
+    s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock) for ep in episodes))
     return np.concatenate(s), np.concatenate(a)
 
 
@@ -188,7 +191,7 @@ class DiffusionPolicy:
 
     def __init__(self, cfg: PolicyConfig, state_norm: Normaliser, action_norm: Normaliser):
         self.cfg = cfg
-        self.state_dim = F.state_dim(cfg.frame)
+        self.state_dim = F.state_dim(cfg.frame) + int(cfg.clock)
         self.state_norm, self.action_norm = state_norm, action_norm
         self.model = ConditionalUnet1D(F.ACTION_DIM, cfg.n_obs * self.state_dim, cfg.down_dims,
                                        cfg.step_embed_dim, cfg.kernel, cfg.groups)
@@ -251,6 +254,10 @@ class DiffusionPolicy:
         if states.shape[1:] != (self.cfg.n_obs, self.state_dim):
             raise InputError(f"states must be (n_obs={self.cfg.n_obs}, {self.state_dim}), got {states.shape[1:]}")
         sampler = self.check_sampler(sampler or self.cfg.sampler)
+        if self.cfg.clock:  # past the longest demonstration the clock stands still
+            states = states.copy()
+            c = F.StateLayout.CLOCK
+            states[..., c] = np.clip(states[..., c], self.state_norm.low[c], self.state_norm.high[c])
         cond = torch.as_tensor(self.state_norm.normalise(states), dtype=torch.float32).flatten(1)
         gen = torch.Generator().manual_seed(seed) if seed is not None else None
         x = torch.randn((len(states), self.cfg.horizon, F.ACTION_DIM), generator=gen)
@@ -421,7 +428,7 @@ def exclusive(out: str):
 
 def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
     episodes, train_eps, val_eps, s_aug, a_aug = data
-    state_norm = Normaliser.fit(s_aug) if cfg.state_norm == "minmax" else Normaliser.fit_bounded_state(s_aug)
+    state_norm = Normaliser.fit(s_aug) if cfg.state_norm == "minmax" else Normaliser.fit_bounded_state(s_aug, clock=cfg.clock)
     action_norm = Normaliser.fit(a_aug)
     torch.manual_seed(cfg.seed)  # before the network is built, so its initial weights follow the seed
     policy = DiffusionPolicy(cfg, state_norm, action_norm)
@@ -489,7 +496,7 @@ def progress_threshold(policy: DiffusionPolicy, episodes: list[Episode]) -> floa
     their last windows, less a margin, in [0.8, 0.94] (the authors' range)."""
     finals = []
     for ep in episodes:
-        s, _ = episode_windows(ep, policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon)
+        s, _ = episode_windows(ep, policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon, policy.cfg.clock)
         finals.append(policy.predict(s[-1], seed=0)[:, F.ActionLayout.PROGRESS].max())
     return float(np.clip(np.min(finals) - 0.05, 0.8, 0.94))
 

@@ -16,6 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from acpl import frames as F
+from acpl.data import clocked
 from acpl.geometry import step_towards
 from acpl.interface import CONTROL_PERIOD, Perception, Robot
 from acpl.outcome import Outcome, Reason
@@ -95,8 +96,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     grip = float(robot.gripper() >= 0.5)
     steps = 0
 
-    def observe_now():
-        return robot.tool_pose(), perception.affordance(), robot.gripper()
+    def observe_now():  # (T_world_tool, T_world_afford, gripper, steps since the start)
+        return robot.tool_pose(), perception.affordance(), robot.gripper(), steps
 
     obs = observe_now()
     try:
@@ -118,6 +119,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     grips = np.array([h[2] for h in hist])
                     T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
                     states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips)
+                    if cfg.clock:
+                        states = clocked(states, np.array([h[3] for h in hist]) * CONTROL_PERIOD)
                     chunk = policy.predict(states, seed=seed * 7919 + chunks)
                     if on_chunk is not None:
                         on_chunk(F.decode_action(T_frame, chunk)[0], T_frame)

@@ -72,3 +72,34 @@ def test_lost_tracking_holds_then_ends_the_episode(episode):
     held = [c[0] for c in robot.commands[int(3 + HOLD_AFTER / 0.1) + 1:]]
     assert len(held) >= 2 and all(np.array_equal(h, held[0]) for h in held)  # holding still on its last command
     assert len(robot.commands) <= 3 + LOST_TIMEOUT / 0.1 + 1
+
+
+class RecordingPolicy:
+    """A trained policy whose every input is kept."""
+
+    def __init__(self, policy):
+        self.policy, self.cfg, self.seen = policy, policy.cfg, []
+
+    def predict(self, states, seed=None):
+        self.seen.append(np.array(states))
+        return self.policy.predict(states, seed=seed)
+
+
+def test_a_clocked_policy_sees_in_the_loop_the_states_it_was_trained_on(episode, tmp_path):
+    """One encoding path: the clock the loop appends is the one in the training windows
+    (seconds since the sub-task began, the first observation repeated at 0 s)."""
+    from acpl.data import episode_windows
+
+    cfg = PolicyConfig(steps=5, clock=True, **TINY).validate()
+    train(episode, cfg, str(tmp_path / "ck"), progress=False)
+    rec = RecordingPolicy(load(str(tmp_path / "ck")))
+    assert rec.policy.state_dim == 17
+    ep = episode[2]
+    robot = ReplayRobot(ep)
+    drive(robot, ReplayPerception(robot), rec, ep.p_world_tool_start, ep.p_world_reference, max_steps=30)
+    windows, _ = episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, clock=True)
+    assert len(rec.seen) == 4  # chunks at steps 0, 8, 16, 24
+    for k, seen in enumerate(rec.seen):
+        np.testing.assert_allclose(seen, windows[8 * k], atol=1e-9)
+    np.testing.assert_allclose(rec.seen[1][:, -1], [0.6, 0.7, 0.8])
+    np.testing.assert_allclose(rec.seen[0][:, -1], 0.0)

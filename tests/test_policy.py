@@ -378,7 +378,8 @@ def synthetic_states(policy, dataset: str, i: int) -> np.ndarray:
     """The policy's input states at the start of the dataset's episode ``i``."""
     from acpl.data import episode_windows, load_store
 
-    s, _ = episode_windows(load_store(dataset)[i], policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon)
+    s, _ = episode_windows(load_store(dataset)[i], policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon,
+                           policy.cfg.clock)
     return s[0]
 
 
@@ -408,3 +409,21 @@ def test_a_second_training_into_the_same_folder_is_refused_while_the_first_runs(
         pass
     train(dataset, PolicyConfig(frame="oriented", steps=2, **TINY), out, progress=False)
     assert os.path.exists(os.path.join(out, "model.safetensors"))
+
+
+def test_the_clock_stands_still_past_the_longest_training_episode(dataset, tmp_path):
+    """A clocked policy's last state entry is time; beyond what training saw it is held
+    at the training maximum, so a late episode gets the last phase, not extrapolation."""
+    out = str(tmp_path / "ck")
+    train(dataset, PolicyConfig(frame="oriented", steps=5, clock=True, **TINY), out, progress=False)
+    policy = load(out)
+    states = synthetic_states(policy, dataset, 0)
+    assert states.shape == (3, 17) and np.all(states[:, -1] == 0.0)
+    longest = (30 - 1) * 0.1  # synthetic episodes are 30 steps at 10 Hz
+    assert policy.state_norm.high[-1] == pytest.approx(longest)
+    late, latest = states.copy(), states.copy()
+    late[:, -1], latest[:, -1] = longest, 1000.0
+    np.testing.assert_array_equal(policy.predict(late, seed=1), policy.predict(latest, seed=1))
+    assert not np.array_equal(policy.predict(states, seed=1), policy.predict(late, seed=1))
+    with pytest.raises(Exception, match="n_obs=3, 17"):
+        policy.predict(states[:, :16])
