@@ -181,119 +181,150 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return _dispatch(args)
+        return _COMMANDS[args.command](args)
     except (AcplError, OSError) as e:  # bad input or an unusable path: one line; anything else is a bug
         print(f"acpl {args.command}: error: {e}", file=sys.stderr)
         return 2
 
 
-def _dispatch(args) -> int:
-    if args.command == "collect":
-        from acpl.collect import collect
+def _run_collect(args) -> int:
+    from acpl.collect import collect
 
-        print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start)))
-        return 0
-    if args.command == "render":
-        from acpl.render import render
+    print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start)))
+    return 0
 
-        render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,
-               rerun=args.rerun)
-        print(f"wrote {' and '.join(p for p in (args.out, args.rerun) if p)}")
-        return 0
-    if args.command == "export":
-        from acpl.datasets import export
 
-        n = export(args.dataset, args.out, args.format, robot_type=args.robot_type)
-        print(f"wrote {n} episodes to {args.out} ({args.format})")
-        return 0
-    if args.command == "train":
-        from acpl.frames import check_frame
-        from acpl.policy import PolicyConfig, train
+def _run_render(args) -> int:
+    from acpl.render import render
 
-        cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler)
-        if args.steps is not None:
-            cfg.steps = args.steps
-        if args.inference_steps is not None:
-            cfg.inference_steps = args.inference_steps
-        hist = train(args.dataset, cfg.validate(), args.out, threads=args.threads)
-        done = cfg.steps - hist["resumed_at"]
-        if done == 0:
-            print(f"already trained ({cfg.steps} steps), nothing to do; checkpoint in {args.out}")
-        else:
-            resumed = f" (resumed at step {hist['resumed_at']})" if hist["resumed_at"] else ""
-            print(f"trained {done} steps{resumed}; final loss {hist['final_loss']:.4f} (smoothed, as the bar "
-                  f"shows); checkpoint in {args.out}")
-        return 0
-    if args.command == "eval":
-        from acpl.compute import inference_threads, use_threads
-        from acpl.evaluate import evaluate_checkpoint
+    render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,
+           rerun=args.rerun)
+    print(f"wrote {' and '.join(p for p in (args.out, args.rerun) if p)}")
+    return 0
 
-        use_threads(args.threads or inference_threads())
-        res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
-                                  other_task=args.other_task, perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps)
-        print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
-              f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
-        return 0
-    if args.command == "eval-task":
-        from acpl.chain import evaluate_chain, get_composition, load_chain
-        from acpl.compute import inference_threads, use_threads
-        from acpl.frames import check_frame
-        from acpl.jsonio import write_json
 
-        use_threads(args.threads or inference_threads())
-        get_composition(args.composition)
-        policies = load_chain(args.checkpoints, args.composition, check_frame(args.frame))
-        res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed)
-        res["frame"] = args.frame
-        path = os.path.join(args.out, "results.json")
-        write_json(path, res)
-        reach = ", ".join(f"{t} {r:.0%}" for t, r in res["reach_rate"].items())
-        print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] reached: {reach}; "
-              f"failures {res['failures']}; wrote {path}")
-        return 0
-    if args.command == "meshes":
-        from acpl.perception.meshes import export_meshes
-        from acpl.sim.objects import TEA_SET
-        from acpl.sim.world import World
+def _run_export(args) -> int:
+    from acpl.datasets import export
 
-        world = World(args.objects or list(TEA_SET))
-        for body, path in export_meshes(world.model, world.bodies, args.out, args.format).items():
-            print(f"{body}: {path}")
-        return 0
-    if args.command == "bench":
-        from acpl.perception.bench import run as bench_perception
+    n = export(args.dataset, args.out, args.format, robot_type=args.robot_type)
+    print(f"wrote {n} episodes to {args.out} ({args.format})")
+    return 0
 
-        bench_perception(args.out, args.episodes, args.tasks, sources=tuple(args.sources), depth_noise=args.depth_noise)
-        return 0
-    if args.command == "study":
-        from dataclasses import replace
 
-        from acpl.study import StudyConfigError, load_config, report_study, run_study, study_markdown
+def _run_train(args) -> int:
+    from acpl.frames import check_frame
+    from acpl.policy import PolicyConfig, train
 
-        cfg = load_config(args.config)
-        if args.variants:
-            names = [v.name for v in cfg.variants]
-            unknown = [n for n in args.variants if n not in names]
-            if unknown:
-                raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
-            keep = set(args.variants)
-            keep |= {v.trained_as for v in cfg.variants if v.name in keep}  # the sources of reused checkpoints
-            cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in keep])
-        if args.seeds is not None:
-            cfg = replace(cfg, seeds=tuple(args.seeds))
-        for key in ("episodes", "jobs"):
-            if getattr(args, key) is not None:
-                cfg = replace(cfg, **{key: getattr(args, key)})
-        if args.tasks:
-            cfg = replace(cfg, tasks=tuple(args.tasks))
-        summary = report_study(cfg.validate(), args.out) if args.report_only else run_study(cfg.validate(), args.out, ray=args.ray)
-        print(study_markdown(summary))
-        return 0
-    if args.command == "reproduce":
-        from acpl.reproduce import run
+    cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler)
+    if args.steps is not None:
+        cfg.steps = args.steps
+    if args.inference_steps is not None:
+        cfg.inference_steps = args.inference_steps
+    hist = train(args.dataset, cfg.validate(), args.out, threads=args.threads)
+    done = cfg.steps - hist["resumed_at"]
+    if done == 0:
+        print(f"already trained ({cfg.steps} steps), nothing to do; checkpoint in {args.out}")
+    else:
+        resumed = f" (resumed at step {hist['resumed_at']})" if hist["resumed_at"] else ""
+        print(f"trained {done} steps{resumed}; final loss {hist['final_loss']:.4f} (smoothed, as the bar "
+              f"shows); checkpoint in {args.out}")
+    return 0
 
-        return run(args)
-    return 2
+
+def _run_eval(args) -> int:
+    from acpl.compute import inference_threads, use_threads
+    from acpl.evaluate import evaluate_checkpoint
+
+    use_threads(args.threads or inference_threads())
+    res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
+                              other_task=args.other_task, perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps)
+    print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
+          f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
+    return 0
+
+
+def _run_eval_task(args) -> int:
+    from acpl.chain import evaluate_chain, get_composition, load_chain
+    from acpl.compute import inference_threads, use_threads
+    from acpl.frames import check_frame
+    from acpl.jsonio import write_json
+
+    use_threads(args.threads or inference_threads())
+    get_composition(args.composition)
+    policies = load_chain(args.checkpoints, args.composition, check_frame(args.frame))
+    res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed)
+    res["frame"] = args.frame
+    path = os.path.join(args.out, "results.json")
+    write_json(path, res)
+    reach = ", ".join(f"{t} {r:.0%}" for t, r in res["reach_rate"].items())
+    print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] reached: {reach}; "
+          f"failures {res['failures']}; wrote {path}")
+    return 0
+
+
+def _run_meshes(args) -> int:
+    from acpl.perception.meshes import export_meshes
+    from acpl.sim.objects import TEA_SET
+    from acpl.sim.world import World
+
+    world = World(args.objects or list(TEA_SET))
+    for body, path in export_meshes(world.model, world.bodies, args.out, args.format).items():
+        print(f"{body}: {path}")
+    return 0
+
+
+def _run_bench(args) -> int:
+    from acpl.perception.bench import run as bench_perception
+
+    bench_perception(args.out, args.episodes, args.tasks, sources=tuple(args.sources), depth_noise=args.depth_noise)
+    return 0
+
+
+def _run_study(args) -> int:
+    from dataclasses import replace
+
+    from acpl.study import StudyConfigError, load_config, report_study, run_study, study_markdown
+
+    cfg = load_config(args.config)
+    if args.variants:
+        names = [v.name for v in cfg.variants]
+        unknown = [n for n in args.variants if n not in names]
+        if unknown:
+            raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
+        keep = set(args.variants)
+        keep |= {v.trained_as for v in cfg.variants if v.name in keep}  # the sources of reused checkpoints
+        cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in keep])
+    if args.seeds is not None:
+        cfg = replace(cfg, seeds=tuple(args.seeds))
+    for key in ("episodes", "jobs"):
+        if getattr(args, key) is not None:
+            cfg = replace(cfg, **{key: getattr(args, key)})
+    if args.tasks:
+        cfg = replace(cfg, tasks=tuple(args.tasks))
+    summary = report_study(cfg.validate(), args.out) if args.report_only else run_study(cfg.validate(), args.out, ray=args.ray)
+    print(study_markdown(summary))
+    return 0
+
+
+def _run_reproduce(args) -> int:
+    from acpl.reproduce import run
+
+    return run(args)
+
+
+#: command -> what runs it
+_COMMANDS = {
+    "collect": _run_collect,
+    "render": _run_render,
+    "export": _run_export,
+    "train": _run_train,
+    "eval": _run_eval,
+    "eval-task": _run_eval_task,
+    "meshes": _run_meshes,
+    "bench": _run_bench,
+    "study": _run_study,
+    "reproduce": _run_reproduce,
+}
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from acpl import frames as F  # noqa: E402
+from acpl.jsonio import write_text  # noqa: E402
 
 
 def _pct(x: float) -> str:
@@ -179,11 +180,41 @@ def table2_markdown(rows: list[dict], paper: dict) -> str:
     return "\n".join(lines)
 
 
-def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, timings: dict,
-                 demo_rows: list[dict] | None = None, chain_rows: list[dict] | None = None,
-                 paper2: dict | None = None, perception_rows: list[dict] | None = None) -> None:
+def _chain_section(chain_rows: list[dict], paper2: dict) -> list[str]:
+    return ["", "## Table 2: compositions chained by self-progress", "",
+            table2_markdown(chain_rows, paper2), "",
+            "Each sub-policy hands over when its predicted progress passes the threshold stored with its",
+            "checkpoint; a sub-task counts as done when its success predicate held during its segment.",
+            "Failure classes name the sub-task where the chain stopped (see results/compositions/)."]
+
+
+def _perception_section(out: str, perception_rows: list[dict]) -> list[str]:
+    plot_failures(perception_rows, os.path.join(out, "fig8_perception.png"))
+    lines = ["", "## Perception ablation (Fig. 8): true poses against tracked ones in the loop", "",
+             "![perception](fig8_perception.png)", "",
+             "| sub-task | source | split | success (95% CI) | joint_limit | out_of_distribution | tracking_error |",
+             "|---|---|---|---|---|---|---|"]
+    for r in perception_rows:
+        f = r["failures"]
+        lines.append(f"| {r['task']} | {r['frame'].split('+')[1]} | {r['split']} | {_pct(r['success_rate'])} "
+                     f"[{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] (n={r['episodes']}) | {f.get('joint_limit', 0)} | "
+                     f"{f.get('out_of_distribution', 0)} | {f.get('tracking_error', 0)} |")
+    return lines
+
+
+def _demo_section(out: str, demo_rows: list[dict]) -> list[str]:
+    plot_demo_sweep(demo_rows, os.path.join(out, "fig6b_demos.png"))
+    lines = ["", "## Success against number of demonstrations (Fig. 6b)", "",
+             "![demos](fig6b_demos.png)", "", "| frame | demos | IND | OOD |", "|---|---|---|---|"]
+    cells = {(r["frame"], r["demos"], r["split"]): r["success_rate"] for r in demo_rows}
+    for frame, n in dict.fromkeys((r["frame"], r["demos"]) for r in demo_rows):
+        lines.append(f"| {frame} | {n} | {_pct(cells.get((frame, n, 'ind'), 0))} | {_pct(cells.get((frame, n, 'ood'), 0))} |")
+    return lines
+
+
+def _sub_policy_section(out: str, rows: list[dict], plan, paper: dict, seconds: float) -> list[str]:
+    """Table 1, the coverage table, Fig. 8 and Fig. 3 (with their figures written to ``out``)."""
     plot_failures(rows, os.path.join(out, "fig8_failures.png"))
-    has_losses = plot_losses(out, plan, os.path.join(out, "fig_loss_curves.png"))
     figs3 = []
     for task in plan.tasks:
         data = os.path.join(out, "data", task)
@@ -222,35 +253,24 @@ def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, 
         "## Demonstrations in each frame (Fig. 3)",
         "",
     ]
-    lines += [f"![{os.path.basename(p)}]({os.path.basename(p)})" for p in figs3]
+    return lines + [f"![{os.path.basename(p)}]({os.path.basename(p)})" for p in figs3]
+
+
+def write_report(out: str, rows: list[dict], plan, paper: dict, seconds: float, timings: dict,
+                 demo_rows: list[dict] | None = None, chain_rows: list[dict] | None = None,
+                 paper2: dict | None = None, perception_rows: list[dict] | None = None) -> None:
+    """``out/report.md`` and its figures: the sections whose rows were measured."""
+    has_losses = plot_losses(out, plan, os.path.join(out, "fig_loss_curves.png"))
+    lines = _sub_policy_section(out, rows, plan, paper, seconds)
     if chain_rows:
-        lines += ["", "## Table 2: compositions chained by self-progress", "",
-                  table2_markdown(chain_rows, paper2 or {}), "",
-                  "Each sub-policy hands over when its predicted progress passes the threshold stored with its",
-                  "checkpoint; a sub-task counts as done when its success predicate held during its segment.",
-                  "Failure classes name the sub-task where the chain stopped (see results/compositions/)."]
+        lines += _chain_section(chain_rows, paper2 or {})
     if perception_rows:
-        plot_failures(perception_rows, os.path.join(out, "fig8_perception.png"))
-        lines += ["", "## Perception ablation (Fig. 8): true poses against tracked ones in the loop", "",
-                  "![perception](fig8_perception.png)", "",
-                  "| sub-task | source | split | success (95% CI) | joint_limit | out_of_distribution | tracking_error |",
-                  "|---|---|---|---|---|---|---|"]
-        for r in perception_rows:
-            f = r["failures"]
-            lines.append(f"| {r['task']} | {r['frame'].split('+')[1]} | {r['split']} | {_pct(r['success_rate'])} "
-                         f"[{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] (n={r['episodes']}) | {f.get('joint_limit', 0)} | "
-                         f"{f.get('out_of_distribution', 0)} | {f.get('tracking_error', 0)} |")
+        lines += _perception_section(out, perception_rows)
     if demo_rows:
-        plot_demo_sweep(demo_rows, os.path.join(out, "fig6b_demos.png"))
-        lines += ["", "## Success against number of demonstrations (Fig. 6b)", "",
-                  "![demos](fig6b_demos.png)", "", "| frame | demos | IND | OOD |", "|---|---|---|---|"]
-        cells = {(r["frame"], r["demos"], r["split"]): r["success_rate"] for r in demo_rows}
-        for frame, n in dict.fromkeys((r["frame"], r["demos"]) for r in demo_rows):
-            lines.append(f"| {frame} | {n} | {_pct(cells.get((frame, n, 'ind'), 0))} | {_pct(cells.get((frame, n, 'ood'), 0))} |")
+        lines += _demo_section(out, demo_rows)
     if has_losses:
         lines += ["", "## Training and validation loss", "", "![losses](fig_loss_curves.png)"]
     if timings:
         lines += ["", "## Stage timings (s)", "", "| stage | seconds |", "|---|---|"]
         lines += [f"| {k} | {v:.0f} |" for k, v in timings.items()]
-    with open(os.path.join(out, "report.md"), "w") as f:
-        f.write("\n".join(lines) + "\n")
+    write_text(os.path.join(out, "report.md"), "\n".join(lines) + "\n")

@@ -45,7 +45,7 @@ from acpl.compute import run_parallel
 from acpl.errors import InputError, MissingError
 from acpl.evaluate import wilson_interval
 from acpl.outcome import FAILURE_CLASSES
-from acpl.jsonio import write_json
+from acpl.jsonio import write_json, write_text
 from acpl.progress import progress_bar
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
@@ -372,8 +372,7 @@ def report_study(cfg: StudyConfig, out: str) -> dict:
     """Pool the cells of ``cfg`` that exist in ``out`` into ``study.json``, ``study.md`` and ``study.png``."""
     summary = summarise(cfg, out)
     write_json(os.path.join(out, "study.json"), summary)
-    with open(os.path.join(out, "study.md"), "w") as f:
-        f.write(study_markdown(summary) + "\n")
+    write_text(os.path.join(out, "study.md"), study_markdown(summary) + "\n")
     plot_study(summary, os.path.join(out, "study.png"))
     return summary
 
