@@ -27,10 +27,21 @@ class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
+def _count(text: str) -> int:
+    """An argparse type: a whole number of at least 1 (episodes, steps, jobs, threads)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def _add_collect(sub) -> None:
     p = sub.add_parser("collect", help="record scripted demonstrations (world frame, zarr)")
     p.add_argument("task", choices=list(TASKS))
-    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--episodes", type=_count, default=10)
     p.add_argument("--split", default="train", choices=SPLITS)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--start", default="approach", choices=["approach", "home"],
@@ -67,13 +78,13 @@ def _add_train(sub) -> None:
     p.add_argument("dataset", help="a zarr store (collect's output) or a LeRobot v3 folder (acpl export's)")
     p.add_argument("--frame", default="oriented", choices=FRAMES)
     p.add_argument("--out", required=True)
-    p.add_argument("--steps", type=int, help=f"training steps (default: {PolicyConfig.steps})")
+    p.add_argument("--steps", type=_count, help=f"training steps (default: {PolicyConfig.steps})")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--sampler", default="ddpm", choices=["ddpm", "ddim", "flow"],
                    help="ddpm/ddim: a diffusion policy (noise prediction); flow: a rectified flow sampled in "
                         "--inference-steps Euler steps")
-    p.add_argument("--inference-steps", type=int, help="steps of ddim or flow sampling (default 10)")
-    p.add_argument("--threads", type=int, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
+    p.add_argument("--inference-steps", type=_count, help="steps of ddim or flow sampling (default 10)")
+    p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
 def _add_eval(sub) -> None:
@@ -83,14 +94,14 @@ def _add_eval(sub) -> None:
     p.add_argument("--other-task", action="store_true",
                    help="allow --task to differ from the checkpoint's own sub-task (a transfer test)")
     p.add_argument("--split", default="ind", choices=SPLITS)
-    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--episodes", type=_count, default=10)
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--perception", default="truth", choices=["truth", "aruco", "vision", "vision-oracle"],
                    help="affordance frames from the simulator, ArUco stickers, the foundation-model pipeline "
                         "(needs its weights), or mesh registration on the simulator's masks")
     p.add_argument("--sampler", choices=["ddpm", "ddim", "flow"], help="default: the checkpoint's")
-    p.add_argument("--inference-steps", type=int, help="ddim or flow steps (default: the checkpoint's)")
-    p.add_argument("--threads", type=int, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
+    p.add_argument("--inference-steps", type=_count, help="ddim or flow steps (default: the checkpoint's)")
+    p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
 
@@ -100,9 +111,9 @@ def _add_eval_task(sub) -> None:
     p.add_argument("--checkpoints", required=True, help="folder laid out as DIR/TASK/FRAME/ (reproduce's checkpoints)")
     p.add_argument("--frame", default="oriented", choices=FRAMES)
     p.add_argument("--split", default="ind", choices=SPLITS)
-    p.add_argument("--episodes", type=int, default=10)
+    p.add_argument("--episodes", type=_count, default=10)
     p.add_argument("--seed", type=int, default=1000)
-    p.add_argument("--threads", type=int, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
+    p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
 
@@ -120,7 +131,7 @@ def _add_bench(sub) -> None:
                    choices=["aruco", "vision-oracle", "vision"], help="trackers to measure")
     p.add_argument("--depth-noise", type=float, default=0.0,
                    help="vision: Gaussian depth noise, m of standard deviation at 1 m (grows with distance squared)")
-    p.add_argument("--episodes", type=int, default=2, help="scripted episodes per sub-task")
+    p.add_argument("--episodes", type=_count, default=2, help="scripted episodes per sub-task")
     p.add_argument("--tasks", nargs="+", metavar="TASK", choices=list(TASKS))
     p.add_argument("--out", required=True, help="JSON file")
 
@@ -131,7 +142,7 @@ def _add_reproduce(sub) -> None:
     mode.add_argument("--quick", action="store_true", help="2 sub-tasks x 3 frames and their composition, about 20 minutes on 2 cores (default)")
     mode.add_argument("--full", action="store_true", help="every cell, 50 episodes each; resumes")
     p.add_argument("--fig6b", action="store_true", help="add Fig. 6b (success vs number of demos) to --quick")
-    p.add_argument("--jobs", type=int, help="evaluation processes side by side (default 2)")
+    p.add_argument("--jobs", type=_count, help="evaluation processes side by side (default 2)")
     p.add_argument("--perception", "--aruco", action="store_true", dest="perception",
                    help="add the perception ablation (Fig. 8: ArUco and vision tracking in the loop) to --quick")
     p.add_argument("--tasks", nargs="+", metavar="TASK", choices=list(TASKS),
@@ -139,7 +150,7 @@ def _add_reproduce(sub) -> None:
     p.add_argument("--frames", nargs="+", metavar="FRAME", choices=FRAMES, help="only these frames (default: the mode's)")
     p.add_argument("--compositions", nargs="+", metavar="NAME", choices=list(COMPOSITIONS),
                    help="Table 2 compositions to chain (those whose sub-tasks are all in the run)")
-    p.add_argument("--threads", type=int, help="torch CPU threads for training (default: OMP_NUM_THREADS, else half "
+    p.add_argument("--threads", type=_count, help="torch CPU threads for training (default: OMP_NUM_THREADS, else half "
                                                "the cores, at most 4); evaluations take 1 each")
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                    help="run the jobs as Ray tasks: on a Ray started here (no ADDRESS; --jobs CPUs) or on the "
@@ -151,10 +162,10 @@ def _add_study(sub) -> None:
     p = sub.add_parser("study", help="measure variants (frame, start mode, policy settings) over training seeds")
     p.add_argument("config", help="study config JSON (see acpl.study)")
     p.add_argument("--seeds", type=int, nargs="+", help="only these training seeds (default: the config's)")
-    p.add_argument("--episodes", type=int, help="evaluation episodes per cell and split (default: the config's)")
+    p.add_argument("--episodes", type=_count, help="evaluation episodes per cell and split (default: the config's)")
     p.add_argument("--tasks", nargs="+", metavar="TASK", choices=list(TASKS), help="only these sub-tasks")
     p.add_argument("--variants", nargs="+", metavar="NAME", help="only these variants of the config")
-    p.add_argument("--jobs", type=int, help="cells side by side, one process each (default: the config's, 2)")
+    p.add_argument("--jobs", type=_count, help="cells side by side, one process each (default: the config's, 2)")
     p.add_argument("--report-only", action="store_true",
                    help="only pool the cells that exist into study.json, study.md and study.png (run nothing)")
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
@@ -183,6 +194,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command](args)
     except (AcplError, OSError) as e:  # bad input or an unusable path: one line; anything else is a bug
+        if isinstance(e, OSError) and e.filename is not None:
+            e = f"cannot use {e.filename!r}: {e.strerror}"
         print(f"acpl {args.command}: error: {e}", file=sys.stderr)
         return 2
 

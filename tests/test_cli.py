@@ -65,10 +65,27 @@ def test_missing_and_corrupt_datasets(tmp_path, capsys):
     assert not (tmp_path / "ck").exists()
 
 
-def test_bad_counts_and_configs(tmp_path, capsys):
-    rc, err = run(["collect", "rotate-grasp-cup", "--episodes", "0", "--out", str(tmp_path / "d")], capsys)
-    assert rc == 2 and "--episodes must be at least 1" in err
-    assert not (tmp_path / "d").exists()
+@pytest.mark.parametrize("argv, option", [
+    (["collect", "rotate-grasp-cup", "--episodes", "0"], "--episodes"),
+    (["train", "d", "--steps", "0"], "--steps"),
+    (["eval", "ck", "--episodes", "-3"], "--episodes"),
+    (["eval", "ck", "--threads", "0"], "--threads"),
+    (["eval-task", "cup-rearrangement", "--checkpoints", "c", "--episodes", "0"], "--episodes"),
+    (["reproduce", "--jobs", "0"], "--jobs"),
+    (["reproduce", "--threads", "0"], "--threads"),
+    (["study", "c.json", "--jobs", "0"], "--jobs"),
+    (["study", "c.json", "--episodes", "ten"], "--episodes"),
+])
+def test_non_positive_counts_are_refused_before_anything_runs(tmp_path, capsys, argv, option):
+    """reproduce --jobs 0 used to start collecting (and hang): every count is checked by the parser."""
+    with pytest.raises(SystemExit) as e:
+        main(argv + ["--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert e.value.code == 2 and f"argument {option}: must be" in err, err
+    assert not (tmp_path / "out").exists()
+
+
+def test_bad_configs(tmp_path, capsys):
     bad = tmp_path / "study.json"
     bad.write_text("{broken")
     rc, err = run(["study", str(bad), "--out", str(tmp_path / "s")], capsys)
@@ -89,6 +106,7 @@ def test_unknown_names_are_refused_by_the_parser(capsys):
 def test_unwritable_output(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("a file, not a folder")
-    rc, err = run(["collect", "place-cup-on-saucer", "--episodes", "1", "--out", str(blocker / "d")], capsys)
-    assert rc == 2 and len(err.splitlines()) == 1, err
+    for argv in (["collect", "place-cup-on-saucer", "--episodes", "1"], ["reproduce", "--tasks", "place-cup-on-saucer"]):
+        rc, err = run(argv + ["--out", str(blocker / "d")], capsys)
+        assert rc == 2 and len(err.splitlines()) == 1 and str(blocker) in err, err
     assert blocker.read_text() == "a file, not a folder"
