@@ -39,8 +39,8 @@ class Reason(StrEnum):
         return FailureClass.OUT_OF_DISTRIBUTION
 
 
-FAILURE_CLASSES: tuple[str, ...] = tuple(FailureClass)
-REASONS: tuple[str, ...] = tuple(Reason)
+FAILURE_CLASSES: tuple[str, ...] = tuple(c.value for c in FailureClass)  # plain strings: keys of results
+REASONS: tuple[str, ...] = tuple(r.value for r in Reason)
 
 
 @dataclass(frozen=True)

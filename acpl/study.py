@@ -307,6 +307,7 @@ def _cell_job(job: tuple) -> dict:
             distil(teacher_ck, data, ck, DistilConfig(**{"seed": seed, **v.distil}), progress=False, threads=1)
             train_s = time.perf_counter() - t
     policy = load(ck)
+    train_loss = final_train_loss(ck)
     for key in INFERENCE_SETTINGS:  # a variant evaluating another's checkpoints samples its own way
         if key in v.policy:
             setattr(policy.cfg, key, v.policy[key])
@@ -320,11 +321,26 @@ def _cell_job(job: tuple) -> dict:
         t = time.perf_counter()
         res = evaluate(policy, task, split, episodes, eval_seed, progress=False)
         res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
-                    "train_seconds": train_s, "checkpoint": ck, "sampler": policy.cfg.sampler,
+                    "train_seconds": train_s, "train_loss": train_loss, "checkpoint": ck, "sampler": policy.cfg.sampler,
                     "inference_steps": policy.cfg.inference_steps})
         write_json(path, res)
         done[split] = res["success_rate"]
     return {"variant": v.name, "task": task, "seed": seed, "done": done}
+
+
+def final_train_loss(checkpoint: str) -> float | None:
+    """The smoothed training loss a checkpoint ended with (``history.json``), None if it has
+    none. Runs that stayed on the loss plateau near 0.1 end an order of magnitude above
+    converged ones (docs/generalisation), so a study reports it beside each seed's success."""
+    path = os.path.join(checkpoint, "history.json")
+    if not os.path.isfile(path):
+        return None
+    with open(path) as f:
+        hist = json.load(f)
+    if "final_loss" in hist:
+        return float(hist["final_loss"])
+    losses = hist.get("train_loss") or []
+    return float(np.mean(losses[-5:])) if losses else None
 
 
 def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None = None) -> dict:
@@ -402,6 +418,8 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
                     "variant": v.name, "frame": v.frame, "start": v.start, "policy": v.policy, "task": task,
                     "split": split, "successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi,
                     "per_seed": {str(c["train_seed"]): c["success_rate"] for c in cells},
+                    "train_loss_per_seed": {str(c["train_seed"]): c.get("train_loss", final_train_loss(c.get("checkpoint", "")))
+                                            for c in cells},
                     "failures": {c: int(fails.get(c, 0)) for c in FAILURE_CLASSES},
                     "reasons": dict(reasons),
                     "seconds_per_episode": (sum(c["eval_seconds"] for c in cells) / n
@@ -422,7 +440,8 @@ def study_markdown(summary: dict) -> str:
     keys = list(dict.fromkeys((r["variant"], r["task"]) for r in summary["rows"]))
     desc = {v["name"]: v for v in summary["config"]["variants"]}
     lines = ["| variant | frame | start | policy | sub-task | IND (95% CI) | IND per seed | OOD (95% CI) | "
-             "OOD per seed | OOD failures (jl/ood/te) | s / episode |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "OOD per seed | OOD failures (jl/ood/te) | final train loss per seed | s / episode |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, task in keys:
         v = desc[name]
         parts = []
@@ -444,8 +463,10 @@ def study_markdown(summary: dict) -> str:
         secs = [x["seconds_per_episode"] for sp in ("ind", "ood") if (x := cells.get((name, task, sp)))
                 and x.get("seconds_per_episode") is not None]
         sec = f"{sum(secs) / len(secs):.1f}" if secs else "—"
+        losses = (cells.get((name, task, "ind")) or r or {}).get("train_loss_per_seed", {})
+        loss = " / ".join("—" if x is None else f"{x:.3f}" for x in losses.values()) or "—"
         lines.append(f"| {name} | {v['frame']} | {v['start']} | {pol} | {task} | {parts[0]} | {parts[1]} | "
-                     f"{parts[2]} | {parts[3]} | {fl} | {sec} |")
+                     f"{parts[2]} | {parts[3]} | {fl} | {loss} | {sec} |")
     return "\n".join(lines)
 
 

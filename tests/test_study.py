@@ -59,6 +59,26 @@ def test_summary_pools_seeds_with_a_wilson_interval(tmp_path):
     assert row["failures"]["out_of_distribution"] == 5
     md = study_markdown(summarise(cfg, str(tmp_path)))
     assert "75% [53%, 89%] (15/20)" in md and "100% / 50%" in md
+    assert "| — / — |" in md  # no checkpoint, no training loss
+
+
+def test_each_seeds_final_training_loss_is_reported_beside_its_success(tmp_path):
+    """A seed that stayed on the loss plateau must be visible in the table, not only as a low rate."""
+    cfg = StudyConfig([Variant("v", "oriented")], tasks=("place-cup-on-saucer",), seeds=(0, 1), splits=("ood",)).validate()
+    for seed, loss in ((0, 0.0981), (1, 0.0089)):
+        ck = tmp_path / "checkpoints" / f"s{seed}"
+        ck.mkdir(parents=True)
+        (ck / "history.json").write_text(json.dumps({"train_loss": [1.0, 0.5], "final_loss": loss}))
+        path = cell_path(str(tmp_path), "v", "place-cup-on-saucer", seed, "ood")
+        _cell(path, seed, [seed == 1] * 4)
+        with open(path) as f:
+            cell = json.load(f)
+        cell["checkpoint"] = str(ck)  # a cell written before cells kept the loss: read from its checkpoint
+        with open(path, "w") as f:
+            json.dump(cell, f)
+    (row,) = summarise(cfg, str(tmp_path))["rows"]
+    assert row["train_loss_per_seed"] == {"0": 0.0981, "1": 0.0089}
+    assert "| 0.098 / 0.009 |" in study_markdown(summarise(cfg, str(tmp_path)))
 
 
 def test_tiny_study_runs_resumes_and_refuses_a_changed_variant(tmp_path):
@@ -72,6 +92,7 @@ def test_tiny_study_runs_resumes_and_refuses_a_changed_variant(tmp_path):
     with open(path) as f:
         cell = json.load(f)
     assert cell["start_mode"] == "approach" and cell["per_episode"][0]["approach_steps"] > 0
+    assert cell["train_loss"] > 0  # the checkpoint's final smoothed loss, kept with its cell
     for name in ("study.json", "study.md", "study.png"):
         assert os.path.isfile(os.path.join(out, name))
     mtime = os.path.getmtime(path)
