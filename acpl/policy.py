@@ -42,6 +42,11 @@ SAMPLERS = {"ddpm": "diffusion", "ddim": "diffusion", "flow": "flow"}
 STATE_NORMS = ("minmax", "bounded")
 
 
+#: Settings added after checkpoints and study records were first written, and the value
+#: a record without them was made with (a checkpoint before the clock had none).
+LEGACY_SETTINGS = {"clock": False}
+
+
 class PolicyConfigError(InputError):
     """A policy setting with a bad value."""
 
@@ -120,6 +125,7 @@ class PolicyConfig:
         d = dict(d)
         d["down_dims"] = tuple(d["down_dims"])
         d.pop("threads", None)  # checkpoints before threads became a run setting (acpl.compute)
+        d = {**LEGACY_SETTINGS, **d}
         unknown = sorted(set(d) - {f.name for f in fields(cls)})
         if unknown:
             raise PolicyConfigError(f"unknown policy settings {unknown}")

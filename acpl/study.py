@@ -276,9 +276,11 @@ def _record(v: Variant) -> dict:
 def _settings(v: dict) -> dict:
     """What a variant's cells depend on (not its description, nor where it is measured);
     the resolved policy settings where both records have them."""
+    from acpl.policy import LEGACY_SETTINGS
+
     d = {k: v.get(k) for k in ("frame", "start", "policy", "checkpoints", "teacher", "distil")}
     if "resolved" in v:
-        d["resolved"] = v["resolved"]
+        d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}
     return d
 
 

@@ -427,3 +427,9 @@ def test_the_clock_stands_still_past_the_longest_training_episode(dataset, tmp_p
     assert not np.array_equal(policy.predict(states, seed=1), policy.predict(late, seed=1))
     with pytest.raises(Exception, match="n_obs=3, 17"):
         policy.predict(states[:, :16])
+
+
+def test_a_checkpoint_from_before_the_clock_loads_without_one():
+    cfg = PolicyConfig(frame="oriented", clock=True).to_json()
+    del cfg["clock"]
+    assert PolicyConfig.from_json(cfg).clock is False

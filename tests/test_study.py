@@ -156,6 +156,25 @@ def test_a_changed_default_is_noticed_through_the_recorded_settings(tmp_path):
         _check_same_variants(out, cfg)
 
 
+def test_a_record_from_before_a_setting_existed_still_matches(tmp_path):
+    """A setting added later (the clock) is absent from older records; they were made with
+    its legacy value, so the same variant still resumes there."""
+    from acpl.study import _check_same_variants
+
+    out = str(tmp_path)
+    cfg = StudyConfig([Variant("plain", policy={"clock": False})], tasks=("place-cup-on-saucer",)).validate()
+    _check_same_variants(out, cfg)
+    with open(os.path.join(out, "config.json")) as f:
+        record = json.load(f)
+    del record["variants"][0]["resolved"]["clock"]
+    with open(os.path.join(out, "config.json"), "w") as f:
+        json.dump(record, f)
+    _check_same_variants(out, cfg)  # no error
+    clocked = StudyConfig([Variant("plain", policy={"clock": True})], tasks=("place-cup-on-saucer",)).validate()
+    with pytest.raises(StudyConfigError, match="measured with other settings"):
+        _check_same_variants(out, clocked)
+
+
 def test_cli_keeps_the_source_of_a_variant_that_reuses_checkpoints(tmp_path):
     """`acpl study --variants b` where b evaluates a's checkpoints keeps a in the config
     (it used to refuse: b's source had been filtered out)."""
