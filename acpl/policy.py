@@ -42,8 +42,8 @@ SAMPLERS = {"ddpm": "diffusion", "ddim": "diffusion", "flow": "flow"}
 STATE_NORMS = ("minmax", "bounded")
 
 
-#: Settings added after checkpoints and study records were first written, and the value
-#: a record without them was made with (a checkpoint before the clock had none).
+#: Settings added (or whose default changed) after checkpoints and study records were
+#: first written, and the value a record that does not name them was made with.
 LEGACY_SETTINGS = {"clock": False}
 
 

@@ -278,7 +278,8 @@ def _settings(v: dict) -> dict:
     the resolved policy settings where both records have them."""
     from acpl.policy import LEGACY_SETTINGS
 
-    d = {k: v.get(k) for k in ("frame", "start", "policy", "checkpoints", "teacher", "distil")}
+    d = {k: v.get(k) for k in ("frame", "start", "checkpoints", "teacher", "distil")}
+    d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
     if "resolved" in v:
         d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}
     return d
