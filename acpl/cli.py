@@ -84,6 +84,9 @@ def _add_train(sub) -> None:
                    help="ddpm/ddim: a diffusion policy (noise prediction); flow: a rectified flow sampled in "
                         "--inference-steps Euler steps")
     p.add_argument("--inference-steps", type=_count, help="steps of ddim or flow sampling (default 10)")
+    p.add_argument("--clock", action=argparse.BooleanOptionalAction, default=PolicyConfig.clock,
+                   help="the network also sees the seconds since the sub-task began")
+    p.add_argument("--lr", type=float, default=PolicyConfig.lr, help="peak learning rate")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
@@ -228,7 +231,7 @@ def _run_train(args) -> int:
     from acpl.frames import check_frame
     from acpl.policy import PolicyConfig, train
 
-    cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler)
+    cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr)
     if args.steps is not None:
         cfg.steps = args.steps
     if args.inference_steps is not None:

@@ -44,7 +44,7 @@ STATE_NORMS = ("minmax", "bounded")
 
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
-LEGACY_SETTINGS = {"clock": False}
+LEGACY_SETTINGS = {"clock": False, "lr": 1e-3}
 
 
 class PolicyConfigError(InputError):
@@ -68,7 +68,7 @@ class PolicyConfig:
     beta_schedule: str = "squaredcos_cap_v2"
     sampler: str = "ddpm"  # SAMPLERS; DDPM-50 is the reference (benchmarks/bench_policy.py, docs/sampling)
     inference_steps: int = 10  # ddim and flow (ddpm always takes train_timesteps)
-    lr: float = 1e-3
+    lr: float = 2e-3  # docs/generalisation: at 1e-3 some runs stay on a loss plateau near 0.1 (the clock's seed 0)
     weight_decay: float = 1e-6
     warmup_steps: int = 100
     steps: int = 3000  # docs/generalisation: 1500 left 5 of 21 runs unconverged (loss 0.11), failing IND and OOD
@@ -77,7 +77,8 @@ class PolicyConfig:
     state_norm: str = "minmax"  # "minmax" (Diffusion Policy) or "bounded" (Normaliser.fit_bounded_state)
     #: the network also sees the seconds since the sub-task began (``StateLayout.CLOCK``),
     #: held at the longest training episode's length: which phase of a sub-task a pose belongs to
-    clock: bool = False
+    #: (docs/generalisation: without it the pour and the stir skip to their demonstrations' end)
+    clock: bool = True
     noise_copies: int = 5
     noise_sigma: float = 0.01
     val_fraction: float = 0.2
@@ -111,6 +112,10 @@ class PolicyConfig:
                                     f"got inference_steps={self.inference_steps}")
         if not self.down_dims or any(int(d) % self.groups for d in self.down_dims):
             raise PolicyConfigError(f"down_dims {tuple(self.down_dims)} must be non-empty multiples of groups={self.groups}")
+        if not self.lr > 0:
+            raise PolicyConfigError(f"lr must be positive, got {self.lr}")
+        if not isinstance(self.clock, bool):
+            raise PolicyConfigError(f"clock must be true or false, got {self.clock!r}")
         if not 0.0 <= self.val_fraction < 1.0:
             raise PolicyConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         return self

@@ -36,7 +36,7 @@ import json
 import os
 import time
 from collections import Counter
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 
@@ -115,7 +115,7 @@ class Variant:
         if self.checkpoints is not None or self.teacher is not None:
             training = sorted(set(self.policy) - set(INFERENCE_SETTINGS))
             if training:
-                raise StudyConfigError(f"variant {self.name!r} evaluates {self.checkpoints!r}'s checkpoints, so it may "
+                raise StudyConfigError(f"variant {self.name!r} evaluates {self.trained_as!r}'s checkpoints, so it may "
                                        f"only change {', '.join(INFERENCE_SETTINGS)}, not {training}")
         try:
             self.policy_config(0)
@@ -249,7 +249,7 @@ def _check_same_variants(out: str, cfg: StudyConfig) -> None:
             before = json.load(f)
         old = {v["name"]: v for v in before.get("variants", [])}
         for v in cfg.variants:
-            new = _record(v)
+            new = _record(v, cfg)
             if v.name in old and "resolved" not in old[v.name]:
                 new.pop("resolved")  # recorded before resolved settings were: compare what both have
             if v.name in old and _settings(old[v.name]) != _settings(new):
@@ -259,16 +259,19 @@ def _check_same_variants(out: str, cfg: StudyConfig) -> None:
             prev = before.get(k)
             if prev is not None and prev != getattr(cfg, k):
                 raise StudyConfigError(f"{out} was made with {k}={prev}, not {getattr(cfg, k)}; use a new --out")
-        merged = {**old, **{v.name: _record(v) for v in cfg.variants}}
+        merged = {**old, **{v.name: _record(v, cfg) for v in cfg.variants}}
     else:
-        merged = {v.name: _record(v) for v in cfg.variants}
+        merged = {v.name: _record(v, cfg) for v in cfg.variants}
     write_json(path, {**cfg.to_json(), "variants": list(merged.values())})
 
 
-def _record(v: Variant) -> dict:
+def _record(v: Variant, cfg: StudyConfig) -> dict:
     """A variant as the study folder records it: its JSON and every policy setting it
-    resolves to, so that a later change of acpl's defaults cannot pass unnoticed."""
-    resolved = v.policy_config(0).to_json()
+    resolves to, so that a later change of acpl's defaults cannot pass unnoticed (a
+    variant evaluating another's checkpoints resolves to that one's settings with its
+    own inference settings)."""
+    src = next((s for s in cfg.variants if s.name == v.trained_as), None) if v.trained_as != v.name else None
+    resolved = (v if src is None else replace(src, policy={**src.policy, **v.policy})).policy_config(0).to_json()
     resolved.pop("seed")
     return {**_variant_json(v), "resolved": resolved}
 
@@ -280,8 +283,8 @@ def _settings(v: dict) -> dict:
 
     d = {k: v.get(k) for k in ("frame", "start", "checkpoints", "teacher", "distil")}
     d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
-    if "resolved" in v:
-        d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}
+    if "resolved" in v and not (v.get("checkpoints") or v.get("teacher")):  # those train nothing of their own:
+        d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}  # their source is compared as its own variant
     return d
 
 

@@ -63,7 +63,7 @@ def test_save_load_gives_identical_actions(dataset, tmp_path):
     cfg = PolicyConfig(frame="global", steps=20, **TINY)
     train(dataset, cfg, out, progress=False)
     a, b = load(out), load(out)
-    states = np.random.default_rng(0).normal(size=(3, 19))
+    states = np.random.default_rng(0).normal(size=(3, a.state_dim))
     np.testing.assert_array_equal(a.predict(states, seed=4), b.predict(states, seed=4))
     assert a.predict(states, seed=4).shape == (16, 11)
     with open(os.path.join(out, "config.json")) as f:
@@ -178,7 +178,8 @@ def test_format_1_checkpoint_reads_its_oriented_frame_as_algorithm_1(dataset, tm
         json.dump(meta, f)
     old = load(ck)
     assert old.cfg.frame == "oriented-alg1" and old.start_mode == "home"
-    np.testing.assert_allclose(old.predict(np.zeros((3, 16)), seed=1), new.predict(np.zeros((3, 16)), seed=1))
+    zeros = np.zeros((3, new.state_dim))
+    np.testing.assert_allclose(old.predict(zeros, seed=1), new.predict(zeros, seed=1))
     meta["format"] = "something-else"
     with open(os.path.join(ck, "config.json"), "w") as f:
         json.dump(meta, f)
@@ -232,8 +233,8 @@ def test_flow_policy_fits_as_well_as_diffusion_and_refuses_diffusion_samplers(da
                        - policy.action_norm.normalise(a[i])).mean() for i in (0, 5, 12)]
         return float(np.mean(errs))
 
-    s, a = episode_windows(load_store(dataset)[0], "global", 3, 16)
     common = dict(frame="global", steps=300, lr=2e-3, **{**TINY, "down_dims": (32, 64), "batch_size": 64})
+    s, a = episode_windows(load_store(dataset)[0], "global", 3, 16, PolicyConfig(**common).clock)
     train(dataset, PolicyConfig(sampler="flow", inference_steps=2, **common), str(tmp_path / "flow"), progress=False)
     train(dataset, PolicyConfig(**common), str(tmp_path / "ddpm"), progress=False)
     flow, ddpm = load(str(tmp_path / "flow")), load(str(tmp_path / "ddpm"))
@@ -251,7 +252,7 @@ def test_diffusion_checkpoint_samples_with_ddim_as_well(dataset, tmp_path):
     ck = str(tmp_path / "ck")
     train(dataset, PolicyConfig(frame="global", steps=5, **TINY), ck, progress=False)
     policy = load(ck)
-    states = np.zeros((3, 19))
+    states = np.zeros((3, policy.state_dim))
     assert policy.predict(states, seed=0, sampler="ddim", steps=2).shape == (16, 11)
     with pytest.raises(ValueError, match="it samples with ddpm, ddim, not 'flow'"):
         policy.predict(states, sampler="flow")
@@ -259,6 +260,8 @@ def test_diffusion_checkpoint_samples_with_ddim_as_well(dataset, tmp_path):
 
 @pytest.mark.parametrize("bad, match", [
     (dict(sampler="euler"), "sampler 'euler' is not one of ddpm, ddim, flow"),
+    (dict(lr=0.0), "lr must be positive"),
+    (dict(clock="yes"), "clock must be true or false"),
     (dict(frame="tool"), "tool"),
     (dict(state_norm="zscore"), "state_norm must be one of minmax, bounded"),
     (dict(steps=0), "steps must be at least 1, got 0"),
@@ -303,7 +306,7 @@ def test_traced_network_samples_exactly_as_the_eager_module(dataset, tmp_path):
     ck = str(tmp_path / "ck")
     train(dataset, PolicyConfig(frame="global", steps=5, **TINY), ck, progress=False)
     policy = load(ck)
-    states = np.random.default_rng(1).normal(size=(2, 3, 19))
+    states = np.random.default_rng(1).normal(size=(2, 3, policy.state_dim))
     for sampler, steps in (("ddpm", None), ("ddim", 3)):
         policy.jit = True
         fast = policy.predict(states, seed=2, sampler=sampler, steps=steps)
