@@ -169,6 +169,11 @@ class EMA:
             be.copy_(b)
 
 
+def state_dim(cfg: PolicyConfig) -> int:
+    """Entries per observation a policy with ``cfg`` sees: its frame's state, and the clock."""
+    return F.state_dim(cfg.frame) + int(cfg.clock)
+
+
 def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
     s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock) for ep in episodes))
     return np.concatenate(s), np.concatenate(a)
@@ -202,7 +207,7 @@ class DiffusionPolicy:
 
     def __init__(self, cfg: PolicyConfig, state_norm: Normaliser, action_norm: Normaliser):
         self.cfg = cfg
-        self.state_dim = F.state_dim(cfg.frame) + int(cfg.clock)
+        self.state_dim = state_dim(cfg)
         self.state_norm, self.action_norm = state_norm, action_norm
         self.model = ConditionalUnet1D(F.ACTION_DIM, cfg.n_obs * self.state_dim, cfg.down_dims,
                                        cfg.step_embed_dim, cfg.kernel, cfg.groups)

@@ -265,7 +265,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
     """Table 2: each composition chained by self-progress, in each frame, IND and OOD.
     Writes results/compositions/NAME/FRAME/SPLIT.json (reused on rerun) and table2.json."""
     from acpl.chain import get_composition
-    from acpl.policy import PolicyConfig
+    from acpl.policy import PolicyConfig, state_dim
 
     names = [n for n in plan.compositions if set(get_composition(n)) <= set(plan.tasks)]
     frames = plan.composition_frames or plan.frames
@@ -279,7 +279,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
             for s in ("ind", "ood"):
                 with open(path(n, f, s)) as fh:
                     res = json.load(fh)
-                rows.append({"composition": n, "frame": f, "split": s, "state_dim": F.state_dim(cell_setting(f)[0]) + int(PolicyConfig.clock),
+                rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0])),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})
     write_json(os.path.join(out, "table2.json"), rows)

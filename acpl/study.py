@@ -334,10 +334,12 @@ def _cell_job(job: tuple) -> dict:
     return {"variant": v.name, "task": task, "seed": seed, "done": done}
 
 
-def final_train_loss(checkpoint: str) -> float | None:
+def final_train_loss(checkpoint: str | None) -> float | None:
     """The smoothed training loss a checkpoint ended with (``history.json``), None if it has
     none. Runs that stayed on the loss plateau near 0.1 end an order of magnitude above
     converged ones (docs/generalisation), so a study reports it beside each seed's success."""
+    if not checkpoint:
+        return None
     path = os.path.join(checkpoint, "history.json")
     if not os.path.isfile(path):
         return None
@@ -424,8 +426,8 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
                     "variant": v.name, "frame": v.frame, "start": v.start, "policy": v.policy, "task": task,
                     "split": split, "successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi,
                     "per_seed": {str(c["train_seed"]): c["success_rate"] for c in cells},
-                    "train_loss_per_seed": {str(c["train_seed"]): c.get("train_loss", final_train_loss(c.get("checkpoint", "")))
-                                            for c in cells},
+                    "train_loss_per_seed": {str(c["train_seed"]): c["train_loss"] if "train_loss" in c
+                                            else final_train_loss(c.get("checkpoint")) for c in cells},
                     "failures": {c: int(fails.get(c, 0)) for c in FAILURE_CLASSES},
                     "reasons": dict(reasons),
                     "seconds_per_episode": (sum(c["eval_seconds"] for c in cells) / n
