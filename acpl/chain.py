@@ -27,6 +27,7 @@ from acpl.outcome import Outcome, Reason
 from acpl.progress import progress_bar
 from acpl.runtime import Policy, SafetyFilter, run_policy
 from acpl.sim.env import TeaEnv
+from acpl.sim.scene import DEFAULT_ARM
 from acpl.sim.tasks import (
     OOD_MIN_DISTANCE,
     OOD_REGION,
@@ -127,11 +128,12 @@ def sample_start(name: str, split: str, rng: np.random.Generator, max_tries: int
     return StartState(_tool_start(rng), 0.0, placed, poses=poses, meta={"composition": name, "split": split})
 
 
-def make_env(name: str, split: str, start: str = "approach") -> TeaEnv:
+def make_env(name: str, split: str, start: str = "approach", arm: str = DEFAULT_ARM) -> TeaEnv:
     """An environment whose world holds every object of the composition; ``start`` is
-    the start mode of each sub-task (its approach runs at every hand-over)."""
+    the start mode of each sub-task (its approach runs at every hand-over), ``arm`` the
+    arm's joint gains (``acpl.sim.scene.ARM_GAINS``)."""
     tasks = get_composition(name)
-    return TeaEnv(tasks[0], split, world=World(composition_objects(name)), start=start)
+    return TeaEnv(tasks[0], split, world=World(composition_objects(name), arm=arm), start=start)
 
 
 @dataclass
@@ -209,7 +211,8 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
 
     from acpl.evaluate import wilson_interval
 
-    env = env or make_env(name, split, start=getattr(policies[0], "start_mode", "home"))
+    env = env or make_env(name, split, start=getattr(policies[0], "start_mode", "home"),
+                          arm=getattr(policies[0], "arm", DEFAULT_ARM))
     rows = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"eval-task {name}/{split}", enabled=progress)
     for s in bar:

@@ -13,6 +13,7 @@ from acpl.chain import COMPOSITIONS  # noqa: E402
 from acpl.errors import AcplError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
 from acpl.policy import PolicyConfig  # noqa: E402
+from acpl.sim.scene import ARM_GAINS, DEFAULT_ARM  # noqa: E402
 from acpl.sim.tasks import TASKS  # noqa: E402
 
 SPLITS = ["train", "ind", "ood"]
@@ -47,7 +48,13 @@ def _add_collect(sub) -> None:
     p.add_argument("--start", default="approach", choices=["approach", "home"],
                    help="approach: the robot moves to the sub-task's pre-pose before the demonstration "
                         "(default); home: the demonstration starts at home (the paper's setting)")
+    _add_arm(p, "the arm's joint gains")
     p.add_argument("--out", required=True)
+
+
+def _add_arm(p, what: str) -> None:
+    p.add_argument("--arm", default=DEFAULT_ARM, choices=list(ARM_GAINS),
+                   help=f"{what}: kitchen (the kitchen_franka model's, default) or stiff (twice its kp)")
 
 
 def _add_render(sub) -> None:
@@ -59,6 +66,7 @@ def _add_render(sub) -> None:
     p.add_argument("--camera", default="scene", choices=["scene", "wrist"])
     p.add_argument("--start", default="approach", choices=["approach", "home"],
                    help="start mode of a demonstration (a rollout starts as its policy's demonstrations did)")
+    _add_arm(p, "the arm's joint gains for a demonstration (a rollout uses its policy's)")
     p.add_argument("--out", help="file ending in .mp4 or .gif")
     p.add_argument("--rerun", metavar="FILE.rrd",
                    help="also (or only) log the frames, objects and predicted chunks over time for rerun's viewer "
@@ -206,7 +214,8 @@ def main(argv: list[str] | None = None) -> int:
 def _run_collect(args) -> int:
     from acpl.collect import collect
 
-    print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start)))
+    print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start,
+                                     arm=args.arm)))
     return 0
 
 
@@ -214,7 +223,7 @@ def _run_render(args) -> int:
     from acpl.render import render
 
     render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,
-           rerun=args.rerun)
+           rerun=args.rerun, arm=args.arm)
     print(f"wrote {' and '.join(p for p in (args.out, args.rerun) if p)}")
     return 0
 

@@ -11,6 +11,7 @@ from acpl.errors import InputError
 from acpl.progress import progress_bar
 from acpl.sim.demo import DEMONSTRATORS
 from acpl.sim.env import TeaEnv
+from acpl.sim.scene import DEFAULT_ARM
 
 
 def record_episode(env: TeaEnv, seed: int) -> dict:
@@ -43,6 +44,7 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
         "split": env.split,
         "seed": int(seed),
         "start_mode": env.start_mode,
+        "arm": env.arm,
         "success": bool(success),
         "failure": outcome.failure,
         "reason": outcome.reason,
@@ -54,14 +56,15 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
 
 
 def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True,
-            start: str = "approach") -> dict:
+            start: str = "approach", arm: str = DEFAULT_ARM) -> dict:
     """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``;
     ``start`` is the start mode (``acpl.sim.tasks.START_MODES``): with ``approach`` the
-    scripted approach to the pre-pose runs before the recording begins."""
+    scripted approach to the pre-pose runs before the recording begins. ``arm`` names the
+    arm's joint gains (``acpl.sim.scene.ARM_GAINS``)."""
     if episodes < 1:
         raise InputError("--episodes must be at least 1")
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # an unusable path fails before the work
-    env = TeaEnv(task, split, start=start)
+    env = TeaEnv(task, split, start=start, arm=arm)
     eps = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"collect {task}/{split}", enabled=progress)
     for s in bar:
@@ -71,6 +74,7 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
         "task": task,
         "split": split,
         "start_mode": start,
+        "arm": arm,
         "episodes": episodes,
         "seed": seed,
         "success_rate": float(np.mean([e["attrs"]["success"] for e in eps])),

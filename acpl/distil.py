@@ -84,7 +84,7 @@ def distil(teacher: str | DiffusionPolicy, dataset: str | list[Episode], out: st
     student_cfg.extra = {**tcfg.extra, "distilled": {**asdict(cfg), "teacher_inference_steps": tcfg.inference_steps}}
     student = DiffusionPolicy(student_cfg, teacher.state_norm, teacher.action_norm)
     student.model.load_state_dict(teacher.model.state_dict())
-    student.task, student.start_mode = teacher.task, teacher.start_mode
+    student.task, student.start_mode, student.arm = teacher.task, teacher.start_mode, teacher.arm
     student.progress_threshold = teacher.progress_threshold
     teacher_net = teacher.model.eval().requires_grad_(False)
     model = student.model.train()

@@ -51,8 +51,10 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
              env: TeaEnv | None = None, perception: str = "truth") -> dict:
     """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``; the affordance
     frame comes from ``perception`` (truth, aruco, vision, vision-oracle; see TeaEnv).
-    Episodes start as the policy's demonstrations did (``policy.start_mode``)."""
-    env = env or make_env(task, split, perception=perception, start=getattr(policy, "start_mode", "home"))
+    Episodes start as the policy's demonstrations did (``policy.start_mode``), on the arm
+    they were recorded with (``policy.arm``)."""
+    env = env or make_env(task, split, perception=perception, start=getattr(policy, "start_mode", "home"),
+                          arm=getattr(policy, "arm", None))
     rows = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", enabled=progress)
     for s in bar:
@@ -107,7 +109,7 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_
     from acpl.data import clocked
     from acpl.geometry import rotation_angle
 
-    env = TeaEnv(task, split, start=getattr(policy, "start_mode", "home"))
+    env = TeaEnv(task, split, start=getattr(policy, "start_mode", "home"), arm=getattr(policy, "arm", None))
     cfg = policy.cfg
 
     def R_frame_tool(T_tool, T_aff, anchor):

@@ -147,6 +147,8 @@ def _scheduler(cfg: PolicyConfig, kind: str | None = None):
     return DDPMScheduler(**kw, variance_type="fixed_small")
 
 
+#: The arm of episodes and checkpoints written before the arm was recorded.
+LEGACY_ARM = "kitchen"
 #: Format 2: ``oriented`` is the z-up frame and the start mode is stored (format 1 is read too).
 CHECKPOINT_FORMAT = "acpl-policy-2"
 
@@ -214,6 +216,7 @@ class DiffusionPolicy:
         self.progress_threshold = 0.9
         self.task: str | None = None
         self.start_mode = "home"  # how the demonstrations started (acpl.sim.tasks.START_MODES)
+        self.arm = LEGACY_ARM  # the arm's joint gains they were recorded with (acpl.sim.scene.ARM_GAINS)
         self._schedulers: dict = {}  # sampler -> diffusers scheduler, built once
         #: predict through a TorchScript trace of the network (same numbers, less Python per step)
         self.jit = True
@@ -305,6 +308,7 @@ class DiffusionPolicy:
             "progress_threshold": self.progress_threshold,
             "task": self.task,
             "start_mode": self.start_mode,
+            "arm": self.arm,
         }
 
     def save(self, out: str) -> None:
@@ -346,6 +350,7 @@ def load(path: str) -> DiffusionPolicy:
     policy.progress_threshold = float(meta.get("progress_threshold", 0.9))
     policy.task = meta.get("task")
     policy.start_mode = meta.get("start_mode", "home")
+    policy.arm = meta.get("arm", LEGACY_ARM)
     policy.model.eval()
     return policy
 
@@ -449,10 +454,11 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
     torch.manual_seed(cfg.seed)  # before the network is built, so its initial weights follow the seed
     policy = DiffusionPolicy(cfg, state_norm, action_norm)
     policy.task = episodes[0].attrs.get("task")
-    modes = {e.attrs.get("start_mode", "home") for e in episodes}
-    if len(modes) > 1:
-        raise DatasetError(f"the episodes mix start modes {sorted(modes)}; train on one")
-    policy.start_mode = modes.pop()
+    for attr, default, what in (("start_mode", "home", "start modes"), ("arm", LEGACY_ARM, "arms")):
+        values = {e.attrs.get(attr, default) for e in episodes}
+        if len(values) > 1:
+            raise DatasetError(f"the episodes mix {what} {sorted(values)}; train on one")
+        setattr(policy, attr, values.pop())
     S = torch.as_tensor(state_norm.normalise(s_aug), dtype=torch.float32)
     A = torch.as_tensor(action_norm.normalise(a_aug), dtype=torch.float32)
     if val_eps:
@@ -535,7 +541,7 @@ def _save_train_state(out, step, model, ema, opt, gen, running, history, policy,
     policy_snapshot = DiffusionPolicy(cfg, policy.state_norm, policy.action_norm)
     policy_snapshot.model = ema.model
     policy_snapshot.task = policy.task
-    policy_snapshot.start_mode = policy.start_mode
+    policy_snapshot.start_mode, policy_snapshot.arm = policy.start_mode, policy.arm
     policy_snapshot.save(out)
 
 

@@ -11,14 +11,16 @@ import numpy as np
 from acpl.errors import InputError
 from acpl.sim.demo import DEMONSTRATORS
 from acpl.sim.env import TeaEnv
+from acpl.sim.scene import DEFAULT_ARM
 
 
 def render(task: str, split: str, seed: int, out: str | None, policy: str | None = None, camera: str = "scene",
-           every: int = 1, start: str = "approach", rerun: str | None = None) -> int:
+           every: int = 1, start: str = "approach", rerun: str | None = None, arm: str = DEFAULT_ARM) -> int:
     """Write the episode from ``reset(seed)`` to ``out`` (.mp4 or .gif) and/or to the rerun
     recording ``rerun`` (.rrd, see :mod:`acpl.view`); returns the steps drawn.
     A rollout starts as its policy's demonstrations did; ``start`` is the demonstration's
-    start mode. The scripted approach (part of the reset) is not drawn."""
+    start mode and ``arm`` its arm's joint gains (both the policy's when one is given).
+    The scripted approach (part of the reset) is not drawn."""
     if out is None and rerun is None:
         raise InputError("give --out VIDEO (.mp4 or .gif), --rerun FILE.rrd, or both")
     ext = os.path.splitext(out)[1].lower() if out is not None else None
@@ -28,8 +30,8 @@ def render(task: str, split: str, seed: int, out: str | None, policy: str | None
         from acpl.policy import load
 
         policy_obj = load(policy)
-        start = policy_obj.start_mode
-    env = TeaEnv(task, split, start=start)
+        start, arm = policy_obj.start_mode, policy_obj.arm
+    env = TeaEnv(task, split, start=start, arm=arm)
     renderer = mujoco.Renderer(env.world.model, 480, 640) if out is not None else None
     frames, drawn = [], [0]
     log = None

@@ -47,6 +47,7 @@ from acpl.evaluate import wilson_interval
 from acpl.outcome import FAILURE_CLASSES
 from acpl.jsonio import write_json, write_text
 from acpl.progress import progress_bar
+from acpl.sim.scene import DEFAULT_ARM, check_arm
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs")
@@ -60,7 +61,7 @@ class StudyConfigError(InputError):
 
 @dataclass(frozen=True)
 class Variant:
-    """One row of a study: a frame, a start mode, policy settings."""
+    """One row of a study: a frame, a start mode, the arm's gains, policy settings."""
 
     name: str
     frame: str = "oriented"
@@ -76,6 +77,8 @@ class Variant:
     #: holds :class:`acpl.distil.DistilConfig` settings
     teacher: str | None = None
     distil: dict | None = None
+    #: the arm's joint gains (``acpl.sim.scene.ARM_GAINS``) for its demonstrations and evaluation
+    arm: str = DEFAULT_ARM
 
     @property
     def trained_as(self) -> str:
@@ -91,6 +94,7 @@ class Variant:
         try:
             F.check_frame(self.frame)
             check_start_mode(self.start)
+            check_arm(self.arm)
         except ValueError as e:
             raise StudyConfigError(f"variant {self.name!r}: {e}") from None
         known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed"}
@@ -169,9 +173,10 @@ class StudyConfig:
             if v.teacher is not None and src.policy_config(0).objective != "flow":
                 raise StudyConfigError(f"variant {v.name!r}: its teacher {src.name!r} must be a flow policy "
                                        f"(\"sampler\": \"flow\"), not {src.policy_config(0).sampler!r}")
-            if (v.frame, v.start) != (src.frame, src.start):
+            if (v.frame, v.start, v.arm) != (src.frame, src.start, src.arm):
                 raise StudyConfigError(f"variant {v.name!r} evaluates {src.name!r}'s checkpoints, so it needs its frame "
-                                       f"{src.frame!r} and start {src.start!r}, not {v.frame!r} and {v.start!r}")
+                                       f"{src.frame!r}, start {src.start!r} and arm {src.arm!r}, not {v.frame!r}, "
+                                       f"{v.start!r} and {v.arm!r}")
             bad = [k for k in v.policy if k not in INFERENCE_SETTINGS]
             if bad:  # (validated per variant too)
                 raise StudyConfigError(f"variant {v.name!r} may not change {bad}")
@@ -281,7 +286,10 @@ def _settings(v: dict) -> dict:
     the resolved policy settings where both records have them."""
     from acpl.policy import LEGACY_SETTINGS
 
+    from acpl.policy import LEGACY_ARM
+
     d = {k: v.get(k) for k in ("frame", "start", "checkpoints", "teacher", "distil")}
+    d["arm"] = v.get("arm") or LEGACY_ARM  # records from before the arm was a setting
     d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
     if "resolved" in v and not (v.get("checkpoints") or v.get("teacher")):  # those train nothing of their own:
         d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}  # their source is compared as its own variant
@@ -362,10 +370,10 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     cfg.validate()
     _check_same_variants(out, cfg)
     by_name = {v.name: v for v in cfg.variants}
-    for start, task in sorted({(v.start, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
-        data = os.path.join(out, "data", start, task)
+    for start, arm, task in sorted({(v.start, v.arm, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
+        data = data_path(out, start, arm, task)
         if not os.path.isfile(os.path.join(data, "summary.json")):
-            collect(task, cfg.demos, "train", 0, data, progress=progress, start=start)
+            collect(task, cfg.demos, "train", 0, data, progress=progress, start=start, arm=arm)
     cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
     phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
@@ -373,7 +381,7 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
         if missing:
             src = by_name[v.trained_as]
             phases[v.checkpoints is not None or v.teacher is not None].append(
-                (out, _variant_json(v), _variant_json(src), task, seed, os.path.join(out, "data", v.start, task),
+                (out, _variant_json(v), _variant_json(src), task, seed, data_path(out, v.start, v.arm, task),
                  tuple(missing), cfg.episodes, cfg.eval_seed))
     for jobs in phases:
         _run_jobs(jobs, cfg.jobs, progress, ray)
@@ -390,6 +398,12 @@ def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool, ray: str | None = 
     for r in bar:
         bar.write(f"{r['variant']} {r['task']} s{r['seed']}: "
                   + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
+
+
+def data_path(out: str, start: str, arm: str, task: str) -> str:
+    """Where a study keeps the demonstrations of ``task`` for a start mode and an arm
+    (every frame of the study trains on the same ones)."""
+    return os.path.join(out, "data", start if arm == DEFAULT_ARM else f"{start}-{arm}", task)
 
 
 def report_study(cfg: StudyConfig, out: str) -> dict:
@@ -423,7 +437,7 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
                     fails.update(c["failures"])
                     reasons.update(c.get("reasons", {}))  # cells before acpl.outcome have none
                 rows.append({
-                    "variant": v.name, "frame": v.frame, "start": v.start, "policy": v.policy, "task": task,
+                    "variant": v.name, "frame": v.frame, "start": v.start, "arm": v.arm, "policy": v.policy, "task": task,
                     "split": split, "successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi,
                     "per_seed": {str(c["train_seed"]): c["success_rate"] for c in cells},
                     "train_loss_per_seed": {str(c["train_seed"]): c["train_loss"] if "train_loss" in c
@@ -444,6 +458,8 @@ def study_markdown(summary: dict) -> str:
     """One row per variant and sub-task: IND and OOD pooled over seeds with Wilson
     intervals, the per-seed rates, and OOD failures (joint limit / out of distribution /
     tracking error)."""
+    from acpl.policy import LEGACY_ARM
+
     cells = {(r["variant"], r["task"], r["split"]): r for r in summary["rows"]}
     keys = list(dict.fromkeys((r["variant"], r["task"]) for r in summary["rows"]))
     desc = {v["name"]: v for v in summary["config"]["variants"]}
@@ -473,7 +489,8 @@ def study_markdown(summary: dict) -> str:
         sec = f"{sum(secs) / len(secs):.1f}" if secs else "—"
         losses = (cells.get((name, task, "ind")) or r or {}).get("train_loss_per_seed", {})
         loss = " / ".join("—" if x is None else f"{x:.3f}" for x in losses.values()) or "—"
-        lines.append(f"| {name} | {v['frame']} | {v['start']} | {pol} | {task} | {parts[0]} | {parts[1]} | "
+        start = v["start"] if v.get("arm", LEGACY_ARM) == LEGACY_ARM else f"{v['start']}, {v['arm']} arm"
+        lines.append(f"| {name} | {v['frame']} | {start} | {pol} | {task} | {parts[0]} | {parts[1]} | "
                      f"{parts[2]} | {parts[3]} | {fl} | {loss} | {sec} |")
     return "\n".join(lines)
 

@@ -187,6 +187,27 @@ def test_format_1_checkpoint_reads_its_oriented_frame_as_algorithm_1(dataset, tm
         load(ck)
 
 
+def test_checkpoint_keeps_the_arm_of_its_demonstrations(tmp_path):
+    """A policy records the arm its episodes ran on and refuses episodes of two arms;
+    a checkpoint from before the arm was recorded reads as the kitchen arm."""
+    eps = [synthetic_episode(i) for i in range(2)]
+    for e in eps:
+        e["attrs"]["arm"] = "stiff"
+    ck = str(tmp_path / "ck")
+    train(eps_store(tmp_path, eps), PolicyConfig(frame="oriented", steps=2, **TINY), ck, progress=False)
+    assert load(ck).arm == "stiff"
+    with open(os.path.join(ck, "config.json")) as f:
+        meta = json.load(f)
+    del meta["arm"]
+    with open(os.path.join(ck, "config.json"), "w") as f:
+        json.dump(meta, f)
+    assert load(ck).arm == "kitchen"
+    eps[1]["attrs"]["arm"] = "kitchen"
+    with pytest.raises(DatasetError, match=r"mix arms \['kitchen', 'stiff'\]"):
+        train(eps_store(tmp_path / "mixed", eps), PolicyConfig(frame="oriented", steps=2, **TINY), str(tmp_path / "ck2"),
+              progress=False)
+
+
 def test_training_refuses_mixed_start_modes(tmp_path):
     eps = [synthetic_episode(i) for i in range(2)]
     eps[0]["attrs"]["start_mode"] = "approach"

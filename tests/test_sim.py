@@ -82,8 +82,8 @@ def test_collect_writes_store_and_summary(tmp_path):
     with open(os.path.join(out, "summary.json")) as f:
         on_disk = json.load(f)
     assert on_disk == summary
-    assert set(summary) == {"task", "split", "start_mode", "episodes", "seed", "success_rate"}
-    assert summary["start_mode"] == "approach"
+    assert set(summary) == {"task", "split", "start_mode", "arm", "episodes", "seed", "success_rate"}
+    assert summary["start_mode"] == "approach" and summary["arm"] == "kitchen"
     eps = load_store(out)
     assert len(eps) == 2 and eps[0].attrs["seed"] == 7
     assert eps[0].T_world_tool.shape[1:] == (4, 4)
@@ -260,6 +260,26 @@ def test_home_start_leaves_the_tool_where_the_split_put_it():
         np.testing.assert_allclose(env.world.robot.tool_pose()[:3, 3], env.start.T_world_tool[:3, 3], atol=0.01)
         rel.append(_tool_in_facing_frame(env)[:3, 3])
     assert np.linalg.norm(rel[0] - rel[1]) > 0.05
+
+
+def test_arm_gains_scale_the_position_actuators_and_are_recorded(tmp_path):
+    """``stiff`` doubles kp (and the matching bias) of every arm joint and leaves the
+    fingers alone; the arm a demonstration ran on is in its attributes."""
+    kitchen, stiff = World(arm="kitchen").model, World(arm="stiff").model
+    for i in range(1, 8):
+        a, b = kitchen.actuator(f"panda0_joint{i}"), stiff.actuator(f"panda0_joint{i}")
+        assert b.gainprm[0] == pytest.approx(2 * a.gainprm[0]) and b.biasprm[1] == pytest.approx(2 * a.biasprm[1])
+        assert a.biasprm[1] == pytest.approx(-a.gainprm[0])  # still a position servo
+    assert kitchen.actuator("panda0_joint1").gainprm[0] == pytest.approx(870.0)
+    assert stiff.actuator("r_gripper_finger_joint").gainprm[0] == kitchen.actuator("r_gripper_finger_joint").gainprm[0]
+    out = str(tmp_path / "demos")
+    summary = collect("place-cup-on-saucer", 1, "train", 0, out, progress=False, arm="stiff")
+    assert summary["arm"] == "stiff" and load_store(out)[0].attrs["arm"] == "stiff"
+    with pytest.raises(ValueError, match="unknown arm 'soft'; choose from kitchen, stiff"):
+        World(arm="soft")
+    with pytest.raises(ValueError, match="arm 'stiff' differs from the given world's 'kitchen'"):
+        TeaEnv("place-cup-on-saucer", "ind", world=World(arm="kitchen"), arm="stiff")
+    assert TeaEnv("place-cup-on-saucer", "ind", world=World(("cup", "saucer"), arm="stiff")).arm == "stiff"
 
 
 def test_unknown_start_mode_is_named():

@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 from acpl.errors import InputError
 from acpl.sim.env import TeaEnv
+from acpl.sim.scene import DEFAULT_ARM
 from acpl.sim.world import World
 
 PERCEPTION: tuple[str, ...] = ("truth", "aruco", "vision", "vision-oracle")
@@ -41,12 +42,13 @@ def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
 
 
 def make_env(task, split: str = "ind", perception: str = "truth", start: str = "approach",
-             world: World | None = None, depth_noise: float = 0.0) -> TeaEnv:
-    """A :class:`TeaEnv` observing the affordance through perception ``name`` (see the module)."""
+             world: World | None = None, depth_noise: float = 0.0, arm: str | None = None) -> TeaEnv:
+    """A :class:`TeaEnv` observing the affordance through perception ``name`` (see the module);
+    ``arm`` names the arm's joint gains (``acpl.sim.scene.ARM_GAINS``)."""
     factory = tracker_factory(perception, depth_noise)
     if world is None and perception == "aruco":
         from acpl.sim.tasks import get_task
 
         objects = (get_task(task) if isinstance(task, str) else task).objects
-        world = World(objects, markers=True)
-    return TeaEnv(task, split, world=world, perception=factory, start=start)
+        world = World(objects, markers=True, arm=arm or DEFAULT_ARM)
+    return TeaEnv(task, split, world=world, perception=factory, start=start, arm=arm)

@@ -18,6 +18,7 @@ from acpl.geometry import interpolate_pose, invert_pose, make_pose, rotation_ang
 from acpl.frames import ActionLayout as ACTION
 from acpl.outcome import Outcome, Reason
 from acpl.sim.tasks import STEP_DT, TOOL_HOME, SubTask, approach_pose, check_start_mode, get_task
+from acpl.sim.scene import DEFAULT_ARM, check_arm
 from acpl.sim.world import World, site_in_object
 
 TICKS_PER_STEP = 5  # 10 Hz commands, 50 Hz IK
@@ -35,7 +36,7 @@ class TeaEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
-                 perception: Callable | None = None, start: str = "approach"):
+                 perception: Callable | None = None, start: str = "approach", arm: str | None = None):
         """``perception``: where the affordance frame in the observations comes from:
         None (the simulator's truth) or a callable ``world -> tracker`` (an object with
         ``update()``, ``estimate(site)`` and ``age(site)``). The named trackers
@@ -44,7 +45,8 @@ class TeaEnv(gym.Env):
         tool is to the sub-task's pre-pose, computed from the observed affordance; see
         ``acpl.sim.tasks.approach_pose``) or ``home`` (the policy starts where the tool is).
         The approach's steps are simulated and counted in ``steps``; a sub-task's time
-        limit starts after it."""
+        limit starts after it. ``arm``: the arm's joint gains (``acpl.sim.scene.ARM_GAINS``;
+        default: ``world``'s, else ``kitchen``); it must match a given ``world``'s."""
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
         self.start_mode = check_start_mode(start)
@@ -53,7 +55,11 @@ class TeaEnv(gym.Env):
         if perception is not None and not callable(perception):
             raise InputError(f"perception must be a callable world -> tracker or None, not {perception!r}; "
                              f"build an environment with a named tracker by acpl.perception.sources.make_env")
-        self.world = world or World(self.task.objects)
+        if world is not None and arm is not None and check_arm(arm) != world.arm:
+            raise InputError(f"arm {arm!r} differs from the given world's {world.arm!r}; build the world with "
+                             f"World(..., arm={arm!r}) or leave arm out")
+        self.world = world or World(self.task.objects, arm=arm or DEFAULT_ARM)
+        self.arm = self.world.arm
         self.tracker = None if perception is None else perception(self.world)
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
         pose = gym.spaces.Box(-np.inf, np.inf, (4, 4), np.float64)

@@ -18,6 +18,7 @@ from functools import lru_cache
 
 import mujoco
 
+from acpl.errors import InputError
 from acpl.sim.markers import add_markers
 from acpl.sim.objects import TEA_SET
 
@@ -31,6 +32,21 @@ FINGER_JOINTS = ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2")
 #: Finger position gain (N/m): about 18 N squeeze on a 1 cm handle, per DESIGN.md.
 FINGER_KP = 3500.0
 FINGER_TORSIONAL_FRICTION = 0.005
+#: The arm's joint position gains, by name, as a factor on the kitchen_franka model's
+#: (kp 870 N m/rad on joints 1-4, 120 on 5-7; no velocity gain, joint damping 100/10).
+#: ``kitchen`` tracks a moving target about 1 cm behind and its Cartesian stiffness
+#: changes with the arm's configuration, so a push from near the base sinks and tilts
+#: the object where the same push at the training place does not; ``stiff`` doubles
+#: every kp (lag about 4 mm, alike over the table). See DESIGN.md.
+ARM_GAINS = {"kitchen": 1.0, "stiff": 2.0}
+DEFAULT_ARM = "kitchen"
+
+
+def check_arm(arm: str) -> str:
+    """``arm`` if it names an entry of :data:`ARM_GAINS`, else an :class:`InputError`."""
+    if arm not in ARM_GAINS:
+        raise InputError(f"unknown arm {arm!r}; choose from {', '.join(ARM_GAINS)}")
+    return arm
 
 
 @lru_cache(maxsize=1)
@@ -70,7 +86,12 @@ def _robot_xml(body_xml: str = "", with_scene: bool = True) -> str:
 </mujoco>"""
 
 
-def _patch_robot(spec: mujoco.MjSpec) -> None:
+def _patch_robot(spec: mujoco.MjSpec, arm: str = DEFAULT_ARM) -> None:
+    scale = ARM_GAINS[check_arm(arm)]
+    for joint in ARM_JOINTS:
+        act = spec.actuator(joint.removeprefix("robot:"))
+        act.gainprm[0] *= scale
+        act.biasprm[1] *= scale
     for body in spec.bodies:
         if body.name.startswith("panda0_"):
             body.gravcomp = 1.0
@@ -87,14 +108,16 @@ def _patch_robot(spec: mujoco.MjSpec) -> None:
             geom.friction = [1.0, FINGER_TORSIONAL_FRICTION, 0.0001]
 
 
-def build_model(objects: Mapping[str, object] | None = None, markers: bool = False) -> mujoco.MjModel:
+def build_model(objects: Mapping[str, object] | None = None, markers: bool = False,
+                arm: str = DEFAULT_ARM) -> mujoco.MjModel:
     """Compile the tea world with ``objects`` (body name -> object from
     :mod:`acpl.sim.objects`; default: the whole tea set). ``markers`` puts an
-    ArUco sticker on each object (visual only; see :mod:`acpl.sim.markers`)."""
+    ArUco sticker on each object (visual only; see :mod:`acpl.sim.markers`).
+    ``arm`` names the arm's joint gains (:data:`ARM_GAINS`)."""
     objects = TEA_SET if objects is None else objects
     bodies = [obj.mjcf(name) for name, obj in objects.items()]
     spec = mujoco.MjSpec.from_string(_robot_xml("\n    ".join(bodies)))
-    _patch_robot(spec)
+    _patch_robot(spec, arm)
     if markers:
         add_markers(spec, dict(objects))
     return spec.compile()

@@ -11,7 +11,7 @@ from acpl.errors import InputError
 from acpl.geometry import invert_pose, make_pose, quat_to_matrix, rot_z
 from acpl.sim.objects import GRASP_SITES, TEA_SET
 from acpl.sim.robot import Panda, site_pose
-from acpl.sim.scene import build_model
+from acpl.sim.scene import DEFAULT_ARM, build_model, check_arm
 
 #: Tool orientation relative to an object grasped by its handle from above: tool x
 #: points at the object's origin, tool z down, fingers closing across the handle.
@@ -49,16 +49,18 @@ class StartState:
 class World:
     """The simulator as both robot and perfect perception (the truth source)."""
 
-    def __init__(self, objects=("cup", "saucer"), markers: bool = False):
+    def __init__(self, objects=("cup", "saucer"), markers: bool = False, arm: str = DEFAULT_ARM):
         """``objects``: body names from the tea set, or a mapping name -> object
-        (other sizes of a category). ``markers``: ArUco stickers on the objects."""
+        (other sizes of a category). ``markers``: ArUco stickers on the objects.
+        ``arm``: the arm's joint gains (``acpl.sim.scene.ARM_GAINS``)."""
         if not isinstance(objects, dict):
             unknown = [n for n in objects if n not in TEA_SET]
             if unknown:
                 raise InputError(f"unknown objects {unknown}; the tea set has {', '.join(TEA_SET)}")
             objects = {n: TEA_SET[n] for n in objects}
         self.objects = dict(objects)
-        self.model = build_model(self.objects, markers=markers)
+        self.arm = check_arm(arm)
+        self.model = build_model(self.objects, markers=markers, arm=arm)
         self.data = mujoco.MjData(self.model)
         self.robot = Panda(self.model, self.data)
         self.bodies = list(self.objects)
