@@ -54,7 +54,8 @@ def _add_collect(sub) -> None:
 
 def _add_arm(p, what: str) -> None:
     p.add_argument("--arm", default=DEFAULT_ARM, choices=list(ARM_GAINS),
-                   help=f"{what}: kitchen (the kitchen_franka model's, default) or stiff (twice its kp)")
+                   help=f"{what}: kitchen (the kitchen_franka model's, default) or stiff "
+                        "(twice its kp on joints 1-4)")
 
 
 def _add_render(sub) -> None:

@@ -263,13 +263,14 @@ def test_home_start_leaves_the_tool_where_the_split_put_it():
 
 
 def test_arm_gains_scale_the_position_actuators_and_are_recorded(tmp_path):
-    """``stiff`` doubles kp (and the matching bias) of every arm joint and leaves the
-    fingers alone; the arm a demonstration ran on is in its attributes."""
+    """``stiff`` doubles kp (and the matching bias) of joints 1-4 and leaves the wrist and
+    the fingers alone; the arm a demonstration ran on is in its attributes."""
     kitchen, stiff = World(arm="kitchen").model, World(arm="stiff").model
     for i in range(1, 8):
         a, b = kitchen.actuator(f"panda0_joint{i}"), stiff.actuator(f"panda0_joint{i}")
-        assert b.gainprm[0] == pytest.approx(2 * a.gainprm[0]) and b.biasprm[1] == pytest.approx(2 * a.biasprm[1])
-        assert a.biasprm[1] == pytest.approx(-a.gainprm[0])  # still a position servo
+        factor = 2.0 if i <= 4 else 1.0
+        assert b.gainprm[0] == pytest.approx(factor * a.gainprm[0]) and b.biasprm[1] == pytest.approx(factor * a.biasprm[1])
+        assert b.biasprm[1] == pytest.approx(-b.gainprm[0])  # still a position servo
     assert kitchen.actuator("panda0_joint1").gainprm[0] == pytest.approx(870.0)
     assert stiff.actuator("r_gripper_finger_joint").gainprm[0] == kitchen.actuator("r_gripper_finger_joint").gainprm[0]
     out = str(tmp_path / "demos")

@@ -15,6 +15,7 @@ import importlib.util
 import os
 from collections.abc import Mapping
 from functools import lru_cache
+from typing import NamedTuple
 
 import mujoco
 
@@ -32,13 +33,23 @@ FINGER_JOINTS = ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2")
 #: Finger position gain (N/m): about 18 N squeeze on a 1 cm handle, per DESIGN.md.
 FINGER_KP = 3500.0
 FINGER_TORSIONAL_FRICTION = 0.005
-#: The arm's joint position gains, by name, as a factor on the kitchen_franka model's
-#: (kp 870 N m/rad on joints 1-4, 120 on 5-7; no velocity gain, joint damping 100/10).
-#: ``kitchen`` tracks a moving target about 1 cm behind and its Cartesian stiffness
-#: changes with the arm's configuration, so a push from near the base sinks and tilts
-#: the object where the same push at the training place does not; ``stiff`` doubles
-#: every kp (lag about 4 mm, alike over the table). See DESIGN.md.
-ARM_GAINS = {"kitchen": 1.0, "stiff": 2.0}
+
+
+class ArmGains(NamedTuple):
+    """Factors on the kitchen_franka model's joint position gains (kp 870 N m/rad on
+    joints 1-4, 120 on the wrist joints 5-7; no velocity gain, joint damping 100 / 10)."""
+
+    joints_1_4: float
+    joints_5_7: float
+
+
+#: The arm's joint gains, by name. ``kitchen``: the model's own; it tracks a moving target
+#: about 9 mm behind, and its Cartesian stiffness changes with the arm's configuration, so
+#: a push from near the base sinks and tilts the object where the same push at the
+#: training place does not. ``stiff``: twice kp on joints 1-4 (lag about 3 mm, pushes alike
+#: over the table); a stiffer wrist too lets a held teapot slip in the fingers (the pour's
+#: demonstrator fails). ``benchmarks/bench_arm.py`` measures both; docs/generalisation.
+ARM_GAINS = {"kitchen": ArmGains(1.0, 1.0), "stiff": ArmGains(2.0, 1.0)}
 DEFAULT_ARM = "kitchen"
 
 
@@ -87,8 +98,9 @@ def _robot_xml(body_xml: str = "", with_scene: bool = True) -> str:
 
 
 def _patch_robot(spec: mujoco.MjSpec, arm: str = DEFAULT_ARM) -> None:
-    scale = ARM_GAINS[check_arm(arm)]
-    for joint in ARM_JOINTS:
+    gains = ARM_GAINS[check_arm(arm)]
+    for i, joint in enumerate(ARM_JOINTS):
+        scale = gains.joints_1_4 if i < 4 else gains.joints_5_7
         act = spec.actuator(joint.removeprefix("robot:"))
         act.gainprm[0] *= scale
         act.biasprm[1] *= scale
