@@ -44,9 +44,9 @@ class ArmGains(NamedTuple):
 
 
 #: The arm's joint gains, by name. ``kitchen``: the model's own; it tracks a moving target
-#: about 9 mm behind, and its Cartesian stiffness changes with the arm's configuration, so
+#: 8-9 mm behind, and its Cartesian stiffness changes with the arm's configuration, so
 #: a push from near the base sinks and tilts the object where the same push at the
-#: training place does not. ``stiff``: twice kp on joints 1-4 (lag about 3 mm, pushes alike
+#: training place does not. ``stiff``: twice kp on joints 1-4 (lag 3.5-4 mm, pushes alike
 #: over the table); a stiffer wrist too lets a held teapot slip in the fingers (the pour's
 #: demonstrator fails). ``benchmarks/bench_arm.py`` measures both; docs/generalisation.
 ARM_GAINS = {"kitchen": ArmGains(1.0, 1.0), "stiff": ArmGains(2.0, 1.0)}
