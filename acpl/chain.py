@@ -146,15 +146,38 @@ class ChainResult:
     reason: str | None = None  # None or "REASON@SUB-TASK" (acpl.outcome.Reason)
 
 
+def check_chain(name: str, policies: Sequence[Policy], env: TeaEnv | None = None) -> tuple[str, ...]:
+    """The sub-tasks of ``name`` if ``policies`` can drive them in one episode, else an
+    :class:`InputError` naming what does not fit: one policy per sub-task, each trained on
+    its own sub-task, and all on one arm and one start mode (those of ``env`` if given),
+    since a chain runs on one robot with one start procedure at every hand-over. A policy
+    that does not record its sub-task, arm or start mode (scripted ones) is not checked
+    on that."""
+    tasks = get_composition(name)
+    if len(policies) != len(tasks):
+        raise InputError(f"{name} has {len(tasks)} sub-tasks, got {len(policies)} policies")
+    for task, policy in zip(tasks, policies):
+        trained = getattr(policy, "task", None)
+        if trained is not None and trained != task:
+            raise InputError(f"{name}'s sub-task {task!r} was given a policy trained on {trained!r}")
+    for attr, what in (("arm", "arms"), ("start_mode", "start modes")):
+        seen = {t: getattr(p, attr) for t, p in zip(tasks, policies) if getattr(p, attr, None) is not None}
+        if env is not None and seen:
+            seen = {"the environment": getattr(env, attr), **seen}
+        if len(set(seen.values())) > 1:
+            listed = ", ".join(f"{k}: {v}" for k, v in seen.items())
+            raise InputError(f"{name} runs on one {attr.replace('_', ' ')}, but its policies mix {what} ({listed})")
+    return tasks
+
+
 def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
               safety: SafetyFilter | None = None) -> ChainResult:
     """Run the composition ``name`` from its start for ``seed``; ``policies[i]``
     drives sub-task ``i`` and hands over when its progress passes
     ``policy.progress_threshold``. The last segment ends on success, its
-    threshold or its time limit, as a single sub-task's evaluation does."""
-    tasks = get_composition(name)
-    if len(policies) != len(tasks):
-        raise InputError(f"{name} has {len(tasks)} sub-tasks, got {len(policies)} policies")
+    threshold or its time limit, as a single sub-task's evaluation does.
+    :func:`check_chain` refuses policies that do not fit the chain or ``env``."""
+    tasks = check_chain(name, policies, env)
     rng = np.random.default_rng([seed, 17])
     env.task = get_task(tasks[0])
     env.reset(seed=seed, options={"start": sample_start(name, env.split, rng)})
@@ -211,6 +234,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
 
     from acpl.evaluate import wilson_interval
 
+    check_chain(name, policies)
     env = env or make_env(name, split, start=getattr(policies[0], "start_mode", "home"),
                           arm=getattr(policies[0], "arm", DEFAULT_ARM))
     rows = []

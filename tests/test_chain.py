@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from acpl.chain import COMPOSITIONS, FOOTPRINT, composition_objects, evaluate_chain, load_chain, make_env, run_chain, sample_start
+from acpl.chain import (COMPOSITIONS, FOOTPRINT, check_chain, composition_objects, evaluate_chain, load_chain, make_env,
+                        run_chain, sample_start)
 from acpl.runtime import HoldPolicy, ScriptedPolicy
 from acpl.sim.tasks import OOD_MIN_DISTANCE, TABLE_LAYOUT
 
@@ -84,3 +85,29 @@ def test_evaluate_chain_reports_reach_rates():
     assert out["reach_rate"] == {"rotate-grasp-cup": 1.0, "place-cup-on-saucer": 1.0}
     assert out["done_rate"]["rotate-grasp-cup"] == 1.0
     assert out["failures"] == {"out_of_distribution@place-cup-on-saucer": 1}
+
+
+def _tiny_policy(task, arm="kitchen", start_mode="approach"):
+    from acpl.data import Normaliser
+    from acpl.policy import DiffusionPolicy, PolicyConfig
+
+    cfg = PolicyConfig(frame="oriented", down_dims=(8, 16), step_embed_dim=8, groups=4)
+    pol = DiffusionPolicy(cfg, Normaliser(np.zeros(16), np.ones(16)), Normaliser(np.zeros(11), np.ones(11)))
+    pol.task, pol.arm, pol.start_mode = task, arm, start_mode
+    return pol
+
+
+def test_chain_refuses_policies_that_do_not_fit():
+    tasks = COMPOSITIONS["cup-rearrangement"]
+    assert check_chain("cup-rearrangement", [_tiny_policy(t) for t in tasks]) == tasks
+    with pytest.raises(ValueError, match="'place-cup-on-saucer' was given a policy trained on 'rotate-grasp-cup'"):
+        check_chain("cup-rearrangement", [_tiny_policy(tasks[0]), _tiny_policy(tasks[0])])
+    with pytest.raises(ValueError, match=r"mix arms \(rotate-grasp-cup: kitchen, place-cup-on-saucer: stiff\)"):
+        check_chain("cup-rearrangement", [_tiny_policy(tasks[0]), _tiny_policy(tasks[1], arm="stiff")])
+    with pytest.raises(ValueError, match="mix start modes"):
+        check_chain("cup-rearrangement", [_tiny_policy(tasks[0]), _tiny_policy(tasks[1], start_mode="home")])
+    env = make_env("cup-rearrangement", "train", arm="stiff")
+    with pytest.raises(ValueError, match="the environment: stiff, rotate-grasp-cup: kitchen"):
+        run_chain(env, "cup-rearrangement", [_tiny_policy(t) for t in tasks], seed=0)
+    with pytest.raises(ValueError, match="has 2 sub-tasks, got 1"):
+        check_chain("cup-rearrangement", [_tiny_policy(tasks[0])])
