@@ -50,7 +50,7 @@ from acpl.progress import progress_bar
 from acpl.sim.scene import DEFAULT_ARM, check_arm
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
-CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs")
+CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1")
 #: policy settings that change how a trained policy is run, not how it is trained
 INFERENCE_SETTINGS = ("sampler", "inference_steps", "n_action_steps")
 
@@ -152,6 +152,9 @@ class StudyConfig:
     demos: int = 10
     splits: tuple[str, ...] = ("ind", "ood")
     jobs: int = 2
+    #: Table 1's columns: a frame (or ``paper``) -> the variant measured for it; the report
+    #: writes ``table1.md``, every sub-task x column with the paper's numbers beside
+    table1: dict[str, str] = field(default_factory=dict)
 
     def validate(self) -> "StudyConfig":
         if not self.variants:
@@ -191,6 +194,14 @@ class StudyConfig:
                 raise StudyConfigError(f"{key} must be at least 1, got {getattr(self, key)}")
         if not self.seeds:
             raise StudyConfigError("a study needs at least one training seed")
+        from acpl.reproduce import PAPER_TABLE1
+
+        columns = next(iter(PAPER_TABLE1.values()))
+        for col, name in self.table1.items():
+            if col not in columns:
+                raise StudyConfigError(f"table1 column {col!r} is not one of the paper's: {', '.join(columns)}")
+            if name not in by_name:
+                raise StudyConfigError(f"table1 column {col!r} names no variant of the config: {name!r}")
         return self
 
     def to_json(self) -> dict:
@@ -412,6 +423,8 @@ def report_study(cfg: StudyConfig, out: str) -> dict:
     write_json(os.path.join(out, "study.json"), summary)
     write_text(os.path.join(out, "study.md"), study_markdown(summary) + "\n")
     plot_study(summary, os.path.join(out, "study.png"))
+    if cfg.table1:
+        write_text(os.path.join(out, "table1.md"), table1_markdown(summary) + "\n")
     return summary
 
 
@@ -492,6 +505,34 @@ def study_markdown(summary: dict) -> str:
         start = v["start"] if v.get("arm", LEGACY_ARM) == LEGACY_ARM else f"{v['start']}, {v['arm']} arm"
         lines.append(f"| {name} | {v['frame']} | {start} | {pol} | {task} | {parts[0]} | {parts[1]} | "
                      f"{parts[2]} | {parts[3]} | {fl} | {loss} | {sec} |")
+    return "\n".join(lines)
+
+
+def table1_markdown(summary: dict) -> str:
+    """Table 1 from the study's cells: one row per sub-task, for each column of the
+    config's ``table1`` (a frame -> its variant) the pooled IND and OOD success with the
+    number of episodes and training seeds, and the paper's (real robot, 11 trials) beside."""
+    from acpl.reproduce import PAPER_TABLE1
+
+    columns = summary["config"].get("table1") or {}
+    cells = {(r["variant"], r["task"], r["split"]): r for r in summary["rows"]}
+    head = " | ".join(f"{col} (`{name}`) IND / OOD | paper" for col, name in columns.items())
+    lines = [f"| sub-task | {head} |", "|---|" + "---|---|" * len(columns)]
+    for task in summary["config"]["tasks"]:
+        parts = []
+        for col, name in columns.items():
+            ind, ood = (cells.get((name, task, sp)) for sp in ("ind", "ood"))
+            if ind is None and ood is None:
+                parts.append("—")
+            else:
+                seeds = len((ind or ood)["per_seed"])
+                shown = [f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}]" if r else "—"
+                         for r in (ind, ood)]
+                n = "/".join(str(r["episodes"]) for r in (ind, ood) if r)
+                parts.append(f"{shown[0]} / {shown[1]} (n {n}, {seeds} seed{'s' if seeds > 1 else ''})")
+            paper = PAPER_TABLE1.get(task, {}).get(col)
+            parts.append("—" if paper is None else f"{_pct(paper[0])} / {_pct(paper[1])}")
+        lines.append(f"| {task} | " + " | ".join(parts) + " |")
     return "\n".join(lines)
 
 

@@ -36,6 +36,8 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
      "teacher and distil go together"),
     ({"variants": [{"name": "a", "policy": {"sampler": "flow"}}, {"name": "b", "teacher": "a", "distil": {"steps": 0}}]},
      "distillation steps must be >= 1"),
+    ({"variants": [{"name": "a"}], "table1": {"camera": "a"}}, "table1 column 'camera' is not one of the paper's"),
+    ({"variants": [{"name": "a"}], "table1": {"global": "b"}}, "table1 column 'global' names no variant of the config: 'b'"),
 ])
 def test_bad_configs_name_what_is_wrong(d, match):
     with pytest.raises(StudyConfigError, match=match):
@@ -63,6 +65,20 @@ def test_summary_pools_seeds_with_a_wilson_interval(tmp_path):
     md = study_markdown(summarise(cfg, str(tmp_path)))
     assert "75% [53%, 89%] (15/20)" in md and "100% / 50%" in md
     assert "| — / — |" in md  # no checkpoint, no training loss
+
+
+def test_table1_puts_each_frames_variant_in_its_column_beside_the_paper(tmp_path):
+    cfg = StudyConfig([Variant("ori", "oriented"), Variant("glo", "global")], tasks=("place-cup-on-saucer",),
+                      seeds=(0, 1), table1={"oriented": "ori", "global": "glo"}).validate()
+    for seed in (0, 1):
+        for split, ok in (("ind", [True] * 10), ("ood", [True] * 9 + [False])):
+            _cell(cell_path(str(tmp_path), "ori", "place-cup-on-saucer", seed, split), seed, ok)
+    _cell(cell_path(str(tmp_path), "glo", "place-cup-on-saucer", 0, "ood"), 0, [False] * 10)
+    report_study(cfg, str(tmp_path))
+    with open(tmp_path / "table1.md") as f:
+        row = f.read().splitlines()[2]
+    assert row == ("| place-cup-on-saucer | 100% [84%, 100%] / 90% [70%, 97%] (n 20/20, 2 seeds) | 100% / 100% | "
+                   "— / 0% [0%, 28%] (n 10, 1 seed) | 9% / 0% |")
 
 
 def test_each_seeds_final_training_loss_is_reported_beside_its_success(tmp_path):
