@@ -319,7 +319,8 @@ def _run_study(args) -> int:
             raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
         keep = set(args.variants)
         keep |= {v.trained_as for v in cfg.variants if v.name in keep}  # the sources of reused checkpoints
-        cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in keep])
+        cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in keep],
+                      table1={col: n for col, n in cfg.table1.items() if n in keep})
     if args.seeds is not None:
         cfg = replace(cfg, seeds=tuple(args.seeds))
     for key in ("episodes", "jobs"):

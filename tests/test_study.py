@@ -230,6 +230,21 @@ def test_cli_keeps_the_source_of_a_variant_that_reuses_checkpoints(tmp_path):
     assert main(["study", str(path), "--out", str(tmp_path / "out"), "--report-only", "--variants", "b"]) == 0
 
 
+def test_cli_keeps_table1_columns_of_the_variants_it_keeps(tmp_path):
+    """`acpl study --variants c` with a table1 naming a and b runs c alone (it used to refuse:
+    table1 named variants that had been filtered out)."""
+    from acpl.cli import main
+
+    cfg = {"tasks": ["place-cup-on-saucer"], "variants": [{"name": "a"}, {"name": "b", "frame": "global"}, {"name": "c"}],
+           "table1": {"oriented": "a", "global": "b"}}
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(cfg))
+    assert main(["study", str(path), "--out", str(tmp_path / "out"), "--report-only", "--variants", "c"]) == 0
+    assert not (tmp_path / "out" / "table1.md").exists()
+    assert main(["study", str(path), "--out", str(tmp_path / "out"), "--report-only", "--variants", "b"]) == 0
+    assert "global (`b`)" in (tmp_path / "out" / "table1.md").read_text()
+
+
 def test_ray_runs_the_same_cells_as_the_process_pool(tmp_path):
     """``--ray``: the same plan and seeds give the same cells as local processes."""
     pytest.importorskip("ray")  # in the dev extra, so CI runs this
