@@ -1,4 +1,4 @@
-"""The ``acpl`` command line: collect | render | train | eval | eval-task | meshes | bench | reproduce | study."""
+"""The ``acpl`` command line: collect | render | export | train | eval | eval-task | meshes | bench | reproduce | study."""
 
 from __future__ import annotations
 
