@@ -234,7 +234,6 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
 
     from acpl.evaluate import wilson_interval
 
-    check_chain(name, policies)
     env = env or make_env(name, split, start=getattr(policies[0], "start_mode", "home"),
                           arm=getattr(policies[0], "arm", DEFAULT_ARM))
     rows = []
