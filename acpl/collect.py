@@ -18,7 +18,8 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
     """Run the task's demonstrator from ``reset(seed)``; return the recording."""
     obs, _ = env.reset(seed=seed)
     demo = DEMONSTRATORS[env.task.name](env.task, env.world, np.random.default_rng([seed, 1]))
-    rec: dict[str, list] = {k: [] for k in ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd")}
+    rec: dict[str, list] = {k: [] for k in ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd",
+                                            "success")}
     affs: dict[str, list] = {}
     outcome = env.outcome()
     for T_cmd, grip in demo.run():
@@ -31,6 +32,7 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
             affs.setdefault(name, []).append(T)
         obs, _, _, _, info = env.step_pose(T_cmd, grip)
         outcome = info["outcome"]
+        rec["success"].append(float(env.task.success(env.world, env.memo)))  # after this step's command
         if outcome.failure is not None:
             break
     success = outcome.success or env.task.success(env.world, env.memo)

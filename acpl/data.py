@@ -8,6 +8,7 @@ An episode is stored once, in the world (robot-base) frame, at 10 Hz:
 ``gripper``        (T,)       measured closure 0..1
 ``gripper_cmd``    (T,)       commanded 0/1
 ``progress``       (T,)       linear 0 -> 1 over the sub-task
+``success``        (T,)       optional: the sub-task's success predicate after each step's command
 ``afford/<site>``  (T, 4, 4)  every affordance frame in the scene
 attributes: task, split, seed, success, p_world_tool_start, p_world_reference.
 
@@ -33,8 +34,14 @@ from acpl.interface import CONTROL_PERIOD
 S = F.StateLayout
 
 ARRAYS = ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd", "progress")
+#: Recorded beside ``ARRAYS`` when known (stores written before it lack it): (T,) arrays.
+OPTIONAL_ARRAYS = ("success",)
 #: Recorded beside ``ARRAYS``: ``afford/<site>`` (T, 4, 4), every affordance frame in the scene.
 EXTRA_PREFIX = "afford/"
+#: What a policy learns as its self-progress (``PolicyConfig.progress_label``): ``linear``, the
+#: paper's elapsed fraction of the demonstration; ``done``, 0 until the demonstration's success
+#: predicate first holds and 1 from then on (:func:`progress_labels`).
+PROGRESS_LABELS = ("linear", "done")
 
 
 @dataclass
@@ -49,6 +56,7 @@ class Episode:
     p_world_reference: np.ndarray
     attrs: dict
     extras: dict[str, np.ndarray] = field(default_factory=dict)  # afford/<site> poses (T, 4, 4)
+    success: np.ndarray | None = None  # (T,) 0/1, the success predicate after each step; None: not recorded
 
     def __len__(self) -> int:
         return len(self.progress)
@@ -56,6 +64,7 @@ class Episode:
     def record(self) -> dict:
         """The episode as :func:`write_store` takes it: arrays by name, and ``attrs``."""
         out = {k: getattr(self, k) for k in ARRAYS}
+        out.update({k: getattr(self, k) for k in OPTIONAL_ARRAYS if getattr(self, k) is not None})
         out.update(self.extras)
         out["attrs"] = {**self.attrs, "p_world_tool_start": self.p_world_tool_start.tolist(),
                         "p_world_reference": self.p_world_reference.tolist()}
@@ -96,10 +105,12 @@ def make_episode(arrays: dict[str, np.ndarray], attrs: dict, where: str) -> Epis
     poses), validated: shapes, at least two steps, proper poses. ``where`` names the
     episode in errors (for example ``"episode 0003 of 'data/cup'"``). Every reader of
     episodes (the zarr store, a LeRobot folder) builds them here."""
-    arr = {k: np.asarray(arrays[k], dtype=np.float64) for k in ARRAYS if k in arrays}
+    arr = {k: np.asarray(arrays[k], dtype=np.float64) for k in ARRAYS + OPTIONAL_ARRAYS if k in arrays}
     missing = [k for k in ARRAYS if k not in arr]
     if missing:
         raise DatasetError(f"{where} lacks {', '.join(missing)}")
+    if "success" in arr and not np.isin(arr["success"], (0.0, 1.0)).all():
+        raise DatasetError(f"{where}: success must be 0 or 1 at every step")
     T = len(arr["progress"])
     extras = {k: np.asarray(v, dtype=np.float64) for k, v in arrays.items() if k.startswith(EXTRA_PREFIX)}
     for k, v in {**arr, **extras}.items():
@@ -167,17 +178,37 @@ def clocked(states: np.ndarray, seconds: np.ndarray) -> np.ndarray:
     return np.concatenate([states, seconds[..., None]], axis=-1)
 
 
+def progress_labels(ep: Episode, kind: str = "linear") -> np.ndarray:
+    """The self-progress (T,) a policy learns from ``ep`` (``PROGRESS_LABELS``): ``linear``
+    is the recorded elapsed fraction; ``done`` is 0 before the step after which the
+    sub-task's success predicate first held and 1 from that step on, so a policy
+    that predicts it says whether the task is achieved, not how long it has run."""
+    if kind not in PROGRESS_LABELS:
+        raise InputError(f"progress label {kind!r} is not one of {', '.join(PROGRESS_LABELS)}")
+    if kind == "linear":
+        return ep.progress
+    if ep.success is None:
+        raise DatasetError(f"episode {ep.attrs.get('seed', '?')} of {ep.attrs.get('task', '?')} has no per-step success "
+                           "record (stores written before it existed): collect the demonstrations again for progress_label 'done'")
+    if not ep.success.any():
+        raise DatasetError(f"episode {ep.attrs.get('seed', '?')} of {ep.attrs.get('task', '?')} never succeeds: "
+                           "it cannot teach when the sub-task is done")
+    return np.maximum.accumulate(ep.success)
+
+
 def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,
-                    clock: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                    clock: bool = False, progress_label: str = "linear") -> tuple[np.ndarray, np.ndarray]:
     """States (T, n_obs, D) and actions (T, horizon, 11) of every window in ``frame``;
-    with ``clock`` the states end with each observation's time (:func:`clocked`)."""
+    with ``clock`` the states end with each observation's time (:func:`clocked`); the
+    actions' progress is :func:`progress_labels` of ``progress_label``."""
     oi, ai = window_indices(len(ep), n_obs, horizon)
     anchor = ep.anchor(frame)
     if anchor is not None:
         anchor = np.broadcast_to(anchor, (len(ep), 3))
     T_frame = F.frame_pose(frame, ep.T_world_tool[oi], ep.T_world_afford[oi], anchor, check=False)
     states = F.encode_state(frame, T_frame, ep.T_world_tool[oi], ep.T_world_afford[oi], ep.gripper[oi], check=False)
-    actions = F.encode_action(T_frame, ep.T_world_cmd[ai], ep.gripper_cmd[ai], ep.progress[ai], check=False)
+    actions = F.encode_action(T_frame, ep.T_world_cmd[ai], ep.gripper_cmd[ai],
+                               progress_labels(ep, progress_label)[ai], check=False)
     if clock:
         states = clocked(states, oi * CONTROL_PERIOD)
     return states, actions

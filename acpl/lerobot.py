@@ -20,6 +20,7 @@ nothing is lost to a rotation parametrisation):
 ``observation.gripper``          measured closure 0..1
 ``action``                       T_world_cmd (16) then the gripper command 0/1 (1)
 ``progress``                     linear 0 -> 1 over the sub-task
+``next.success``                 the sub-task's success predicate after the frame's action (when recorded)
 ``observation.affordance.<site>``  every other affordance frame (``/`` written ``.``)
 
 Values are float64. The episode's acpl attributes (task, split, seed, success, the
@@ -49,6 +50,7 @@ STATS_PATH = "meta/stats.json"
 
 TOOL, AFFORD, GRIPPER, ACTION, PROGRESS = (
     "observation.tool_pose", "observation.affordance_pose", "observation.gripper", "action", "progress")
+SUCCESS = "next.success"  # LeRobot's name for a per-frame success flag (its pusht datasets)
 EXTRA_FEATURE = "observation.affordance."
 ATTRS_COLUMN = "acpl/attrs"
 DEFAULT_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
@@ -69,7 +71,7 @@ def is_lerobot(path: str) -> bool:
     return os.path.isfile(os.path.join(path, INFO_PATH))
 
 
-def _features(extra_sites: list[str]) -> dict[str, dict]:
+def _features(extra_sites: list[str], success: bool = False) -> dict[str, dict]:
     pose = {"dtype": "float64", "shape": [16], "names": _MATRIX_NAMES}
     feats = {
         "timestamp": {"dtype": "float32", "shape": [1], "names": None},
@@ -83,6 +85,8 @@ def _features(extra_sites: list[str]) -> dict[str, dict]:
         ACTION: {"dtype": "float64", "shape": [17], "names": _MATRIX_NAMES + ["gripper"]},
         PROGRESS: {"dtype": "float64", "shape": [1], "names": ["progress"]},
     }
+    if success:
+        feats[SUCCESS] = {"dtype": "bool", "shape": [1], "names": None}
     for site in extra_sites:
         feats[EXTRA_FEATURE + site.replace("/", ".")] = dict(pose)
     return feats
@@ -98,6 +102,8 @@ def _frame_values(ep: Episode) -> dict[str, np.ndarray]:
         ACTION: np.concatenate([ep.T_world_cmd.reshape(T, 16), ep.gripper_cmd.reshape(T, 1)], axis=1),
         PROGRESS: ep.progress.reshape(T, 1),
     }
+    if ep.success is not None:
+        vals[SUCCESS] = ep.success.astype(bool).reshape(T, 1)
     for k, v in ep.extras.items():
         vals[EXTRA_FEATURE + k[len(EXTRA_PREFIX):].replace("/", ".")] = v.reshape(T, 16)
     return vals
@@ -141,9 +147,13 @@ def export_lerobot(episodes: list[Episode], out: str, robot_type: str = "panda",
         if have != set(sites):
             raise DatasetError(f"episode {i} records affordances {sorted(have)}, others {sites}: "
                                "a LeRobot dataset has one set of features")
+    recorded = [ep.success is not None for ep in episodes]
+    if any(recorded) and not all(recorded):
+        raise DatasetError(f"episodes {[i for i, r in enumerate(recorded) if not r]} have no per-step success, the others "
+                           "have: a LeRobot dataset has one set of features")
     tasks = sorted({str(ep.attrs.get("task", "unknown")) for ep in episodes})
     task_index = {t: i for i, t in enumerate(tasks)}
-    features = _features(sites)
+    features = _features(sites, success=all(recorded))
 
     columns: dict[str, list] = {k: [] for k in features}
     ep_rows: dict[str, list] = {k: [] for k in ("episode_index", "tasks", "length", "data/chunk_index", "data/file_index",
@@ -271,7 +281,8 @@ def load_lerobot(path: str) -> list[Episode]:
             v = np.asarray(col.to_pylist(), dtype=np.float64).reshape(len(col), -1)
         return v.astype(np.float64)[order]
 
-    values = {k: matrix(k) for k in cols if k in (TOOL, AFFORD, GRIPPER, ACTION, PROGRESS) or k.startswith(EXTRA_FEATURE)}
+    values = {k: matrix(k) for k in cols
+              if k in (TOOL, AFFORD, GRIPPER, ACTION, PROGRESS, SUCCESS) or k.startswith(EXTRA_FEATURE)}
     ep_idx = ep_idx[order]
     out = []
     for e in np.unique(ep_idx):
@@ -288,6 +299,8 @@ def load_lerobot(path: str) -> list[Episode]:
                 "gripper_cmd": act[:, 16],
                 "progress": values[PROGRESS][rows][:, 0] if PROGRESS in values else np.linspace(0.0, 1.0, T),
             }
+            if SUCCESS in values:
+                arrays["success"] = values[SUCCESS][rows][:, 0]
             for k in values:
                 if k.startswith(EXTRA_FEATURE):
                     arrays[EXTRA_PREFIX + k[len(EXTRA_FEATURE):].replace(".", "/", 1)] = values[k][rows].reshape(T, 4, 4)

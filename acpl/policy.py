@@ -32,7 +32,7 @@ from acpl import frames as F
 from acpl.compute import train_threads, use_threads
 from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
-from acpl.data import DatasetError, Episode, Normaliser, augment, episode_windows
+from acpl.data import PROGRESS_LABELS, DatasetError, Episode, Normaliser, augment, episode_windows
 from acpl.datasets import load_episodes
 from acpl.progress import progress_bar
 from acpl.unet import ConditionalUnet1D
@@ -44,7 +44,9 @@ STATE_NORMS = ("minmax", "bounded")
 
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
-LEGACY_SETTINGS = {"clock": False, "lr": 1e-3}
+LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear"}
+#: The hand-over level of a ``done`` progress label (0 before success, 1 after): more likely done than not.
+DONE_THRESHOLD = 0.5
 
 
 class PolicyConfigError(InputError):
@@ -79,6 +81,10 @@ class PolicyConfig:
     #: held at the longest training episode's length: which phase of a sub-task a pose belongs to
     #: (docs/generalisation: without it the pour and the stir skip to their demonstrations' end)
     clock: bool = True
+    #: what the action's self-progress entry learns (``acpl.data.PROGRESS_LABELS``): ``linear``,
+    #: the paper's elapsed fraction of the demonstration, or ``done``, whether its success
+    #: predicate has held yet (the hand-over then waits for the task, not the time)
+    progress_label: str = "linear"
     noise_copies: int = 5
     noise_sigma: float = 0.01
     val_fraction: float = 0.2
@@ -116,6 +122,8 @@ class PolicyConfig:
             raise PolicyConfigError(f"lr must be positive, got {self.lr}")
         if not isinstance(self.clock, bool):
             raise PolicyConfigError(f"clock must be true or false, got {self.clock!r}")
+        if self.progress_label not in PROGRESS_LABELS:
+            raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
             raise PolicyConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
         return self
@@ -177,7 +185,8 @@ def state_dim(cfg: PolicyConfig) -> int:
 
 
 def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
-    s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock) for ep in episodes))
+    s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock, cfg.progress_label)
+                 for ep in episodes))
     return np.concatenate(s), np.concatenate(a)
 
 
@@ -515,7 +524,10 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
 def progress_threshold(policy: DiffusionPolicy, episodes: list[Episode]) -> float:
     """Progress level that marks a sub-task as done, from held-out episodes (or the
     training episodes when ``val_fraction`` is 0): the policy's predicted progress on
-    their last windows, less a margin, in [0.8, 0.94] (the authors' range)."""
+    their last windows, less a margin, in [0.8, 0.94] (the authors' range). A ``done``
+    label is 0 or 1: its level is :data:`DONE_THRESHOLD`."""
+    if policy.cfg.progress_label == "done":
+        return DONE_THRESHOLD
     finals = []
     for ep in episodes:
         s, _ = episode_windows(ep, policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon, policy.cfg.clock)

@@ -25,6 +25,7 @@ def recorded(seed: int, T: int = 30) -> dict:
     ep["attrs"]["task"] = "synthetic" if seed % 2 else "other"
     ep["afford/cup/handle"] = np.broadcast_to(make_pose(rot_z(0.1 * seed), [0.5, 0.1, 0.05]), (T, 4, 4)).copy()
     ep["afford/saucer/centre"] = ep["T_world_afford"].copy()
+    ep["success"] = (np.arange(T) >= T - 5).astype(float)
     return ep
 
 
@@ -41,6 +42,10 @@ def assert_same(a, b):
         for k in ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd", "progress",
                   "p_world_tool_start", "p_world_reference"):
             np.testing.assert_allclose(getattr(x, k), getattr(y, k), rtol=0, atol=1e-9, err_msg=k)
+        if x.success is None:
+            assert y.success is None
+        else:
+            np.testing.assert_array_equal(x.success, y.success)
         assert x.extras.keys() == y.extras.keys()
         for k in x.extras:
             np.testing.assert_allclose(x.extras[k], y.extras[k], rtol=0, atol=1e-9, err_msg=k)
@@ -70,6 +75,7 @@ def test_layout_is_lerobot_v3(store, tmp_path):
     assert table.schema.field("timestamp").type == pa.float32()
     assert table.schema.field("observation.tool_pose").type == pa.list_(pa.float64(), 16)
     assert table.schema.field("action").type == pa.list_(pa.float64(), 17)
+    assert table.schema.field("next.success").type == pa.bool_()  # as LeRobot's pusht datasets flag success
     data = table.to_pydict()
     for k, f in info["features"].items():
         assert k in data, k
@@ -144,3 +150,12 @@ def test_cli_export(store, tmp_path, capsys):
     assert "wrote 3 episodes" in capsys.readouterr().out
     assert main(["export", str(tmp_path / "missing"), "--out", out]) == 2
     assert "no dataset" in capsys.readouterr().err
+
+
+def test_a_mix_of_recorded_and_unrecorded_success_is_refused(tmp_path):
+    eps = [recorded(0), recorded(1)]
+    del eps[1]["success"]
+    path = str(tmp_path / "mixed")
+    write_store(path, eps, {})
+    with pytest.raises(DatasetError, match=r"episodes \[1\] have no per-step success"):
+        export(path, str(tmp_path / "lr"), "lerobot")

@@ -283,6 +283,7 @@ def test_diffusion_checkpoint_samples_with_ddim_as_well(dataset, tmp_path):
     (dict(sampler="euler"), "sampler 'euler' is not one of ddpm, ddim, flow"),
     (dict(lr=0.0), "lr must be positive"),
     (dict(clock="yes"), "clock must be true or false"),
+    (dict(progress_label="time"), "progress_label 'time' is not one of linear, done"),
     (dict(frame="tool"), "tool"),
     (dict(state_norm="zscore"), "state_norm must be one of minmax, bounded"),
     (dict(steps=0), "steps must be at least 1, got 0"),
@@ -457,3 +458,67 @@ def test_a_checkpoint_from_before_the_clock_loads_without_one():
     cfg = PolicyConfig(frame="oriented", clock=True).to_json()
     del cfg["clock"]
     assert PolicyConfig.from_json(cfg).clock is False
+
+
+def test_done_label_is_zero_until_the_first_success_then_one(tmp_path):
+    """``done`` progress: 0 before the step after which the task first succeeded, 1 from it on,
+    even where the predicate lapses later; ``linear`` stays the recorded fraction."""
+    from acpl.data import episode_windows, load_store, progress_labels
+
+    ep = synthetic_episode(0, T=10)
+    ep["success"] = np.array([0, 0, 0, 0, 1, 1, 0, 1, 1, 1], dtype=float)
+    path = str(tmp_path / "s")
+    write_store(path, [ep], {})
+    (loaded,) = load_store(path)
+    np.testing.assert_array_equal(progress_labels(loaded, "done"), [0, 0, 0, 0, 1, 1, 1, 1, 1, 1])
+    np.testing.assert_array_equal(progress_labels(loaded, "linear"), ep["progress"])
+    _, actions = episode_windows(loaded, "oriented", 2, 4, progress_label="done")
+    from acpl.frames import ActionLayout
+
+    np.testing.assert_array_equal(actions[2, :, ActionLayout.PROGRESS], [0, 0, 1, 1])  # actions 2..5
+    np.testing.assert_array_equal(actions[-1, :, ActionLayout.PROGRESS], [1, 1, 1, 1])  # padded with the last
+
+
+def test_done_label_needs_a_recorded_success(dataset, tmp_path):
+    """A store without per-step success (or one that never succeeds) cannot teach ``done``: the error says why."""
+    with pytest.raises(DatasetError, match="no per-step success record"):
+        train(dataset, PolicyConfig(frame="oriented", steps=2, progress_label="done", **TINY), str(tmp_path / "a"),
+              progress=False)
+    ep = synthetic_episode(0)
+    ep["success"] = np.zeros(len(ep["progress"]))
+    path = str(tmp_path / "never")
+    write_store(path, [ep, synthetic_episode(1) | {"success": np.ones(30)}], {})
+    with pytest.raises(DatasetError, match="never succeeds"):
+        train(path, PolicyConfig(frame="oriented", steps=2, progress_label="done", val_fraction=0.0, **TINY),
+              str(tmp_path / "b"), progress=False)
+    bad = synthetic_episode(2) | {"success": np.full(30, 0.5)}
+    write_store(str(tmp_path / "half"), [bad], {})
+    with pytest.raises(DatasetError, match="success must be 0 or 1"):
+        from acpl.data import load_store
+
+        load_store(str(tmp_path / "half"))
+
+
+def test_done_policy_hands_over_at_one_half(tmp_path):
+    """A policy trained on ``done`` labels keeps its label kind and the threshold 0.5 (the
+    label is 0 or 1), not one measured from predicted progress at episodes' ends.
+    (Learning the step takes ~2500 steps of the tiny network: measured in the study, not here.)"""
+    eps = []
+    for i in range(4):
+        ep = synthetic_episode(i)
+        ep["success"] = (np.arange(30) >= 24).astype(float)  # the tool arrives: done
+        eps.append(ep)
+    path = str(tmp_path / "done")
+    write_store(path, eps, {})
+    ck = str(tmp_path / "ck")
+    train(path, PolicyConfig(frame="oriented", steps=10, progress_label="done", **TINY), ck, progress=False)
+    pol = load(ck)
+    assert pol.progress_threshold == 0.5 and pol.cfg.progress_label == "done"
+    linear = load(str(_trained_linear(path, tmp_path)))
+    assert 0.8 <= linear.progress_threshold <= 0.94  # the paper's rule for the paper's label
+
+
+def _trained_linear(path: str, tmp_path) -> str:
+    ck = str(tmp_path / "linear")
+    train(path, PolicyConfig(frame="oriented", steps=10, **TINY), ck, progress=False)
+    return ck

@@ -88,6 +88,8 @@ def test_collect_writes_store_and_summary(tmp_path):
     assert len(eps) == 2 and eps[0].attrs["seed"] == 7
     assert eps[0].T_world_tool.shape[1:] == (4, 4)
     assert eps[0].progress[0] == 0.0 and eps[0].progress[-1] == 1.0
+    # the success predicate after every step: false at the start, true at the end of a successful demonstration
+    assert eps[0].success.shape == (len(eps[0]),) and eps[0].success[0] == 0 and eps[0].success[-1] == 1
     assert not os.path.exists(out + ".partial")
 
 
