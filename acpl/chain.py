@@ -6,7 +6,14 @@ validation episodes when it was trained, stored in its config.json), then hands
 over: the observation history is cleared and the next task frame is anchored
 anew (tool position now, the next task's reference point). No key press and no
 pause. The simulator only *judges*: a sub-task counts as done if its success
-predicate held at some step of its segment; it never decides a hand-over.
+predicate held at some step of its segment; it never decides a hand-over (but
+under the ``oracle`` rule below).
+
+The hand-over rule (:class:`Handover`) is the paper's by default: the first executed
+action whose predicted progress passes the threshold. ``hold`` asks for that many
+actions in a row; ``oracle`` hands over when the simulator's success check holds, a
+diagnostic that measures the sub-policies as chained without the progress head (no
+robot has that check, so it is never a result of the method).
 
 A sub-policy that does not reach its threshold within its sub-task's time limit,
 or that trips a failure (joint limit, object tipped or dropped), ends the
@@ -136,6 +143,34 @@ def make_env(name: str, split: str, start: str = "approach", arm: str = DEFAULT_
     return TeaEnv(tasks[0], split, world=World(composition_objects(name), arm=arm), start=start)
 
 
+#: Hand-over rules: ``progress`` (the policy's own predicted progress) or ``oracle``
+#: (the simulator's success check: a diagnostic upper bound, not the method).
+HANDOVER_RULES = ("progress", "oracle")
+
+
+@dataclass(frozen=True)
+class Handover:
+    """When a chain moves on from a sub-task. ``rule`` is one of :data:`HANDOVER_RULES`;
+    with ``progress``, ``hold`` executed actions in a row must pass the sub-policy's
+    threshold (1: the first one, the paper's rule; 8: a whole executed chunk)."""
+
+    rule: str = "progress"
+    hold: int = 1
+
+    def __post_init__(self) -> None:
+        if self.rule not in HANDOVER_RULES:
+            raise InputError(f"hand-over rule {self.rule!r} is not one of {', '.join(HANDOVER_RULES)}")
+        if isinstance(self.hold, bool) or not isinstance(self.hold, int) or self.hold < 1:
+            raise InputError(f"hand-over hold must be a whole number of actions, at least 1, got {self.hold!r}")
+        if self.rule == "oracle" and self.hold != 1:
+            raise InputError("the oracle hand-over takes no hold (it hands over on the simulator's success)")
+
+    def describe(self) -> str:
+        if self.rule == "oracle":
+            return "oracle"
+        return "progress" if self.hold == 1 else f"progress x{self.hold}"
+
+
 @dataclass
 class ChainResult:
     success: bool
@@ -171,11 +206,13 @@ def check_chain(name: str, policies: Sequence[Policy], env: TeaEnv | None = None
 
 
 def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
-              safety: SafetyFilter | None = None) -> ChainResult:
+              safety: SafetyFilter | None = None, handover: Handover = Handover()) -> ChainResult:
     """Run the composition ``name`` from its start for ``seed``; ``policies[i]``
     drives sub-task ``i`` and hands over when its progress passes
-    ``policy.progress_threshold``. The last segment ends on success, its
-    threshold or its time limit, as a single sub-task's evaluation does.
+    ``policy.progress_threshold`` (on ``handover.hold`` actions in a row), or, with
+    the ``oracle`` rule, when the simulator says the sub-task succeeded. The last
+    segment ends on success, its threshold or its time limit, as a single
+    sub-task's evaluation does.
     :func:`check_chain` refuses policies that do not fit the chain or ``env``."""
     tasks = check_chain(name, policies, env)
     rng = np.random.default_rng([seed, 17])
@@ -194,16 +231,24 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
             seen["success"] |= e.task.success(e.world, e.memo)
 
         # The last segment is judged like a single sub-task: it ends on success.
+        oracle = handover.rule == "oracle"
         r = run_policy(env, policy, seed, safety=safety, reset=False, on_step=watch,
-                       progress_stop=float(policy.progress_threshold), stop_on_success=last)
+                       progress_stop=None if oracle else float(policy.progress_threshold),
+                       stop_on_success=last or oracle, progress_hold=handover.hold)
         steps += r.outcome.steps
         if seen["success"]:
             done.append(task_name)
         if last and seen["success"]:
             break
-        if not r.handed_over or not seen["success"]:
-            # Stuck (time out), failed (joint limit, tipped, dropped), or handed over unfinished.
-            outcome = r.outcome if r.outcome.failure is not None else Outcome.failed(Reason.UNFINISHED, steps)
+        handed_over = r.outcome.success if oracle else r.handed_over
+        if not handed_over or not seen["success"]:
+            # Handed over unfinished; done but never handed over; stuck (time out) or failed (joint limit, tipped).
+            if handed_over:
+                outcome = Outcome.failed(Reason.UNFINISHED, steps)
+            elif seen["success"] and r.outcome.reason in (None, Reason.TIMED_OUT):
+                outcome = Outcome.failed(Reason.NO_HAND_OVER, steps)
+            else:
+                outcome = r.outcome
             return ChainResult(False, f"{outcome.failure}@{task_name}", reached, done, steps,
                                reason=f"{outcome.reason}@{task_name}")
     return ChainResult(True, None, reached, done, steps)
@@ -227,7 +272,7 @@ def load_chain(checkpoints: str, name: str, frame: str = "oriented") -> list:
 
 
 def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: int, seed: int,
-                   progress: bool = True, env: TeaEnv | None = None) -> dict:
+                   progress: bool = True, env: TeaEnv | None = None, handover: Handover = Handover()) -> dict:
     """Run a composition on ``episodes`` seeds: success with a Wilson interval, failure
     classes (``CLASS@SUB-TASK``) and, per sub-task, how often it was reached and done."""
     from collections import Counter
@@ -239,7 +284,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     rows = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"eval-task {name}/{split}", enabled=progress)
     for s in bar:
-        r = run_chain(env, name, policies, s)
+        r = run_chain(env, name, policies, s, handover=handover)
         rows.append({"seed": s, "success": r.success, "failure": r.failure, "reason": r.reason, "reached": r.reached,
                      "done": r.done, "steps": r.steps})
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
@@ -249,6 +294,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     return {
         "composition": name,
         "split": split,
+        "handover": {"rule": handover.rule, "hold": handover.hold},
         "seed": seed,
         "episodes": episodes,
         "success_rate": k / episodes,

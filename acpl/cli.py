@@ -125,6 +125,11 @@ def _add_eval_task(sub) -> None:
     p.add_argument("--split", default="ind", choices=SPLITS)
     p.add_argument("--episodes", type=_count, default=10)
     p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--handover", default="progress", choices=["progress", "oracle"],
+                   help="progress: the sub-policy's predicted progress passes its threshold (the method); oracle: "
+                        "the simulator's success check holds (a diagnostic: the sub-policies as chained)")
+    p.add_argument("--hold", type=_count, default=1,
+                   help="with --handover progress: executed actions in a row past the threshold (1: the paper's rule)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
@@ -270,7 +275,7 @@ def _run_eval(args) -> int:
 
 
 def _run_eval_task(args) -> int:
-    from acpl.chain import evaluate_chain, get_composition, load_chain
+    from acpl.chain import Handover, evaluate_chain, get_composition, load_chain
     from acpl.compute import inference_threads, use_threads
     from acpl.frames import check_frame
     from acpl.jsonio import write_json
@@ -278,7 +283,8 @@ def _run_eval_task(args) -> int:
     use_threads(args.threads or inference_threads())
     get_composition(args.composition)
     policies = load_chain(args.checkpoints, args.composition, check_frame(args.frame))
-    res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed)
+    handover = Handover(args.handover, args.hold if args.handover == "progress" else 1)
+    res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed, handover=handover)
     res["frame"] = args.frame
     path = os.path.join(args.out, "results.json")
     write_json(path, res)

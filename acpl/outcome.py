@@ -28,6 +28,7 @@ class Reason(StrEnum):
     SPILT = "spilt"  # the spoon tilted past its spill angle
     TIMED_OUT = "timed_out"  # the time limit passed without success
     UNFINISHED = "unfinished"  # a chained sub-policy handed over before its sub-task was done
+    NO_HAND_OVER = "no_hand_over"  # a chained sub-task was done, but its progress never called it done in time
     TRACKING_LOST = "tracking_lost"  # the affordance was not seen for too long
 
     @property

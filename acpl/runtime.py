@@ -73,15 +73,16 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
           p_world_reference: np.ndarray, max_steps: int, safety: SafetyFilter | None = None,
           judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
           on_step: Callable[[], None] | None = None, stop_on_success: bool = True,
-          on_chunk: Callable[[np.ndarray, np.ndarray], None] | None = None) -> Rollout:
+          on_chunk: Callable[[np.ndarray, np.ndarray], None] | None = None, progress_hold: int = 1) -> Rollout:
     """Run ``policy`` on ``robot`` for at most ``max_steps`` control periods.
 
     ``p_world_tool_start`` is where the tool stood when the sub-task began and
     ``p_world_reference`` the sub-task's reference point (the oriented frames face
     one of them). ``judge()`` says how the episode stands after each step (the
     simulator's success and failure checks); without one, only the policy's progress
-    passing ``progress_stop`` (a hand-over), a refused command or the step budget
-    end the loop. ``seed`` seeds the sampler's noise; ``on_step()`` runs after every
+    passing ``progress_stop`` (a hand-over) on ``progress_hold`` executed actions in
+    a row (1: the first that passes, the paper's rule), a refused command or the step
+    budget end the loop. ``seed`` seeds the sampler's noise; ``on_step()`` runs after every
     step; ``on_chunk(T_world_ee, T_world_frame)`` gets every predicted chunk, its whole
     horizon decoded into the world, and the frame it was predicted in. The robot is
     stopped at the end.
@@ -94,7 +95,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     path, progress, chunks = [robot.tool_pose()[:3, 3]], [], 0
     outcome = judge() if judge is not None else Outcome.running(0)
     grip = float(robot.gripper() >= 0.5)
-    steps = 0
+    steps, above = 0, 0  # above: executed actions in a row whose progress passed progress_stop
 
     def observe_now():  # (T_world_tool, T_world_afford, gripper, steps since the start)
         return robot.tool_pose(), perception.affordance(), robot.gripper(), steps
@@ -143,7 +144,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             path.append(obs[0][:3, 3])
             if outcome.failure is not None or (outcome.success and stop_on_success):
                 break
-            if prog is not None and progress_stop is not None and prog >= progress_stop:
+            above = above + 1 if prog is not None and progress_stop is not None and prog >= progress_stop else 0
+            if above >= progress_hold:
                 return Rollout(outcome, np.array(path), progress, chunks, handed_over=True)
         if not outcome.success and outcome.failure is None:  # the step budget ran out
             outcome = Outcome.failed(Reason.TIMED_OUT, outcome.steps)
@@ -154,13 +156,14 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
 
 def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | None = None,
                max_steps: int | None = None, progress_stop: float | None = None,
-               reset: bool = True, on_step=None, stop_on_success: bool = True, on_chunk=None) -> Rollout:
+               reset: bool = True, on_step=None, stop_on_success: bool = True, on_chunk=None,
+               progress_hold: int = 1) -> Rollout:
     """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out:
     :func:`drive` on the simulated robot, judged by the simulator.
 
-    ``progress_stop`` ends the loop once the predicted progress passes it (used
-    when chaining sub-policies); the outcome is then judged as it stands. With
-    ``stop_on_success=False`` the simulator's success check never ends the loop
+    ``progress_stop`` ends the loop once the predicted progress passes it on
+    ``progress_hold`` executed actions in a row (used when chaining sub-policies);
+    the outcome is then judged as it stands. With ``stop_on_success=False`` the simulator's success check never ends the loop
     (a chain must hand over on the policy's own progress, not on the oracle's).
     ``on_step(env)`` is called after every executed step (rendering, logging);
     ``on_chunk`` as in :func:`drive`.
@@ -171,7 +174,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     return drive(robot, SimPerception(env), policy, env.p_world_tool_start, env.p_world_reference,
                  max_steps or int(env.task.time_limit / CONTROL_PERIOD), safety=safety, judge=lambda: robot.outcome,
                  seed=seed, progress_stop=progress_stop, on_step=None if on_step is None else (lambda: on_step(env)),
-                 stop_on_success=stop_on_success, on_chunk=on_chunk)
+                 stop_on_success=stop_on_success, on_chunk=on_chunk, progress_hold=progress_hold)
 
 
 class ReplayPolicy:

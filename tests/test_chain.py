@@ -111,3 +111,64 @@ def test_chain_refuses_policies_that_do_not_fit():
         run_chain(env, "cup-rearrangement", [_tiny_policy(t) for t in tasks], seed=0)
     with pytest.raises(ValueError, match="has 2 sub-tasks, got 1"):
         check_chain("cup-rearrangement", [_tiny_policy(tasks[0])])
+
+
+class _SpikePolicy(HoldPolicy):
+    """Holds still; its first ``spike`` actions of every chunk predict progress 1, the rest 0."""
+
+    def __init__(self, env, spike: int):
+        super().__init__(env, gripper=0.0)
+        self.spike = spike
+
+    def predict(self, states, seed=None):
+        chunk = super().predict(states, seed)
+        chunk[: self.spike, -1] = 1.0  # the progress entry (ActionLayout.PROGRESS, the last)
+        return chunk
+
+
+@pytest.mark.parametrize("spike, hold, handed_over_at", [(1, 1, 1), (1, 2, None), (2, 2, 2), (3, 8, None)])
+def test_a_hold_needs_that_many_actions_in_a_row_past_the_threshold(spike, hold, handed_over_at):
+    from acpl.frames import ActionLayout
+    from acpl.runtime import run_policy
+
+    assert ActionLayout.PROGRESS == 10
+    env = make_env("cup-rearrangement", "train")
+    env.reset(seed=0)
+    r = run_policy(env, _SpikePolicy(env, spike), seed=0, reset=False, max_steps=24, progress_stop=0.9,
+                   progress_hold=hold, stop_on_success=False)
+    if handed_over_at is None:
+        assert not r.handed_over and len(r.progress) == 24
+    else:
+        assert r.handed_over and len(r.progress) == handed_over_at  # executed actions
+
+
+def test_oracle_hand_over_chains_sub_policies_whose_progress_never_passes():
+    """A scripted chain whose thresholds cannot be reached hands over under the oracle rule
+    (the simulator's success check) and stalls under the progress rule, naming the sub-task."""
+    from acpl.chain import Handover
+
+    env = make_env("cup-rearrangement", "train")
+
+    def scripted():
+        pols = [ScriptedPolicy(env, t, seed=2) for t in COMPOSITIONS["cup-rearrangement"]]
+        for p in pols:
+            p.progress_threshold = 1.5  # progress is at most 1
+        return pols
+
+    r = run_chain(env, "cup-rearrangement", scripted(), seed=2, handover=Handover("oracle"))
+    assert r.success and r.done == list(COMPOSITIONS["cup-rearrangement"]), r.failure
+    r = run_chain(env, "cup-rearrangement", scripted(), seed=2)
+    assert not r.success and r.reason == "no_hand_over@rotate-grasp-cup"  # done, never said so
+
+
+@pytest.mark.parametrize("kw, match", [
+    (dict(rule="clock"), "hand-over rule 'clock' is not one of progress, oracle"),
+    (dict(hold=0), "at least 1, got 0"),
+    (dict(hold=2.5), "whole number"),
+    (dict(rule="oracle", hold=3), "oracle hand-over takes no hold"),
+])
+def test_hand_over_rule_names_the_bad_setting(kw, match):
+    from acpl.chain import Handover
+
+    with pytest.raises(ValueError, match=match):
+        Handover(**kw)
