@@ -182,6 +182,9 @@ def _add_study(sub) -> None:
     p.add_argument("--episodes", type=_count, help="evaluation episodes per cell and split (default: the config's)")
     p.add_argument("--tasks", nargs="+", metavar="TASK", choices=list(TASKS), help="only these sub-tasks")
     p.add_argument("--variants", nargs="+", metavar="NAME", help="only these variants of the config")
+    p.add_argument("--compositions", nargs="+", metavar="NAME", choices=list(COMPOSITIONS) + ["none"],
+                   help="chains stage: only these compositions ('none': no chains; default: the config's whose "
+                        "sub-tasks are all in the study)")
     p.add_argument("--jobs", type=_count, help="cells side by side, one process each (default: the config's, 2)")
     p.add_argument("--report-only", action="store_true",
                    help="only pool the cells that exist into study.json, study.md and study.png (run nothing)")
@@ -326,7 +329,10 @@ def _run_study(args) -> int:
         keep = set(args.variants)
         keep |= {v.trained_as for v in cfg.variants if v.name in keep}  # the sources of reused checkpoints
         cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in keep],
-                      table1={col: n for col, n in cfg.table1.items() if n in keep})
+                      table1={col: n for col, n in cfg.table1.items() if n in keep},
+                      chains=replace(cfg.chains, runs=tuple(r for r in cfg.chains.runs if r.variant in args.variants)))
+    if args.compositions is not None:
+        cfg = replace(cfg, chains=replace(cfg.chains, compositions=tuple(c for c in args.compositions if c != "none")))
     if args.seeds is not None:
         cfg = replace(cfg, seeds=tuple(args.seeds))
     for key in ("episodes", "jobs"):

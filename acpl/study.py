@@ -25,6 +25,18 @@ Layout of ``--out DIR``::
     checkpoints/VARIANT/TASK/sSEED/        one policy per variant, sub-task and training seed
     cells/VARIANT/TASK/sSEED-SPLIT.json    one evaluation cell (small JSON: commit these)
     study.json  study.md  study.png        pooled over seeds: Wilson intervals, per-seed spread
+    chains/RUN/COMPOSITION/sSEED-SPLIT.json  one chained-composition cell (the ``chains`` stage)
+    chains.md                              compositions pooled over seeds, per hand-over rule
+
+The optional ``chains`` stage chains a variant's sub-policies (``acpl.chain``) on the
+config's compositions whose sub-tasks the study has, once its cells are trained::
+
+    "chains": {"compositions": ["cup-rearrangement"], "episodes": 25,
+               "runs": [{"variant": "default"}, {"variant": "default", "hold": 8},
+                        {"variant": "default", "handover": "oracle"}]}
+
+A run is a variant and a hand-over rule (:class:`acpl.chain.Handover`); its name is
+the variant's, with ``+hold8`` or ``+oracle`` unless it gives its own ``name``.
 
 Every cell that exists is reused, so a stopped study resumes and a study grows by
 adding variants. Cells run in parallel processes (one thread each).
@@ -50,7 +62,9 @@ from acpl.progress import progress_bar
 from acpl.sim.scene import DEFAULT_ARM, check_arm
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
-CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1")
+CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
+CHAIN_KEYS = ("compositions", "episodes", "runs")
+CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name")
 #: policy settings that change how a trained policy is run, not how it is trained
 INFERENCE_SETTINGS = ("sampler", "inference_steps", "n_action_steps")
 
@@ -142,6 +156,80 @@ class Variant:
         return PolicyConfig(frame=self.frame, seed=seed, **kw)
 
 
+@dataclass(frozen=True)
+class ChainRun:
+    """One row group of the chains stage: a variant's sub-policies chained under one hand-over rule."""
+
+    name: str
+    variant: str
+    handover: str = "progress"
+    hold: int = 1
+
+    @classmethod
+    def from_json(cls, d: dict) -> "ChainRun":
+        if not isinstance(d, dict) or "variant" not in d:
+            raise StudyConfigError(f"a chains run must be an object naming its variant, got {d!r}")
+        extra = sorted(set(d) - set(CHAIN_RUN_KEYS))
+        if extra:
+            raise StudyConfigError(f"chains run {d!r}: unknown keys {extra}; choose from {', '.join(CHAIN_RUN_KEYS)}")
+        run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", 1))
+        return replace(run, name=d.get("name") or run.default_name())
+
+    def rule(self):
+        from acpl.chain import Handover
+
+        try:
+            return Handover(self.handover, self.hold)
+        except ValueError as e:
+            raise StudyConfigError(f"chains run {self.name!r}: {e}") from None
+
+    def default_name(self) -> str:
+        if self.handover == "oracle":
+            return f"{self.variant}+oracle"
+        return self.variant if self.hold == 1 else f"{self.variant}+hold{self.hold}"
+
+
+@dataclass(frozen=True)
+class ChainStage:
+    compositions: tuple[str, ...] = ()
+    episodes: int = 25
+    runs: tuple[ChainRun, ...] = ()
+
+    @classmethod
+    def from_json(cls, d: dict | None) -> "ChainStage":
+        if not d:
+            return cls()
+        extra = sorted(set(d) - set(CHAIN_KEYS))
+        if extra:
+            raise StudyConfigError(f"chains: unknown keys {extra}; choose from {', '.join(CHAIN_KEYS)}")
+        return cls(tuple(d.get("compositions", ())), int(d.get("episodes", 25)),
+                   tuple(ChainRun.from_json(r) for r in d.get("runs", ())))
+
+    def to_json(self) -> dict:
+        return {"compositions": list(self.compositions), "episodes": self.episodes,
+                "runs": [asdict(r) for r in self.runs]} if self.runs else {}
+
+    def validate(self, variants: list[str]) -> "ChainStage":
+        from acpl.chain import COMPOSITIONS
+
+        unknown = [c for c in self.compositions if c not in COMPOSITIONS]
+        if unknown:
+            raise StudyConfigError(f"chains: unknown compositions {unknown}; available: {', '.join(COMPOSITIONS)}")
+        if self.episodes < 1:
+            raise StudyConfigError(f"chains: episodes must be at least 1, got {self.episodes}")
+        names = [r.name for r in self.runs]
+        dup = sorted(n for n, c in Counter(names).items() if c > 1)
+        if dup:
+            raise StudyConfigError(f"chains: run names must be unique; repeated: {dup}")
+        for r in self.runs:
+            if r.variant not in variants:
+                raise StudyConfigError(f"chains run {r.name!r} names no variant of the config: {r.variant!r}")
+            if not r.name or "/" in r.name or r.name.startswith("."):
+                raise StudyConfigError(f"chains run name {r.name!r} must be a non-empty folder name")
+            r.rule()
+        return self
+
+
 @dataclass
 class StudyConfig:
     variants: list[Variant]
@@ -155,6 +243,8 @@ class StudyConfig:
     #: Table 1's columns: a frame (or ``paper``) -> the variant measured for it; the report
     #: writes ``table1.md``, every sub-task x column with the paper's numbers beside
     table1: dict[str, str] = field(default_factory=dict)
+    #: the chains stage (:class:`ChainStage`): compositions chained from the variants' checkpoints
+    chains: ChainStage = field(default_factory=ChainStage)
 
     def validate(self) -> "StudyConfig":
         if not self.variants:
@@ -202,11 +292,19 @@ class StudyConfig:
                 raise StudyConfigError(f"table1 column {col!r} is not one of the paper's: {', '.join(columns)}")
             if name not in by_name:
                 raise StudyConfigError(f"table1 column {col!r} names no variant of the config: {name!r}")
+        self.chains.validate(names)
         return self
+
+    def chained(self) -> list[str]:
+        """The chains stage's compositions whose sub-tasks are all in the study."""
+        from acpl.chain import get_composition
+
+        return [c for c in self.chains.compositions if all(t in self.tasks for t in get_composition(c))]
 
     def to_json(self) -> dict:
         d = asdict(self)
         d["variants"] = [_variant_json(v) for v in self.variants]
+        d["chains"] = self.chains.to_json()
         return d
 
     @classmethod
@@ -229,6 +327,7 @@ class StudyConfig:
         for key in ("tasks", "seeds", "splits"):
             if key in d:
                 d[key] = tuple(d[key])
+        d["chains"] = ChainStage.from_json(d.get("chains"))
         return cls(variants=variants, **d).validate()
 
 
@@ -331,13 +430,8 @@ def _cell_job(job: tuple) -> dict:
             t = time.perf_counter()
             distil(teacher_ck, data, ck, DistilConfig(**{"seed": seed, **v.distil}), progress=False, threads=1)
             train_s = time.perf_counter() - t
-    policy = load(ck)
+    policy = _sampled_as(load(ck), v)
     train_loss = final_train_loss(ck)
-    for key in INFERENCE_SETTINGS:  # a variant evaluating another's checkpoints samples its own way
-        if key in v.policy:
-            setattr(policy.cfg, key, v.policy[key])
-    policy.cfg.validate()
-    policy.check_sampler(policy.cfg.sampler)
     done = {}
     for split in splits:
         path = cell_path(out, v.name, task, seed, split)
@@ -351,6 +445,69 @@ def _cell_job(job: tuple) -> dict:
         write_json(path, res)
         done[split] = res["success_rate"]
     return {"variant": v.name, "task": task, "seed": seed, "done": done}
+
+
+def _sampled_as(policy, v: Variant):
+    """``policy`` with ``v``'s inference settings: a variant evaluating another's checkpoints samples its own way."""
+    for key in INFERENCE_SETTINGS:
+        if key in v.policy:
+            setattr(policy.cfg, key, v.policy[key])
+    policy.cfg.validate()
+    policy.check_sampler(policy.cfg.sampler)
+    return policy
+
+
+def checkpoint_dir(out: str, v: Variant, task: str, seed: int) -> str:
+    """The checkpoint ``v`` is evaluated with: a distilled student's own, else that of the variant it was trained as."""
+    return os.path.join(out, "checkpoints", v.name if v.teacher is not None else v.trained_as, task, f"s{seed}")
+
+
+def chain_cell_path(out: str, run: str, composition: str, seed: int, split: str) -> str:
+    return os.path.join(out, "chains", run, composition, f"s{seed}-{split}.json")
+
+
+def _chain_job(job: tuple) -> dict:
+    """Chain one run's sub-policies on one composition, training seed and split (a worker process)."""
+    from acpl.chain import Handover, evaluate_chain, get_composition
+    from acpl.compute import use_threads
+    from acpl.policy import load
+
+    use_threads(1)
+    out, run_d, variant_d, composition, seed, split, episodes, eval_seed = job
+    run = ChainRun(**run_d)
+    v = Variant(**{k: x for k, x in variant_d.items() if k not in ("tasks", "seeds")})
+    cks = [checkpoint_dir(out, v, t, seed) for t in get_composition(composition)]
+    policies = [_sampled_as(load(ck), v) for ck in cks]
+    t = time.perf_counter()
+    res = evaluate_chain(composition, policies, split, episodes, eval_seed, progress=False,
+                         handover=Handover(run.handover, run.hold))
+    res.update({"run": run.name, "variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
+                "checkpoints": cks, "thresholds": [float(p.progress_threshold) for p in policies]})
+    write_json(chain_cell_path(out, run.name, composition, seed, split), res)
+    return {"run": run.name, "composition": composition, "seed": seed, "split": split, "success": res["success_rate"]}
+
+
+def _chain_jobs(cfg: StudyConfig, out: str) -> tuple[list[tuple], list[str]]:
+    """The chains stage's missing cells as jobs, and what cannot run yet (a checkpoint missing)."""
+    from acpl.chain import get_composition
+
+    by_name = {v.name: v for v in cfg.variants}
+    jobs, blocked = [], []
+    for run in cfg.chains.runs:
+        v = by_name[run.variant]
+        seeds = [s for s in cfg.seeds if v.seeds is None or s in v.seeds]
+        for comp in cfg.chained():
+            for seed in seeds:
+                missing = [t for t in get_composition(comp)
+                           if not os.path.isfile(os.path.join(checkpoint_dir(out, v, t, seed), "config.json"))]
+                if missing:
+                    blocked.append(f"{run.name} {comp} s{seed}: no checkpoint for {', '.join(missing)}")
+                    continue
+                for split in cfg.splits:
+                    if not os.path.isfile(chain_cell_path(out, run.name, comp, seed, split)):
+                        jobs.append((out, asdict(run), _variant_json(v), comp, seed, split, cfg.chains.episodes,
+                                     cfg.eval_seed))
+    return jobs, blocked
 
 
 def final_train_loss(checkpoint: str | None) -> float | None:
@@ -396,6 +553,15 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
                  tuple(missing), cfg.episodes, cfg.eval_seed))
     for jobs in phases:
         _run_jobs(jobs, cfg.jobs, progress, ray)
+    chain_jobs, blocked = _chain_jobs(cfg, out)
+    for line in blocked:
+        print(f"chains: not run, {line}")
+    if chain_jobs:
+        where = "on Ray" if ray is not None else f"{cfg.jobs} at a time"
+        bar = progress_bar(run_parallel(_chain_job, chain_jobs, cfg.jobs, ray), total=len(chain_jobs),
+                           desc=f"chains ({where})", enabled=progress)
+        for r in bar:
+            bar.write(f"{r['run']} {r['composition']} s{r['seed']} {r['split']}: {r['success']:.0%}")
     return report_study(cfg, out)
 
 
@@ -425,6 +591,8 @@ def report_study(cfg: StudyConfig, out: str) -> dict:
     plot_study(summary, os.path.join(out, "study.png"))
     if cfg.table1:
         write_text(os.path.join(out, "table1.md"), table1_markdown(summary) + "\n")
+    if summary["chains"]:
+        write_text(os.path.join(out, "chains.md"), chains_markdown(summary) + "\n")
     return summary
 
 
@@ -460,7 +628,53 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
                     "seconds_per_episode": (sum(c["eval_seconds"] for c in cells) / n
                                             if all("eval_seconds" in c for c in cells) else None),
                 })
-    return {"config": cfg.to_json(), "rows": rows}
+    return {"config": cfg.to_json(), "rows": rows, "chains": summarise_chains(cfg, out)}
+
+
+def summarise_chains(cfg: StudyConfig, out: str) -> list[dict]:
+    """Pool each chains-stage (run, composition, split) over the training seeds whose cells exist."""
+    from acpl.chain import get_composition
+
+    rows = []
+    for run in cfg.chains.runs:
+        for comp in cfg.chained():
+            for split in cfg.splits:
+                cells = []
+                for seed in cfg.seeds:
+                    path = chain_cell_path(out, run.name, comp, seed, split)
+                    if os.path.isfile(path):
+                        with open(path) as f:
+                            cells.append(json.load(f))
+                if not cells:
+                    continue
+                eps = [e for c in cells for e in c["per_episode"]]
+                k, n = sum(int(e["success"]) for e in eps), len(eps)
+                lo, hi = wilson_interval(k, n)
+                tasks = get_composition(comp)
+                rows.append({
+                    "run": run.name, "variant": run.variant, "handover": run.rule().describe(), "composition": comp,
+                    "split": split, "successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi,
+                    "per_seed": {str(c["train_seed"]): c["success_rate"] for c in cells},
+                    "reached": {t: sum(t in e["reached"] for e in eps) for t in tasks},
+                    "done": {t: sum(t in e["done"] for e in eps) for t in tasks},
+                    "reasons": dict(Counter(e["reason"] for e in eps if not e["success"]).most_common()),
+                })
+    return rows
+
+
+def chains_markdown(summary: dict) -> str:
+    """One row per chains run, composition and split: success pooled over the training
+    seeds (Wilson interval, per seed), how many chains reached / finished each sub-task,
+    and why the others failed (``REASON@SUB-TASK``)."""
+    lines = ["| run | hand-over | composition | split | success (95% CI) | per seed | reached / done per sub-task | "
+             "failures |", "|---|---|---|---|---|---|---|---|"]
+    for r in summary["chains"]:
+        reach = ", ".join(f"{t}: {r['reached'][t]}/{r['done'][t]}" for t in r["reached"])
+        fails = ", ".join(f"{k} {n}" for k, n in r["reasons"].items()) or "—"
+        lines.append(f"| {r['run']} | {r['handover']} | {r['composition']} | {r['split'].upper()} | "
+                     f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] ({r['successes']}/{r['episodes']}) | "
+                     f"{' / '.join(_pct(x) for x in r['per_seed'].values())} | {reach} | {fails} |")
+    return "\n".join(lines)
 
 
 def _pct(x: float) -> str:

@@ -38,6 +38,15 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
      "distillation steps must be >= 1"),
     ({"variants": [{"name": "a"}], "table1": {"camera": "a"}}, "table1 column 'camera' is not one of the paper's"),
     ({"variants": [{"name": "a"}], "table1": {"global": "b"}}, "table1 column 'global' names no variant of the config: 'b'"),
+    ({"variants": [{"name": "a"}], "chains": {"compositions": ["tea-party"]}}, r"chains: unknown compositions \['tea-party'\]"),
+    ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "b"}]}}, "chains run 'b' names no variant of the config"),
+    ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "a", "hold": 0}]}}, "chains run 'a\\+hold0': .*at least 1"),
+    ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "a", "handover": "clock"}]}},
+     "hand-over rule 'clock' is not one of progress, oracle"),
+    ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "a"}, {"variant": "a", "hold": 1}]}},
+     r"run names must be unique; repeated: \['a'\]"),
+    ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "a", "colour": 1}]}}, r"unknown keys \['colour'\]"),
+    ({"variants": [{"name": "a"}], "chains": {"rounds": []}}, r"chains: unknown keys \['rounds'\]"),
 ])
 def test_bad_configs_name_what_is_wrong(d, match):
     with pytest.raises(StudyConfigError, match=match):
@@ -273,3 +282,37 @@ def test_the_default_path_does_not_import_ray():
 
     code = "import sys, acpl.cli, acpl.study, acpl.reproduce, acpl.compute; sys.exit('ray' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
+
+
+def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(tmp_path):
+    """The chains stage runs once the sub-tasks' checkpoints exist, one cell per run,
+    composition, seed and split, and resumes; a study without every sub-task of a
+    composition does not chain it."""
+    from acpl.study import chain_cell_path
+
+    out = str(tmp_path / "study")
+    d = {"variants": [{"name": "tiny", "policy": TINY_POLICY}], "tasks": ["rotate-grasp-cup", "place-cup-on-saucer"],
+         "seeds": [0], "episodes": 1, "demos": 2, "splits": ["ood"], "jobs": 1,
+         "chains": {"compositions": ["cup-rearrangement", "add-sugar"], "episodes": 1,
+                    "runs": [{"variant": "tiny"}, {"variant": "tiny", "handover": "oracle"}]}}
+    cfg = StudyConfig.from_json(d)
+    assert cfg.chained() == ["cup-rearrangement"]  # add-sugar's sub-tasks are not in the study
+    summary = run_study(cfg, out, progress=False)
+    runs = {r["run"]: r for r in summary["chains"]}
+    assert sorted(runs) == ["tiny", "tiny+oracle"]
+    assert runs["tiny+oracle"]["handover"] == "oracle" and runs["tiny"]["handover"] == "progress"
+    for name, r in runs.items():
+        assert r["episodes"] == 1 and r["reached"]["rotate-grasp-cup"] == 1
+        with open(chain_cell_path(out, name, "cup-rearrangement", 0, "ood")) as f:
+            cell = json.load(f)
+        assert cell["per_episode"][0]["seed"] == 1000 and cell["handover"]["rule"] == r["handover"]
+        assert cell["checkpoints"][0].endswith(os.path.join("checkpoints", "tiny", "rotate-grasp-cup", "s0"))
+    with open(os.path.join(out, "chains.md")) as f:
+        md = f.read()
+    assert "| tiny+oracle | oracle | cup-rearrangement | OOD |" in md
+    path = chain_cell_path(out, "tiny", "cup-rearrangement", 0, "ood")
+    mtime = os.path.getmtime(path)
+    run_study(cfg, out, progress=False)
+    assert os.path.getmtime(path) == mtime  # resumed: nothing chained again
+    one = StudyConfig.from_json({**d, "tasks": ["rotate-grasp-cup"]})
+    assert one.chained() == [] and report_study(one, out)["chains"] == []
