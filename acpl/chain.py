@@ -25,7 +25,8 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -179,6 +180,8 @@ class ChainResult:
     done: list[str]  # sub-tasks whose success predicate held during their segment
     steps: int
     reason: str | None = None  # None or "REASON@SUB-TASK" (acpl.outcome.Reason)
+    #: per segment: (sub-task, the predicted progress of every executed action)
+    progress: list[tuple[str, list[float]]] = field(default_factory=list)
 
 
 def check_chain(name: str, policies: Sequence[Policy], env: TeaEnv | None = None) -> tuple[str, ...]:
@@ -206,19 +209,20 @@ def check_chain(name: str, policies: Sequence[Policy], env: TeaEnv | None = None
 
 
 def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
-              safety: SafetyFilter | None = None, handover: Handover = Handover()) -> ChainResult:
+              safety: SafetyFilter | None = None, handover: Handover = Handover(),
+              on_step: Callable[[TeaEnv, str], None] | None = None) -> ChainResult:
     """Run the composition ``name`` from its start for ``seed``; ``policies[i]``
     drives sub-task ``i`` and hands over when its progress passes
     ``policy.progress_threshold`` (on ``handover.hold`` actions in a row), or, with
     the ``oracle`` rule, when the simulator says the sub-task succeeded. The last
     segment ends on success, its threshold or its time limit, as a single
-    sub-task's evaluation does.
-    :func:`check_chain` refuses policies that do not fit the chain or ``env``."""
+    sub-task's evaluation does. ``on_step(env, sub_task)`` runs after every executed
+    step (rendering). :func:`check_chain` refuses policies that do not fit the chain or ``env``."""
     tasks = check_chain(name, policies, env)
     rng = np.random.default_rng([seed, 17])
     env.task = get_task(tasks[0])
     env.reset(seed=seed, options={"start": sample_start(name, env.split, rng)})
-    reached, done, steps = [], [], 0
+    reached, done, steps, progress = [], [], 0, []
     for i, (task_name, policy) in enumerate(zip(tasks, policies)):
         last = i == len(tasks) - 1
         task = get_task(task_name)
@@ -227,8 +231,10 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
         reached.append(task_name)
         seen = {"success": False}
 
-        def watch(e: TeaEnv, seen=seen) -> None:
+        def watch(e: TeaEnv, seen=seen, task_name=task_name) -> None:
             seen["success"] |= e.task.success(e.world, e.memo)
+            if on_step is not None:
+                on_step(e, task_name)
 
         # The last segment is judged like a single sub-task: it ends on success.
         oracle = handover.rule == "oracle"
@@ -236,6 +242,7 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
                        progress_stop=None if oracle else float(policy.progress_threshold),
                        stop_on_success=last or oracle, progress_hold=handover.hold)
         steps += r.outcome.steps
+        progress.append((task_name, list(r.progress)))
         if seen["success"]:
             done.append(task_name)
         if last and seen["success"]:
@@ -250,18 +257,20 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
             else:
                 outcome = r.outcome
             return ChainResult(False, f"{outcome.failure}@{task_name}", reached, done, steps,
-                               reason=f"{outcome.reason}@{task_name}")
-    return ChainResult(True, None, reached, done, steps)
+                               reason=f"{outcome.reason}@{task_name}", progress=progress)
+    return ChainResult(True, None, reached, done, steps, progress=progress)
 
 
 def load_chain(checkpoints: str, name: str, frame: str = "oriented") -> list:
     """The sub-policies of ``name`` from ``checkpoints/TASK/FRAME/`` (the reproduction's
-    layout), each with the progress threshold stored in its config.json."""
+    layout) or, where ``checkpoints`` holds ``{task}``, from that pattern with each
+    sub-task's name (a study's: ``OUT/checkpoints/VARIANT/{task}/s0``), each with the
+    progress threshold stored in its config.json."""
     from acpl.policy import load
 
     policies, missing = [], []
     for task in get_composition(name):
-        path = os.path.join(checkpoints, task, frame)
+        path = checkpoints.format(task=task) if "{task}" in checkpoints else os.path.join(checkpoints, task, frame)
         if not os.path.isfile(os.path.join(path, "config.json")):
             missing.append(path)
             continue

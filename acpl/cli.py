@@ -59,8 +59,14 @@ def _add_arm(p, what: str) -> None:
 
 
 def _add_render(sub) -> None:
-    p = sub.add_parser("render", help="draw a demonstration or a rollout to MP4/GIF, or to a 3-D rerun recording")
-    p.add_argument("task", choices=list(TASKS))
+    p = sub.add_parser("render", help="draw a demonstration, a rollout or a chained composition to MP4/GIF, "
+                                      "or to a 3-D rerun recording")
+    p.add_argument("task", nargs="?", choices=list(TASKS), help="the sub-task (or give --composition)")
+    p.add_argument("--composition", choices=list(COMPOSITIONS),
+                   help="draw one chained episode of this composition from --checkpoints")
+    p.add_argument("--checkpoints", help="with --composition: DIR/TASK/FRAME/ (reproduce's layout) or a pattern "
+                                         "holding {task}, e.g. 'STUDY/checkpoints/VARIANT/{task}/s0'")
+    p.add_argument("--frame", default="oriented", choices=FRAMES, help="with --composition and DIR: the frame's checkpoints")
     p.add_argument("--split", default="train", choices=SPLITS)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", help="checkpoint folder: render a rollout instead of a demonstration")
@@ -229,8 +235,17 @@ def _run_collect(args) -> int:
 
 
 def _run_render(args) -> int:
-    from acpl.render import render
+    from acpl.errors import InputError
+    from acpl.render import render, render_chain
 
+    if args.composition is not None:
+        if args.task is not None or args.policy is not None or args.checkpoints is None or args.out is None:
+            raise InputError("--composition draws a chain: give --checkpoints and --out, and no task or --policy")
+        r = render_chain(args.composition, args.split, args.seed, args.checkpoints, args.out, args.frame, args.camera)
+        print(f"wrote {args.out}: {'success' if r['success'] else r['reason']} after {r['steps']} steps")
+        return 0
+    if args.task is None:
+        raise InputError("give a sub-task to draw, or --composition NAME --checkpoints DIR")
     render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,
            rerun=args.rerun, arm=args.arm)
     print(f"wrote {' and '.join(p for p in (args.out, args.rerun) if p)}")

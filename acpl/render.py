@@ -74,3 +74,61 @@ def render(task: str, split: str, seed: int, out: str | None, policy: str | None
     else:
         iio.imwrite(out, np.stack(frames), fps=10, codec="libx264")
     return drawn[0]
+
+
+def render_chain(composition: str, split: str, seed: int, checkpoints: str, out: str, frame: str = "oriented",
+                 camera: str = "scene", handover=None) -> dict:
+    """Draw one chained episode of ``composition`` (``acpl.chain.run_chain``) to ``out``
+    (.mp4 or .gif), each frame captioned with the sub-task running, its predicted
+    progress and the threshold it hands over at. ``checkpoints`` as
+    :func:`acpl.chain.load_chain` reads it. The scripted approach before each
+    sub-task is not drawn. Returns the chain's result as a dict."""
+    from dataclasses import asdict
+
+    from acpl.chain import Handover, get_composition, load_chain, make_env, run_chain
+
+    ext = os.path.splitext(out)[1].lower()
+    if ext not in (".mp4", ".gif"):
+        raise InputError(f"--out must end in .mp4 or .gif, got {out!r}")
+    tasks = get_composition(composition)
+    policies = load_chain(checkpoints, composition, frame)
+    env = make_env(composition, split, start=getattr(policies[0], "start_mode", "approach"),
+                   arm=getattr(policies[0], "arm", DEFAULT_ARM))
+    renderer = mujoco.Renderer(env.world.model, 480, 640)
+    shots: list[tuple[np.ndarray, str]] = []
+    r = run_chain(env, composition, policies, seed, handover=handover or Handover(),
+                  on_step=lambda e, task: shots.append((e.world.render(renderer, camera).copy(), task)))
+    renderer.close()
+    thresholds = dict(zip(tasks, (float(p.progress_threshold) for p in policies)))
+    progress = [p for _, seg in r.progress for p in seg]
+    frames = [caption(img, f"{tasks.index(task) + 1}/{len(tasks)} {task}",
+                      progress[k] if k < len(progress) else None, thresholds[task])
+              for k, (img, task) in enumerate(shots)]
+    result = "success" if r.success else f"failed: {r.reason}"
+    frames += [caption(frames[-1], result, None, None)] * 10 if frames else []  # hold the last frame a second
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    if ext == ".gif":
+        iio.imwrite(out, np.stack(frames[::2]), duration=200, loop=0)
+    else:
+        iio.imwrite(out, np.stack(frames), fps=10, codec="libx264")
+    return asdict(r)
+
+
+def caption(img: np.ndarray, text: str, progress: float | None, threshold: float | None) -> np.ndarray:
+    """``img`` (H, W, 3 RGB) with ``text`` on a dark band at the top and, given a
+    progress, a bar filled to it with the hand-over threshold marked."""
+    import cv2
+
+    out = img.copy()
+    h, w = out.shape[:2]
+    out[:34] = (out[:34] * 0.35).astype(out.dtype)
+    cv2.putText(out, text, (10, 23), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 1, cv2.LINE_AA)
+    if progress is not None:
+        x0, x1, y0, y1 = w - 230, w - 70, 10, 24
+        cv2.rectangle(out, (x0, y0), (x1, y1), (200, 200, 200), 1)
+        cv2.rectangle(out, (x0, y0), (x0 + int((x1 - x0) * min(max(progress, 0.0), 1.0)), y1), (90, 200, 90), -1)
+        if threshold is not None:
+            xt = x0 + int((x1 - x0) * threshold)
+            cv2.line(out, (xt, y0 - 3), (xt, y1 + 3), (240, 80, 80), 2)
+        cv2.putText(out, f"{progress:.2f}", (x1 + 8, 23), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    return out

@@ -284,20 +284,27 @@ def test_the_default_path_does_not_import_ray():
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
-def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(tmp_path):
+CHAINED = {"variants": [{"name": "tiny", "policy": TINY_POLICY}], "tasks": ["rotate-grasp-cup", "place-cup-on-saucer"],
+           "seeds": [0], "episodes": 1, "demos": 2, "splits": ["ood"], "jobs": 1,
+           "chains": {"compositions": ["cup-rearrangement", "add-sugar"], "episodes": 1,
+                      "runs": [{"variant": "tiny"}, {"variant": "tiny", "handover": "oracle"}]}}
+
+
+@pytest.fixture(scope="module")
+def chained_study(tmp_path_factory):
+    out = str(tmp_path_factory.mktemp("chained") / "study")
+    cfg = StudyConfig.from_json(CHAINED)
+    return out, cfg, run_study(cfg, out, progress=False)
+
+
+def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(chained_study):
     """The chains stage runs once the sub-tasks' checkpoints exist, one cell per run,
     composition, seed and split, and resumes; a study without every sub-task of a
     composition does not chain it."""
     from acpl.study import chain_cell_path
 
-    out = str(tmp_path / "study")
-    d = {"variants": [{"name": "tiny", "policy": TINY_POLICY}], "tasks": ["rotate-grasp-cup", "place-cup-on-saucer"],
-         "seeds": [0], "episodes": 1, "demos": 2, "splits": ["ood"], "jobs": 1,
-         "chains": {"compositions": ["cup-rearrangement", "add-sugar"], "episodes": 1,
-                    "runs": [{"variant": "tiny"}, {"variant": "tiny", "handover": "oracle"}]}}
-    cfg = StudyConfig.from_json(d)
+    out, cfg, summary = chained_study
     assert cfg.chained() == ["cup-rearrangement"]  # add-sugar's sub-tasks are not in the study
-    summary = run_study(cfg, out, progress=False)
     runs = {r["run"]: r for r in summary["chains"]}
     assert sorted(runs) == ["tiny", "tiny+oracle"]
     assert runs["tiny+oracle"]["handover"] == "oracle" and runs["tiny"]["handover"] == "progress"
@@ -314,5 +321,31 @@ def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(tmp_path):
     mtime = os.path.getmtime(path)
     run_study(cfg, out, progress=False)
     assert os.path.getmtime(path) == mtime  # resumed: nothing chained again
-    one = StudyConfig.from_json({**d, "tasks": ["rotate-grasp-cup"]})
+    one = StudyConfig.from_json({**CHAINED, "tasks": ["rotate-grasp-cup"]})
     assert one.chained() == [] and report_study(one, out)["chains"] == []
+
+
+def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study, tmp_path, capsys):
+    """acpl render --composition: one frame per executed step (and a second holding the
+    last), each captioned on a dark band; the study's checkpoints by a {task} pattern."""
+    import imageio.v3 as iio
+
+    from acpl.cli import main
+    from acpl.errors import InputError
+    from acpl.render import render_chain
+
+    out, _, _ = chained_study
+    pattern = os.path.join(out, "checkpoints", "tiny", "{task}", "s0")
+    video = str(tmp_path / "chain.mp4")
+    r = render_chain("cup-rearrangement", "ood", 1000, pattern, video)
+    frames = iio.imread(video, index=None)
+    executed = sum(len(p) for _, p in r["progress"])
+    assert executed >= 1 and len(frames) == executed + 10  # and a second (10 frames) on the result
+    assert frames[0][:30].mean() < 0.6 * frames[0][40:].mean()  # the caption's band
+    assert main(["render", "--composition", "cup-rearrangement", "--checkpoints", pattern, "--out",
+                 str(tmp_path / "c.gif"), "--split", "ood", "--seed", "1000"]) == 0
+    assert os.path.getsize(tmp_path / "c.gif") > 0
+    assert main(["render", "pick-spoon", "--composition", "cup-rearrangement", "--checkpoints", pattern]) == 2
+    assert "give --checkpoints and --out, and no task" in capsys.readouterr().err
+    with pytest.raises(InputError, match="must end in .mp4 or .gif"):
+        render_chain("cup-rearrangement", "ood", 1000, pattern, str(tmp_path / "c.avi"))
