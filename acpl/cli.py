@@ -49,6 +49,8 @@ def _add_collect(sub) -> None:
                    help="approach: the robot moves to the sub-task's pre-pose before the demonstration "
                         "(default); home: the demonstration starts at home (the paper's setting)")
     _add_arm(p, "the arm's joint gains")
+    p.add_argument("--spread", default="random", choices=["random", "even"],
+                   help="start yaws: random draws (the paper's practice) or even, one in each equal part of the range")
     p.add_argument("--out", required=True)
 
 
@@ -230,7 +232,7 @@ def _run_collect(args) -> int:
     from acpl.collect import collect
 
     print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start,
-                                     arm=args.arm)))
+                             arm=args.arm, spread=args.spread)))
     return 0
 
 

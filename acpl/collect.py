@@ -14,9 +14,27 @@ from acpl.sim.env import TeaEnv
 from acpl.sim.scene import DEFAULT_ARM
 
 
-def record_episode(env: TeaEnv, seed: int) -> dict:
-    """Run the task's demonstrator from ``reset(seed)``; return the recording."""
-    obs, _ = env.reset(seed=seed)
+#: How the demonstrations' start yaws are chosen: ``random`` draws each (the paper's
+#: practice); ``even`` spreads them over the range, episode ``i`` of ``n`` at a random
+#: point of the ``i``-th of ``n`` equal parts (jittered stratification), so ten
+#: demonstrations leave no part of the range a test can produce without a neighbour.
+SPREADS = ("random", "even")
+
+
+def spread_quantiles(spread: str, episodes: int, seed: int) -> list[float | None]:
+    """Each episode's yaw quantile under ``spread`` (None: drawn by the task)."""
+    if spread not in SPREADS:
+        raise InputError(f"unknown spread {spread!r}; choose one of {', '.join(SPREADS)}")
+    if spread == "random":
+        return [None] * episodes
+    jitter = np.random.default_rng([seed, 3]).uniform(0.0, 1.0, episodes)
+    return [float((i + u) / episodes) for i, u in enumerate(jitter)]
+
+
+def record_episode(env: TeaEnv, seed: int, quantile: float | None = None) -> dict:
+    """Run the task's demonstrator from ``reset(seed)`` (its start yaw at ``quantile``
+    of the range, if given); return the recording."""
+    obs, _ = env.reset(seed=seed, options={"quantile": quantile})
     demo = DEMONSTRATORS[env.task.name](env.task, env.world, np.random.default_rng([seed, 1]))
     rec: dict[str, list] = {k: [] for k in ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd",
                                             "success")}
@@ -46,6 +64,7 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
         "split": env.split,
         "seed": int(seed),
         "start_mode": env.start_mode,
+        "yaw_quantile": quantile,  # None: the start yaw was drawn at random
         "arm": env.arm,
         "success": bool(success),
         "failure": outcome.failure,
@@ -58,25 +77,28 @@ def record_episode(env: TeaEnv, seed: int) -> dict:
 
 
 def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True,
-            start: str = "approach", arm: str = DEFAULT_ARM) -> dict:
+            start: str = "approach", arm: str = DEFAULT_ARM, spread: str = "random") -> dict:
     """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``;
     ``start`` is the start mode (``acpl.sim.tasks.START_MODES``): with ``approach`` the
     scripted approach to the pre-pose runs before the recording begins. ``arm`` names the
-    arm's joint gains (``acpl.sim.scene.ARM_GAINS``)."""
+    arm's joint gains (``acpl.sim.scene.ARM_GAINS``); ``spread`` how the start yaws are
+    chosen (:data:`SPREADS`)."""
     if episodes < 1:
         raise InputError("--episodes must be at least 1")
+    quantiles = spread_quantiles(spread, episodes, seed)
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # an unusable path fails before the work
     env = TeaEnv(task, split, start=start, arm=arm)
     eps = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"collect {task}/{split}", enabled=progress)
-    for s in bar:
-        eps.append(record_episode(env, s))
+    for s, q in zip(bar, quantiles):
+        eps.append(record_episode(env, s, q))
         bar.set_postfix(success=f"{np.mean([e['attrs']['success'] for e in eps]):.0%}")
     summary = {
         "task": task,
         "split": split,
         "start_mode": start,
         "arm": arm,
+        "spread": spread,
         "episodes": episodes,
         "seed": seed,
         "success_rate": float(np.mean([e["attrs"]["success"] for e in eps])),

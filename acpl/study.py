@@ -53,6 +53,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 import numpy as np
 
 from acpl import frames as F
+from acpl.collect import spread_quantiles
 from acpl.compute import run_parallel
 from acpl.errors import InputError, MissingError
 from acpl.evaluate import wilson_interval
@@ -93,6 +94,8 @@ class Variant:
     distil: dict | None = None
     #: the arm's joint gains (``acpl.sim.scene.ARM_GAINS``) for its demonstrations and evaluation
     arm: str = DEFAULT_ARM
+    #: how its demonstrations' start yaws are chosen (``acpl.collect.SPREADS``)
+    spread: str = "random"
 
     @property
     def trained_as(self) -> str:
@@ -109,6 +112,7 @@ class Variant:
             F.check_frame(self.frame)
             check_start_mode(self.start)
             check_arm(self.arm)
+            spread_quantiles(self.spread, 1, 0)
         except ValueError as e:
             raise StudyConfigError(f"variant {self.name!r}: {e}") from None
         known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed"}
@@ -266,10 +270,10 @@ class StudyConfig:
             if v.teacher is not None and src.policy_config(0).objective != "flow":
                 raise StudyConfigError(f"variant {v.name!r}: its teacher {src.name!r} must be a flow policy "
                                        f"(\"sampler\": \"flow\"), not {src.policy_config(0).sampler!r}")
-            if (v.frame, v.start, v.arm) != (src.frame, src.start, src.arm):
+            if (v.frame, v.start, v.arm, v.spread) != (src.frame, src.start, src.arm, src.spread):
                 raise StudyConfigError(f"variant {v.name!r} evaluates {src.name!r}'s checkpoints, so it needs its frame "
-                                       f"{src.frame!r}, start {src.start!r} and arm {src.arm!r}, not {v.frame!r}, "
-                                       f"{v.start!r} and {v.arm!r}")
+                                       f"{src.frame!r}, start {src.start!r}, arm {src.arm!r} and spread {src.spread!r}, "
+                                       f"not {v.frame!r}, {v.start!r}, {v.arm!r} and {v.spread!r}")
             bad = [k for k in v.policy if k not in INFERENCE_SETTINGS]
             if bad:  # (validated per variant too)
                 raise StudyConfigError(f"variant {v.name!r} may not change {bad}")
@@ -400,6 +404,7 @@ def _settings(v: dict) -> dict:
 
     d = {k: v.get(k) for k in ("frame", "start", "checkpoints", "teacher", "distil")}
     d["arm"] = v.get("arm") or LEGACY_ARM  # records from before the arm was a setting
+    d["spread"] = v.get("spread") or "random"  # and before the spread was
     d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
     if "resolved" in v and not (v.get("checkpoints") or v.get("teacher")):  # those train nothing of their own:
         d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}  # their source is compared as its own variant
@@ -538,10 +543,10 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     cfg.validate()
     _check_same_variants(out, cfg)
     by_name = {v.name: v for v in cfg.variants}
-    for start, arm, task in sorted({(v.start, v.arm, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
-        data = data_path(out, start, arm, task)
+    for start, arm, spread, task in sorted({(v.start, v.arm, v.spread, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
+        data = data_path(out, start, arm, task, spread)
         if not os.path.isfile(os.path.join(data, "summary.json")):
-            collect(task, cfg.demos, "train", 0, data, progress=progress, start=start, arm=arm)
+            collect(task, cfg.demos, "train", 0, data, progress=progress, start=start, arm=arm, spread=spread)
     cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
     phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
@@ -549,7 +554,7 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
         if missing:
             src = by_name[v.trained_as]
             phases[v.checkpoints is not None or v.teacher is not None].append(
-                (out, _variant_json(v), _variant_json(src), task, seed, data_path(out, v.start, v.arm, task),
+                (out, _variant_json(v), _variant_json(src), task, seed, data_path(out, v.start, v.arm, task, v.spread),
                  tuple(missing), cfg.episodes, cfg.eval_seed))
     for jobs in phases:
         _run_jobs(jobs, cfg.jobs, progress, ray)
@@ -577,10 +582,11 @@ def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool, ray: str | None = 
                   + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
 
 
-def data_path(out: str, start: str, arm: str, task: str) -> str:
-    """Where a study keeps the demonstrations of ``task`` for a start mode and an arm
-    (every frame of the study trains on the same ones)."""
-    return os.path.join(out, "data", start if arm == DEFAULT_ARM else f"{start}-{arm}", task)
+def data_path(out: str, start: str, arm: str, task: str, spread: str = "random") -> str:
+    """Where a study keeps the demonstrations of ``task`` for a start mode, an arm and a
+    spread of start yaws (every frame of the study trains on the same ones)."""
+    name = start if arm == DEFAULT_ARM else f"{start}-{arm}"
+    return os.path.join(out, "data", name if spread == "random" else f"{name}-{spread}", task)
 
 
 def report_study(cfg: StudyConfig, out: str) -> dict:

@@ -82,7 +82,7 @@ def test_collect_writes_store_and_summary(tmp_path):
     with open(os.path.join(out, "summary.json")) as f:
         on_disk = json.load(f)
     assert on_disk == summary
-    assert set(summary) == {"task", "split", "start_mode", "arm", "episodes", "seed", "success_rate"}
+    assert set(summary) == {"task", "split", "start_mode", "arm", "spread", "episodes", "seed", "success_rate"}
     assert summary["start_mode"] == "approach" and summary["arm"] == "kitchen"
     eps = load_store(out)
     assert len(eps) == 2 and eps[0].attrs["seed"] == 7
@@ -319,3 +319,33 @@ def test_a_tipped_cup_is_out_of_distribution_because_it_tipped():
         "failure": "out_of_distribution", "reason": "tipped"}
     assert Outcome.failed(Reason.JOINT_LIMIT, 3).failure == "joint_limit"
     assert Reason.TRACKING_LOST.failure_class == "tracking_error"
+
+
+def test_even_spread_puts_one_demonstration_in_each_part_of_the_yaw_range(tmp_path):
+    """``--spread even``: episode i of n starts with its handle in the i-th of n equal parts of
+    the range the task samples (here +-90 deg from facing the robot); ``random`` draws as before."""
+    from acpl.collect import spread_quantiles
+    from acpl.sim.env import TeaEnv
+    from acpl.sim.tasks import RotateGrasp
+
+    out = str(tmp_path / "even")
+    summary = collect("rotate-grasp-cup", 3, "train", 0, out, progress=False, spread="even")
+    assert summary["spread"] == "even"
+    env = TeaEnv("rotate-grasp-cup", "train")
+    errors = []
+    for ep in load_store(out):
+        q = ep.attrs["yaw_quantile"]
+        env.reset(seed=ep.attrs["seed"], options={"quantile": q})
+        errors.append(env.task.handle_error(env.world) / RotateGrasp.YAW_RANGE)  # in [-1, 1)
+        np.testing.assert_allclose(env.world.robot.tool_pose(), ep.T_world_tool[0], atol=1e-9)  # that start recorded
+    parts = np.floor((np.array(errors) + 1.0) / 2.0 * 3).astype(int)
+    assert sorted(parts) == [0, 1, 2], errors
+    assert spread_quantiles("random", 2, 0) == [None, None]
+    env.reset(seed=5, options={"quantile": None})
+    drawn = env.start
+    env.reset(seed=5)
+    assert drawn.objects == env.start.objects  # no quantile: the very draw of before
+    with pytest.raises(ValueError, match="unknown spread 'grid'; choose one of random, even"):
+        collect("rotate-grasp-cup", 2, "train", 0, str(tmp_path / "x"), progress=False, spread="grid")
+    with pytest.raises(ValueError, match=r"quantile must be in \[0, 1\), got 1.5"):
+        env.reset(seed=0, options={"quantile": 1.5})

@@ -15,8 +15,10 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a", "frame": "camera"}]}, "variant 'a': unknown frame 'camera'"),
     ({"variants": [{"name": "a", "start": "teleport"}]}, "variant 'a': unknown start mode 'teleport'"),
     ({"variants": [{"name": "a", "arm": "soft"}]}, "variant 'a': unknown arm 'soft'; choose from kitchen, stiff"),
+    ({"variants": [{"name": "a", "spread": "grid"}]}, "variant 'a': unknown spread 'grid'; choose one of random, even"),
+    ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "spread": "even"}]}, "and spread 'random'"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "arm": "stiff"}]},
-     "needs its frame 'oriented', start 'approach' and arm 'kitchen'"),
+     "needs its frame 'oriented', start 'approach', arm 'kitchen'"),
     ({"variants": [{"name": "a", "policy": {"stepz": 3}}]}, r"variant 'a': unknown policy settings \['stepz'\]"),
     ({"variants": [{"name": "a"}, {"name": "a"}]}, r"repeated: \['a'\]"),
     ({"variants": [{"name": "a", "colour": "red"}]}, r"unknown keys \['colour'\]"),
@@ -29,7 +31,7 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "policy": {"steps": 9}}]},
      r"it may only change sampler, inference_steps, n_action_steps, not \['steps'\]"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "frame": "global"}]},
-     "needs its frame 'oriented', start 'approach' and arm 'kitchen'"),
+     "needs its frame 'oriented', start 'approach', arm 'kitchen'"),
     ({"variants": [{"name": "a"}, {"name": "b", "teacher": "a", "distil": {}}]},
      "its teacher 'a' must be a flow policy"),
     ({"variants": [{"name": "a", "policy": {"sampler": "flow"}}, {"name": "b", "teacher": "a"}]},
@@ -190,17 +192,21 @@ def test_each_arm_has_its_own_demonstrations_and_older_records_mean_the_kitchen_
     out = str(tmp_path)
     assert data_path(out, "approach", "kitchen", "pour-tea") == os.path.join(out, "data", "approach", "pour-tea")
     assert data_path(out, "approach", "stiff", "pour-tea") == os.path.join(out, "data", "approach-stiff", "pour-tea")
+    assert data_path(out, "approach", "kitchen", "pour-tea", "even") == os.path.join(out, "data", "approach-even", "pour-tea")
     cfg = StudyConfig([Variant("plain")], tasks=("place-cup-on-saucer",)).validate()
     _check_same_variants(out, cfg)
     with open(os.path.join(out, "config.json")) as f:
         record = json.load(f)
-    del record["variants"][0]["arm"]
+    del record["variants"][0]["arm"], record["variants"][0]["spread"]
     with open(os.path.join(out, "config.json"), "w") as f:
         json.dump(record, f)
     _check_same_variants(out, cfg)  # no error: measured on the kitchen arm
     stiff = StudyConfig([Variant("plain", arm="stiff")], tasks=("place-cup-on-saucer",)).validate()
     with pytest.raises(StudyConfigError, match="measured with other settings"):
         _check_same_variants(out, stiff)
+    even = StudyConfig([Variant("plain", spread="even")], tasks=("place-cup-on-saucer",)).validate()
+    with pytest.raises(StudyConfigError, match="measured with other settings"):
+        _check_same_variants(out, even)
     row = {"variant": "plain", "task": "pour-tea", "split": "ind", "successes": 1, "episodes": 1, "success_rate": 1.0,
            "ci_low": 0.2, "ci_high": 1.0, "per_seed": {"0": 1.0}, "train_loss_per_seed": {"0": 0.01},
            "failures": {"joint_limit": 0, "out_of_distribution": 0, "tracking_error": 0}, "seconds_per_episode": 1.0}

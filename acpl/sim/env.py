@@ -71,10 +71,13 @@ class TeaEnv(gym.Env):
     # ---- gymnasium API ------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         """Start an episode. ``options={"start": StartState}`` starts from that state
-        instead of sampling the task's split (a composition places all its objects)."""
+        instead of sampling the task's split (a composition places all its objects);
+        ``options={"quantile": q}`` samples it with the yaw at ``q`` of its range
+        (``SubTask.sample_start``)."""
         super().reset(seed=seed)
         options = options or {}
-        self.start = options.get("start") or self.task.sample_start(self.split, self.np_random)
+        self.start = options.get("start") or self.task.sample_start(self.split, self.np_random,
+                                                                    quantile=options.get("quantile"))
         self.world.reset(self.start)
         self.cmd = self.world.robot.tool_pose()
         if self.tracker is not None:

@@ -66,6 +66,15 @@ def _place(split: str, nominal: np.ndarray, rng: np.random.Generator) -> np.ndar
             return p
 
 
+def _yaw_in(low: float, high: float, rng: np.random.Generator, quantile: float | None = None) -> float:
+    """A yaw (rad) in [low, high): drawn uniformly, or at ``quantile`` of the range."""
+    if quantile is None:
+        return float(rng.uniform(low, high))
+    if not 0.0 <= quantile < 1.0:
+        raise InputError(f"a start's quantile must be in [0, 1), got {quantile}")
+    return float(low + quantile * (high - low))
+
+
 def _tool_start(rng: np.random.Generator, yaw: float = 0.0) -> np.ndarray:
     return make_pose(rot_z(yaw) @ R_TOOL_DOWN, TOOL_HOME + rng.uniform(-TOOL_JITTER, TOOL_JITTER, 3))
 
@@ -125,15 +134,19 @@ class SubTask:
     #: a static target's last pose stands while the robot's own arm occludes it)
     afford_moves: bool = False
 
-    def sample_start(self, split: str, rng: np.random.Generator) -> StartState:
+    def sample_start(self, split: str, rng: np.random.Generator, quantile: float | None = None) -> StartState:
         """Default for a task that starts holding something: ``obj`` on the table at
-        its split's place with any yaw, ``held`` in the gripper at the tool's start."""
+        its split's place with any yaw, ``held`` in the gripper at the tool's start.
+
+        ``quantile`` in [0, 1) (every task's ``sample_start`` takes it) puts the start's
+        yaw at that point of its range instead of drawing it: demonstrations spread
+        evenly over the range (``acpl.collect.SPREADS``)."""
         if self.held is None:
             raise NotImplementedError(f"{self.name} must define its start states")
         xy = _place(split, np.array(self.nominal), rng)
         tool, home = self._held_tool_start(split, rng)
-        return StartState(tool, 1.0, {self.obj: (xy[0], xy[1], rng.uniform(-np.pi, np.pi))}, held=self.held,
-                          meta={"T_world_home": home})
+        yaw = _yaw_in(-np.pi, np.pi, rng, quantile)
+        return StartState(tool, 1.0, {self.obj: (xy[0], xy[1], yaw)}, held=self.held, meta={"T_world_home": home})
 
     def success(self, world: World, memo: dict | None = None) -> bool:
         raise NotImplementedError
@@ -196,9 +209,9 @@ class RotateGrasp(SubTask):
     FACING_TOL = np.deg2rad(20.0)
     LIFT = 0.02
 
-    def sample_start(self, split, rng):
+    def sample_start(self, split, rng, quantile=None):
         xy = _place(split, np.array(self.nominal), rng)
-        yaw = facing_yaw(xy) + rng.uniform(-self.YAW_RANGE, self.YAW_RANGE)
+        yaw = facing_yaw(xy) + _yaw_in(-self.YAW_RANGE, self.YAW_RANGE, rng, quantile)
         return StartState(_tool_start(rng), 0.0, {self.obj: (xy[0], xy[1], yaw)})
 
     def handle_error(self, world: World) -> float:
@@ -300,9 +313,9 @@ class PickSpoon(SubTask):
     BOWL_TILT = np.deg2rad(20.0)
     SPILL_TILT = np.deg2rad(45.0)
 
-    def sample_start(self, split, rng):
+    def sample_start(self, split, rng, quantile=None):
         xy = _place(split, np.array(self.nominal), rng)
-        yaw = facing_yaw(xy) + rng.uniform(-self.YAW_RANGE, self.YAW_RANGE)
+        yaw = facing_yaw(xy) + _yaw_in(-self.YAW_RANGE, self.YAW_RANGE, rng, quantile)
         return StartState(_tool_start(rng), 0.0, {"basin": (xy[0], xy[1], 0.0)}, poses={"spoon": spoon_in_basin(xy, yaw)})
 
     def success(self, world, memo=None):
