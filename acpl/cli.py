@@ -279,6 +279,12 @@ def _run_train(args) -> int:
         resumed = f" (resumed at step {hist['resumed_at']})" if hist["resumed_at"] else ""
         print(f"trained {done} steps{resumed}; final loss {hist['final_loss']:.4f} (smoothed, as the bar "
               f"shows); checkpoint in {args.out}")
+        if hist.get("plateau"):
+            from acpl.policy import PLATEAU_LOSS
+
+            print(f"warning: the loss stayed at {hist['final_loss']:.3f}, above {PLATEAU_LOSS} where converged runs "
+                  "end: this run is likely stuck on the loss plateau and will fail; train longer (--steps) or with "
+                  "another --seed", file=sys.stderr)
     return 0
 
 

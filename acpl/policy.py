@@ -45,6 +45,9 @@ STATE_NORMS = ("minmax", "bounded")
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
 LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear"}
+#: A final smoothed loss above this marks a run that stayed on the loss plateau: converged runs of
+#: the default end at 0.006-0.03, plateaued ones at 0.05-0.12 and fail IND and OOD (docs/generalisation).
+PLATEAU_LOSS = 0.05
 #: The hand-over level of a ``done`` progress label (0 before success, 1 after): more likely done than not.
 DONE_THRESHOLD = 0.5
 
@@ -513,6 +516,7 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
     history["resumed_at"] = start  # steps already done when this call began (0: a fresh run)
     if running is not None:  # the smoothed loss the progress bar showed last
         history["final_loss"] = running
+        history["plateau"] = bool(running > PLATEAU_LOSS)
     policy.model = ema.model
     # with no episode held out, the threshold comes from the training episodes (a looser check)
     policy.progress_threshold = progress_threshold(policy, val_eps or train_eps)

@@ -110,3 +110,19 @@ def test_unwritable_output(tmp_path, capsys):
         rc, err = run(argv + ["--out", str(blocker / "d")], capsys)
         assert rc == 2 and len(err.splitlines()) == 1 and str(blocker) in err, err
     assert blocker.read_text() == "a file, not a folder"
+
+
+def test_train_warns_when_the_loss_stays_on_the_plateau(tmp_path, capsys):
+    """A run that ends above PLATEAU_LOSS (here: 3 steps, loss near 1) says so and what to do."""
+    from acpl.policy import PLATEAU_LOSS
+
+    data = str(tmp_path / "data")
+    write_store(data, [synthetic_episode(i) for i in range(3)], {"task": "synthetic"})
+    ck = str(tmp_path / "ck")
+    assert main(["train", data, "--steps", "3", "--out", ck]) == 0
+    err = capsys.readouterr().err
+    with open(os.path.join(ck, "history.json")) as f:
+        hist = json.load(f)
+    assert hist["plateau"] is True and hist["final_loss"] > PLATEAU_LOSS
+    assert f"warning: the loss stayed at {hist['final_loss']:.3f}, above {PLATEAU_LOSS}" in err
+    assert "train longer (--steps) or with another --seed" in err
