@@ -24,8 +24,7 @@ episode with the failure class ``CLASS@SUB-TASK``, e.g.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np

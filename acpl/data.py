@@ -187,12 +187,12 @@ def progress_labels(ep: Episode, kind: str = "linear") -> np.ndarray:
         raise InputError(f"progress label {kind!r} is not one of {', '.join(PROGRESS_LABELS)}")
     if kind == "linear":
         return ep.progress
+    where = f"episode {ep.attrs.get('seed', '?')} of {ep.attrs.get('task', '?')}"
     if ep.success is None:
-        raise DatasetError(f"episode {ep.attrs.get('seed', '?')} of {ep.attrs.get('task', '?')} has no per-step success "
-                           "record (stores written before it existed): collect the demonstrations again for progress_label 'done'")
+        raise DatasetError(f"{where} has no per-step success record (stores written before it existed): "
+                           "collect the demonstrations again for progress_label 'done'")
     if not ep.success.any():
-        raise DatasetError(f"episode {ep.attrs.get('seed', '?')} of {ep.attrs.get('task', '?')} never succeeds: "
-                           "it cannot teach when the sub-task is done")
+        raise DatasetError(f"{where} never succeeds: it cannot teach when the sub-task is done")
     return np.maximum.accumulate(ep.success)
 
 

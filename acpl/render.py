@@ -23,9 +23,8 @@ def render(task: str, split: str, seed: int, out: str | None, policy: str | None
     The scripted approach (part of the reset) is not drawn."""
     if out is None and rerun is None:
         raise InputError("give --out VIDEO (.mp4 or .gif), --rerun FILE.rrd, or both")
-    ext = os.path.splitext(out)[1].lower() if out is not None else None
-    if out is not None and ext not in (".mp4", ".gif"):
-        raise InputError(f"--out must end in .mp4 or .gif, got {out!r}")
+    if out is not None:
+        _check_video(out)
     if policy is not None:
         from acpl.policy import load
 
@@ -68,12 +67,23 @@ def render(task: str, split: str, seed: int, out: str | None, policy: str | None
     if renderer is None:
         return drawn[0]
     renderer.close()
+    write_video(out, frames)
+    return drawn[0]
+
+
+def _check_video(out: str) -> None:
+    if os.path.splitext(out)[1].lower() not in (".mp4", ".gif"):
+        raise InputError(f"--out must end in .mp4 or .gif, got {out!r}")
+
+
+def write_video(out: str, frames: list[np.ndarray]) -> None:
+    """Frames drawn at 10 Hz to ``out``: an MP4 (H.264) at 10 fps, or a GIF of every other frame at 5 fps."""
+    _check_video(out)
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    if ext == ".gif":
+    if os.path.splitext(out)[1].lower() == ".gif":
         iio.imwrite(out, np.stack(frames[::2]), duration=200, loop=0)
     else:
         iio.imwrite(out, np.stack(frames), fps=10, codec="libx264")
-    return drawn[0]
 
 
 def render_chain(composition: str, split: str, seed: int, checkpoints: str, out: str, frame: str = "oriented",
@@ -87,9 +97,7 @@ def render_chain(composition: str, split: str, seed: int, checkpoints: str, out:
 
     from acpl.chain import Handover, get_composition, load_chain, make_env, run_chain
 
-    ext = os.path.splitext(out)[1].lower()
-    if ext not in (".mp4", ".gif"):
-        raise InputError(f"--out must end in .mp4 or .gif, got {out!r}")
+    _check_video(out)
     tasks = get_composition(composition)
     policies = load_chain(checkpoints, composition, frame)
     env = make_env(composition, split, start=getattr(policies[0], "start_mode", "approach"),
@@ -105,12 +113,8 @@ def render_chain(composition: str, split: str, seed: int, checkpoints: str, out:
                       progress[k] if k < len(progress) else None, thresholds[task])
               for k, (img, task) in enumerate(shots)]
     result = "success" if r.success else f"failed: {r.reason}"
-    frames += [caption(frames[-1], result, None, None)] * 10 if frames else []  # hold the last frame a second
-    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
-    if ext == ".gif":
-        iio.imwrite(out, np.stack(frames[::2]), duration=200, loop=0)
-    else:
-        iio.imwrite(out, np.stack(frames), fps=10, codec="libx264")
+    frames += [caption(shots[-1][0], result, None, None)] * 10 if shots else []  # hold the last frame a second
+    write_video(out, frames)
     return asdict(r)
 
 

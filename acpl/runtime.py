@@ -82,8 +82,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     simulator's success and failure checks); without one, only the policy's progress
     passing ``progress_stop`` (a hand-over) on ``progress_hold`` executed actions in
     a row (1: the first that passes, the paper's rule), a refused command or the step
-    budget end the loop. ``seed`` seeds the sampler's noise; ``on_step()`` runs after every
-    step; ``on_chunk(T_world_ee, T_world_frame)`` gets every predicted chunk, its whole
+    budget end the loop. ``seed`` seeds the sampler's noise; ``on_step()`` runs after
+    every step; ``on_chunk(T_world_ee, T_world_frame)`` gets every predicted chunk, its whole
     horizon decoded into the world, and the frame it was predicted in. The robot is
     stopped at the end.
     """
@@ -163,8 +163,9 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
 
     ``progress_stop`` ends the loop once the predicted progress passes it on
     ``progress_hold`` executed actions in a row (used when chaining sub-policies);
-    the outcome is then judged as it stands. With ``stop_on_success=False`` the simulator's success check never ends the loop
-    (a chain must hand over on the policy's own progress, not on the oracle's).
+    the outcome is then judged as it stands. With ``stop_on_success=False`` the
+    simulator's success check never ends the loop (a chain must hand over on the
+    policy's own progress, not on the oracle's).
     ``on_step(env)`` is called after every executed step (rendering, logging);
     ``on_chunk`` as in :func:`drive`.
     """

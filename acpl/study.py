@@ -74,6 +74,18 @@ class StudyConfigError(InputError):
     """A study config that names an unknown setting or holds a bad value."""
 
 
+def _check_folder_name(what: str, name: str) -> None:
+    """Variants and chains runs name the folders their cells go to."""
+    if not name or "/" in name or name.startswith("."):
+        raise StudyConfigError(f"{what} {name!r} must be a non-empty folder name")
+
+
+def _check_unique(what: str, names: list[str]) -> None:
+    dup = sorted(n for n, c in Counter(names).items() if c > 1)
+    if dup:
+        raise StudyConfigError(f"{what} must be unique; repeated: {dup}")
+
+
 @dataclass(frozen=True)
 class Variant:
     """One row of a study: a frame, a start mode, the arm's gains, policy settings."""
@@ -106,8 +118,7 @@ class Variant:
     def validate(self) -> "Variant":
         from acpl.policy import PolicyConfig
 
-        if not self.name or "/" in self.name or self.name.startswith("."):
-            raise StudyConfigError(f"variant name {self.name!r} must be a non-empty folder name")
+        _check_folder_name("variant name", self.name)
         try:
             F.check_frame(self.frame)
             check_start_mode(self.start)
@@ -221,15 +232,11 @@ class ChainStage:
             raise StudyConfigError(f"chains: unknown compositions {unknown}; available: {', '.join(COMPOSITIONS)}")
         if self.episodes < 1:
             raise StudyConfigError(f"chains: episodes must be at least 1, got {self.episodes}")
-        names = [r.name for r in self.runs]
-        dup = sorted(n for n, c in Counter(names).items() if c > 1)
-        if dup:
-            raise StudyConfigError(f"chains: run names must be unique; repeated: {dup}")
+        _check_unique("chains: run names", [r.name for r in self.runs])
         for r in self.runs:
             if r.variant not in variants:
                 raise StudyConfigError(f"chains run {r.name!r} names no variant of the config: {r.variant!r}")
-            if not r.name or "/" in r.name or r.name.startswith("."):
-                raise StudyConfigError(f"chains run name {r.name!r} must be a non-empty folder name")
+            _check_folder_name("chains run name", r.name)
             r.rule()
         return self
 
@@ -254,9 +261,7 @@ class StudyConfig:
         if not self.variants:
             raise StudyConfigError("a study needs at least one variant")
         names = [v.validate().name for v in self.variants]
-        dup = sorted(n for n, c in Counter(names).items() if c > 1)
-        if dup:
-            raise StudyConfigError(f"variant names must be unique; repeated: {dup}")
+        _check_unique("variant names", names)
         by_name = {v.name: v for v in self.variants}
         for v in self.variants:
             if v.checkpoints is None and v.teacher is None:
@@ -557,29 +562,27 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
                 (out, _variant_json(v), _variant_json(src), task, seed, data_path(out, v.start, v.arm, task, v.spread),
                  tuple(missing), cfg.episodes, cfg.eval_seed))
     for jobs in phases:
-        _run_jobs(jobs, cfg.jobs, progress, ray)
+        _run_jobs(_cell_job, jobs, cfg.jobs, progress, ray, "study",
+                  lambda r: f"{r['variant']} {r['task']} s{r['seed']}: "
+                            + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
     chain_jobs, blocked = _chain_jobs(cfg, out)
     for line in blocked:
         print(f"chains: not run, {line}")
-    if chain_jobs:
-        where = "on Ray" if ray is not None else f"{cfg.jobs} at a time"
-        bar = progress_bar(run_parallel(_chain_job, chain_jobs, cfg.jobs, ray), total=len(chain_jobs),
-                           desc=f"chains ({where})", enabled=progress)
-        for r in bar:
-            bar.write(f"{r['run']} {r['composition']} s{r['seed']} {r['split']}: {r['success']:.0%}")
+    _run_jobs(_chain_job, chain_jobs, cfg.jobs, progress, ray, "chains",
+              lambda r: f"{r['run']} {r['composition']} s{r['seed']} {r['split']}: {r['success']:.0%}")
     return report_study(cfg, out)
 
 
-def _run_jobs(jobs: list[tuple], n_jobs: int, progress: bool, ray: str | None = None) -> None:
-    """Run :func:`_cell_job` over ``jobs``, ``n_jobs`` side by side (see ``compute.run_parallel``)."""
+def _run_jobs(fn, jobs: list[tuple], n_jobs: int, progress: bool, ray: str | None, desc: str, line) -> None:
+    """Run ``fn`` over ``jobs``, ``n_jobs`` side by side (see ``compute.run_parallel``), writing
+    ``line(result)`` above the progress bar as each finishes."""
     if not jobs:
         return
     where = "on Ray" if ray is not None else f"{n_jobs} at a time"
-    bar = progress_bar(run_parallel(_cell_job, jobs, n_jobs, ray), total=len(jobs), desc=f"study ({where})",
+    bar = progress_bar(run_parallel(fn, jobs, n_jobs, ray), total=len(jobs), desc=f"{desc} ({where})",
                        enabled=progress)
     for r in bar:
-        bar.write(f"{r['variant']} {r['task']} s{r['seed']}: "
-                  + ", ".join(f"{k} {x:.0%}" for k, x in r["done"].items()))
+        bar.write(line(r))
 
 
 def data_path(out: str, start: str, arm: str, task: str, spread: str = "random") -> str:
@@ -602,18 +605,24 @@ def report_study(cfg: StudyConfig, out: str) -> dict:
     return summary
 
 
+def _read_cells(paths) -> list[dict]:
+    """The cells among ``paths`` that exist (seeds not measured yet have none)."""
+    cells = []
+    for path in paths:
+        if os.path.isfile(path):
+            with open(path) as f:
+                cells.append(json.load(f))
+    return cells
+
+
 def summarise(cfg: StudyConfig, out: str) -> dict:
     """Pool each (variant, task, split) over the training seeds whose cells exist."""
     rows = []
     for v in cfg.variants:
         for task in dict.fromkeys(t for t, _ in v.cells(cfg)):
             for split in cfg.splits:
-                cells = []
-                for seed in dict.fromkeys(s for t, s in v.cells(cfg) if t == task):
-                    path = cell_path(out, v.name, task, seed, split)
-                    if os.path.isfile(path):
-                        with open(path) as f:
-                            cells.append(json.load(f))
+                cells = _read_cells(cell_path(out, v.name, task, seed, split)
+                                    for seed in dict.fromkeys(s for t, s in v.cells(cfg) if t == task))
                 if not cells:
                     continue
                 k = sum(int(e["success"]) for c in cells for e in c["per_episode"])
@@ -645,12 +654,7 @@ def summarise_chains(cfg: StudyConfig, out: str) -> list[dict]:
     for run in cfg.chains.runs:
         for comp in cfg.chained():
             for split in cfg.splits:
-                cells = []
-                for seed in cfg.seeds:
-                    path = chain_cell_path(out, run.name, comp, seed, split)
-                    if os.path.isfile(path):
-                        with open(path) as f:
-                            cells.append(json.load(f))
+                cells = _read_cells(chain_cell_path(out, run.name, comp, seed, split) for seed in cfg.seeds)
                 if not cells:
                     continue
                 eps = [e for c in cells for e in c["per_episode"]]

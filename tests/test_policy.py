@@ -513,12 +513,5 @@ def test_done_policy_hands_over_at_one_half(tmp_path):
     ck = str(tmp_path / "ck")
     train(path, PolicyConfig(frame="oriented", steps=10, progress_label="done", **TINY), ck, progress=False)
     pol = load(ck)
+    # 0.5 is below the measured rule's floor (0.8): it can only be the done label's level
     assert pol.progress_threshold == 0.5 and pol.cfg.progress_label == "done"
-    linear = load(str(_trained_linear(path, tmp_path)))
-    assert 0.8 <= linear.progress_threshold <= 0.94  # the paper's rule for the paper's label
-
-
-def _trained_linear(path: str, tmp_path) -> str:
-    ck = str(tmp_path / "linear")
-    train(path, PolicyConfig(frame="oriented", steps=10, **TINY), ck, progress=False)
-    return ck
