@@ -121,6 +121,10 @@ def _add_eval(sub) -> None:
                         "(needs its weights), or mesh registration on the simulator's masks")
     p.add_argument("--sampler", choices=["ddpm", "ddim", "flow"], help="default: the checkpoint's")
     p.add_argument("--inference-steps", type=_count, help="ddim or flow steps (default: the checkpoint's)")
+    p.add_argument("--instances", type=_count, default=0,
+                   help="run episode j on held-out object instance 1 + j %% N (other cups, teapots, spoons, "
+                        "saucers, coasters; acpl.sim.instances) at the nominal evaluation's starts; per-instance "
+                        "success in results.json (default: the nominal tea set)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
@@ -146,6 +150,8 @@ def _add_meshes(sub) -> None:
     p = sub.add_parser("meshes", help="export the tea set's object meshes (object frames, metres) for registration")
     p.add_argument("--objects", nargs="+", metavar="NAME", help="default: the whole tea set")
     p.add_argument("--format", default="obj", choices=["obj", "stl", "glb"])
+    p.add_argument("--instance", type=int, default=0,
+                   help="object instance (acpl.sim.instances): 0 the nominal tea set, K >= 1 a held-out one")
     p.add_argument("--out", required=True, help="folder")
 
 
@@ -294,9 +300,12 @@ def _run_eval(args) -> int:
 
     use_threads(args.threads or inference_threads())
     res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
-                              other_task=args.other_task, perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps)
+                              other_task=args.other_task, perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps,
+                              instances=args.instances)
     print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
           f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
+    if args.instances:
+        print("per instance: " + ", ".join(f"{k} {v['successes']}/{v['episodes']}" for k, v in res["instances"].items()))
     return 0
 
 
@@ -322,10 +331,16 @@ def _run_eval_task(args) -> int:
 
 def _run_meshes(args) -> int:
     from acpl.perception.meshes import export_meshes
+    from acpl.errors import InputError
+    from acpl.sim.instances import instance_objects
     from acpl.sim.objects import TEA_SET
     from acpl.sim.world import World
 
-    world = World(args.objects or list(TEA_SET))
+    names = args.objects or list(TEA_SET)
+    unknown = [n for n in names if n not in TEA_SET]
+    if unknown:
+        raise InputError(f"unknown objects {unknown}; the tea set has {', '.join(TEA_SET)}")
+    world = World(instance_objects(names, args.instance))
     for body, path in export_meshes(world.model, world.bodies, args.out, args.format).items():
         print(f"{body}: {path}")
     return 0

@@ -14,6 +14,7 @@ from acpl.progress import progress_bar
 from acpl.runtime import run_policy
 from acpl.perception.sources import make_env
 from acpl.sim.env import TeaEnv
+from acpl.sim.instances import check_instance_count, describe, instance
 
 
 
@@ -47,33 +48,69 @@ def summarise(episodes: list[dict]) -> dict:
     }
 
 
+def instance_of_episode(j: int, instances: int) -> int:
+    """The object instance episode ``j`` (0-based) runs on: 0 (the nominal tea set) when
+    ``instances`` is 0, else held-out instance ``1 + j % instances`` (``acpl.sim.instances``)."""
+    return 0 if instances == 0 else 1 + j % instances
+
+
+def summarise_instances(rows: list[dict]) -> dict:
+    """Per instance: episodes, successes and the varied sizes of each object (rows carry ``instance``)."""
+    out = {}
+    for k in sorted({r["instance"] for r in rows}):
+        mine = [r for r in rows if r["instance"] == k]
+        out[str(k)] = {"episodes": len(mine), "successes": sum(r["success"] for r in mine),
+                       "objects": {name: describe(instance(name, k)) for name in mine[0]["objects"]}}
+    return out
+
+
 def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: bool = True,
-             env: TeaEnv | None = None, perception: str = "truth") -> dict:
+             env: TeaEnv | None = None, perception: str = "truth", instances: int = 0) -> dict:
     """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``; the affordance
     frame comes from ``perception`` (truth, aruco, vision, vision-oracle; see TeaEnv).
     Episodes start as the policy's demonstrations did (``policy.start_mode``), on the arm
-    they were recorded with (``policy.arm``)."""
-    env = env or make_env(task, split, perception=perception, start=getattr(policy, "start_mode", "home"),
-                          arm=getattr(policy, "arm", None))
+    they were recorded with (``policy.arm``). ``instances`` > 0 runs episode ``j`` with the
+    task's objects at held-out instance ``1 + j % instances`` (:func:`instance_of_episode`;
+    the starts are the nominal evaluation's, so the two pair up) and adds per-instance
+    counts (``instances`` in the result)."""
+    check_instance_count(instances)
+    if env is not None and instances:
+        raise InputError("give an env or instances, not both (an env holds its own objects)")
+    envs: dict[int, TeaEnv] = {} if env is None else {0: env}
+
+    def env_for(k: int) -> TeaEnv:
+        if k not in envs:
+            envs[k] = make_env(task, split, perception=perception, start=getattr(policy, "start_mode", "home"),
+                               arm=getattr(policy, "arm", None), instance=k)
+        return envs[k]
+
     rows = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", enabled=progress)
-    for s in bar:
+    for j, s in enumerate(bar):
+        k = instance_of_episode(j, instances)
+        env = env_for(k)
         r = run_policy(env, policy, s)
-        rows.append({"seed": s, "success": bool(r.outcome.success), "failure": r.outcome.failure,
-                     "reason": r.outcome.reason,
-                     "steps": r.outcome.steps, "approach_steps": env.approach_steps})
+        row = {"seed": s, "success": bool(r.outcome.success), "failure": r.outcome.failure,
+               "reason": r.outcome.reason, "steps": r.outcome.steps, "approach_steps": env.approach_steps}
+        if instances:
+            row.update(instance=k, objects=list(env.world.bodies))
+        rows.append(row)
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     out = summarise(rows)
+    if instances:
+        out["instances"] = summarise_instances(rows)
+        for row in rows:
+            del row["objects"]
     out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed, "start_mode": env.start_mode,
-                "perception": "truth" if env.tracker is None else env.tracker.name})
+                "perception": "truth" if env.tracker is None else env.tracker.name, "instance_count": instances})
     return out
 
 
 def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, out: str,
                         task: str | None = None, perception: str = "truth", sampler: str | None = None,
-                        inference_steps: int | None = None, other_task: bool = False) -> dict:
+                        inference_steps: int | None = None, other_task: bool = False, instances: int = 0) -> dict:
     """Evaluate a checkpoint folder and write ``out/results.json``; ``sampler`` and
-    ``inference_steps`` override the checkpoint's. ``task`` defaults to the checkpoint's
+    ``inference_steps`` override the checkpoint's; ``instances`` as in :func:`evaluate`. ``task`` defaults to the checkpoint's
     own sub-task; another one is refused unless ``other_task`` (a transfer test)."""
     from acpl.policy import load
 
@@ -89,7 +126,7 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
         raise InputError(f"{checkpoint} was trained on {policy.task!r}, not {task!r}; "
                          f"leave out --task, or pass --other-task to run it on {task!r} anyway")
     task = task or policy.task
-    res = evaluate(policy, task, split, episodes, seed, perception=perception)
+    res = evaluate(policy, task, split, episodes, seed, perception=perception, instances=instances)
     res.update({"checkpoint": checkpoint, "sampler": policy.cfg.sampler, "inference_steps": policy.cfg.inference_steps})
     write_json(os.path.join(out, "results.json"), res)
     return res

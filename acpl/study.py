@@ -54,6 +54,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.collect import spread_quantiles
+from acpl.sim.instances import check_instance_count
 from acpl.compute import run_parallel
 from acpl.errors import InputError, MissingError
 from acpl.evaluate import wilson_interval
@@ -108,6 +109,8 @@ class Variant:
     arm: str = DEFAULT_ARM
     #: how its demonstrations' start yaws are chosen (``acpl.collect.SPREADS``)
     spread: str = "random"
+    #: evaluate on this many held-out object instances (``acpl.evaluate.evaluate``; 0: the nominal tea set)
+    instances: int = 0
 
     @property
     def trained_as(self) -> str:
@@ -124,6 +127,7 @@ class Variant:
             check_start_mode(self.start)
             check_arm(self.arm)
             spread_quantiles(self.spread, 1, 0)
+            check_instance_count(self.instances)
         except ValueError as e:
             raise StudyConfigError(f"variant {self.name!r}: {e}") from None
         known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed"}
@@ -410,6 +414,7 @@ def _settings(v: dict) -> dict:
     d = {k: v.get(k) for k in ("frame", "start", "checkpoints", "teacher", "distil")}
     d["arm"] = v.get("arm") or LEGACY_ARM  # records from before the arm was a setting
     d["spread"] = v.get("spread") or "random"  # and before the spread was
+    d["instances"] = v.get("instances") or 0  # and before instances were
     d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
     if "resolved" in v and not (v.get("checkpoints") or v.get("teacher")):  # those train nothing of their own:
         d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}  # their source is compared as its own variant
@@ -448,7 +453,7 @@ def _cell_job(job: tuple) -> dict:
         if os.path.isfile(path):
             continue
         t = time.perf_counter()
-        res = evaluate(policy, task, split, episodes, eval_seed, progress=False)
+        res = evaluate(policy, task, split, episodes, eval_seed, progress=False, instances=v.instances)
         res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
                     "train_seconds": train_s, "train_loss": train_loss, "checkpoint": ck, "sampler": policy.cfg.sampler,
                     "inference_steps": policy.cfg.inference_steps})
@@ -727,6 +732,8 @@ def study_markdown(summary: dict) -> str:
         losses = (cells.get((name, task, "ind")) or r or {}).get("train_loss_per_seed", {})
         loss = " / ".join("—" if x is None else f"{x:.3f}" for x in losses.values()) or "—"
         start = v["start"] if v.get("arm", LEGACY_ARM) == LEGACY_ARM else f"{v['start']}, {v['arm']} arm"
+        if v.get("instances"):
+            start += f", {v['instances']} held-out instances"
         lines.append(f"| {name} | {v['frame']} | {start} | {pol} | {task} | {parts[0]} | {parts[1]} | "
                      f"{parts[2]} | {parts[3]} | {fl} | {loss} | {sec} |")
     return "\n".join(lines)

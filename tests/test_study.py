@@ -17,6 +17,7 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a", "arm": "soft"}]}, "variant 'a': unknown arm 'soft'; choose from kitchen, stiff"),
     ({"variants": [{"name": "a", "spread": "grid"}]}, "variant 'a': unknown spread 'grid'; choose one of random, even"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "spread": "even"}]}, "and spread 'random'"),
+    ({"variants": [{"name": "a", "instances": -2}]}, "variant 'a': instances must be an integer >= 0"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "arm": "stiff"}]},
      "needs its frame 'oriented', start 'approach', arm 'kitchen'"),
     ({"variants": [{"name": "a", "policy": {"stepz": 3}}]}, r"variant 'a': unknown policy settings \['stepz'\]"),
@@ -212,6 +213,11 @@ def test_each_arm_has_its_own_demonstrations_and_older_records_mean_the_kitchen_
            "failures": {"joint_limit": 0, "out_of_distribution": 0, "tracking_error": 0}, "seconds_per_episode": 1.0}
     md = study_markdown({"config": stiff.to_json(), "rows": [row]})
     assert "| plain | oriented | approach, stiff arm |" in md
+    held_out = StudyConfig([Variant("plain", instances=10)], tasks=("place-cup-on-saucer",)).validate()
+    with pytest.raises(StudyConfigError, match="measured with other settings"):
+        _check_same_variants(out, held_out)  # cells on the nominal set are not cells on instances
+    md = study_markdown({"config": held_out.to_json(), "rows": [row]})
+    assert "| plain | oriented | approach, 10 held-out instances |" in md
 
 
 def test_a_record_from_before_a_setting_existed_still_matches(tmp_path):

@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 from acpl.errors import InputError
 from acpl.sim.env import TeaEnv
+from acpl.sim.instances import check_instance, instance_objects
 from acpl.sim.scene import DEFAULT_ARM
 from acpl.sim.world import World
 
@@ -42,13 +43,18 @@ def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
 
 
 def make_env(task, split: str = "ind", perception: str = "truth", start: str = "approach",
-             world: World | None = None, depth_noise: float = 0.0, arm: str | None = None) -> TeaEnv:
+             world: World | None = None, depth_noise: float = 0.0, arm: str | None = None,
+             instance: int = 0) -> TeaEnv:
     """A :class:`TeaEnv` observing the affordance through perception ``name`` (see the module);
-    ``arm`` names the arm's joint gains (``acpl.sim.scene.ARM_GAINS``)."""
+    ``arm`` names the arm's joint gains (``acpl.sim.scene.ARM_GAINS``); ``instance`` the
+    objects' instance (``acpl.sim.instances``; 0, the nominal tea set, by default)."""
     factory = tracker_factory(perception, depth_noise)
-    if world is None and perception == "aruco":
+    check_instance(instance)
+    if world is None and (perception == "aruco" or instance):
         from acpl.sim.tasks import get_task
 
         objects = (get_task(task) if isinstance(task, str) else task).objects
-        world = World(objects, markers=True, arm=arm or DEFAULT_ARM)
+        world = World(instance_objects(objects, instance), markers=perception == "aruco", arm=arm or DEFAULT_ARM)
+    elif world is not None and instance:
+        raise InputError("give a world or an instance, not both (the world holds its own objects)")
     return TeaEnv(task, split, world=world, perception=factory, start=start, arm=arm)
