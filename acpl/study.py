@@ -27,6 +27,7 @@ Layout of ``--out DIR``::
     study.json  study.md  study.png        pooled over seeds: Wilson intervals, per-seed spread
     chains/RUN/COMPOSITION/sSEED-SPLIT.json  one chained-composition cell (the ``chains`` stage)
     chains.md                              compositions pooled over seeds, per hand-over rule
+    instances.md                           variants on held-out object instances beside their nominal set (Fig. 9)
 
 The optional ``chains`` stage chains a variant's sub-policies (``acpl.chain``) on the
 config's compositions whose sub-tasks the study has, once its cells are trained::
@@ -607,6 +608,8 @@ def report_study(cfg: StudyConfig, out: str) -> dict:
         write_text(os.path.join(out, "table1.md"), table1_markdown(summary) + "\n")
     if summary["chains"]:
         write_text(os.path.join(out, "chains.md"), chains_markdown(summary) + "\n")
+    if any("instances" in r for r in summary["rows"]):
+        write_text(os.path.join(out, "instances.md"), instances_markdown(summary) + "\n")
     return summary
 
 
@@ -648,7 +651,20 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
                     "seconds_per_episode": (sum(c["eval_seconds"] for c in cells) / n
                                             if all("eval_seconds" in c for c in cells) else None),
                 })
+                if v.instances:
+                    rows[-1]["instances"] = _pool_instances(cells)
     return {"config": cfg.to_json(), "rows": rows, "chains": summarise_chains(cfg, out)}
+
+
+def _pool_instances(cells: list[dict]) -> dict[str, dict]:
+    """Per object instance: successes and episodes over the cells (``acpl.evaluate.summarise_instances``)."""
+    pooled: dict[str, dict] = {}
+    for c in cells:
+        for k, r in c.get("instances", {}).items():
+            p = pooled.setdefault(k, {"successes": 0, "episodes": 0, "objects": r["objects"]})
+            p["successes"] += r["successes"]
+            p["episodes"] += r["episodes"]
+    return dict(sorted(pooled.items(), key=lambda kv: int(kv[0])))
 
 
 def summarise_chains(cfg: StudyConfig, out: str) -> list[dict]:
@@ -690,6 +706,38 @@ def chains_markdown(summary: dict) -> str:
                      f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] ({r['successes']}/{r['episodes']}) | "
                      f"{' / '.join(_pct(x) for x in r['per_seed'].values())} | {reach} | {fails} |")
     return "\n".join(lines)
+
+
+def instances_markdown(summary: dict) -> str:
+    """Fig. 9: for each variant evaluated on held-out object instances, per sub-task and
+    split, its success on the instances beside the same checkpoints' on the nominal tea
+    set (same training seeds and starts), the fraction of it kept, and each instance's
+    successes pooled over the seeds."""
+    variants = {v["name"]: v for v in summary["config"]["variants"]}
+    nominal = {(r["variant"], r["task"], r["split"]): r for r in summary["rows"]}
+    lines = ["| variant | frame | sub-task | split | on instances (95% CI) | nominal set, same policies (95% CI) | kept | "
+             "per instance |", "|---|---|---|---|---|---|---|---|"]
+    for r in summary["rows"]:
+        if "instances" not in r:
+            continue
+        ref = _on_seeds(nominal.get((variants[r["variant"]].get("checkpoints"), r["task"], r["split"])), r["per_seed"])
+        cell = lambda x: f"{_pct(x['success_rate'])} [{_pct(x['ci_low'])}, {_pct(x['ci_high'])}] ({x['successes']}/{x['episodes']})"
+        kept = f"{_pct(r['success_rate'] / ref['success_rate'])}" if ref and ref["success_rate"] > 0 else "—"
+        per = ", ".join(f"{k}: {x['successes']}/{x['episodes']}" for k, x in r["instances"].items())
+        lines.append(f"| {r['variant']} | {r['frame']} | {r['task']} | {r['split'].upper()} | {cell(r)} | "
+                     f"{cell(ref) if ref else '—'} | {kept} | {per} |")
+    return "\n".join(lines)
+
+
+def _on_seeds(row: dict | None, seeds) -> dict | None:
+    """A pooled row restricted to ``seeds`` (every cell of a study row has the same episodes), or None."""
+    if row is None or not set(seeds) <= set(row["per_seed"]):
+        return None
+    per_cell = row["episodes"] / len(row["per_seed"])
+    k = round(sum(row["per_seed"][s] * per_cell for s in seeds))
+    n = round(per_cell * len(seeds))
+    lo, hi = wilson_interval(k, n)
+    return {"successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi}
 
 
 def _pct(x: float) -> str:

@@ -361,3 +361,20 @@ def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study
     assert "give --checkpoints and --out, and no task" in capsys.readouterr().err
     with pytest.raises(InputError, match="must end in .mp4 or .gif"):
         render_chain("cup-rearrangement", "ood", 1000, pattern, str(tmp_path / "c.avi"))
+
+
+def test_instances_table_sets_each_instance_row_beside_the_same_policies_on_the_nominal_set():
+    from acpl.study import instances_markdown
+
+    cfg = StudyConfig([Variant("plain"), Variant("held-out", checkpoints="plain", instances=2)],
+                      tasks=("pour-tea",)).validate()
+    base = {"variant": "plain", "frame": "oriented", "task": "pour-tea", "split": "ood", "successes": 3, "episodes": 4,
+            "success_rate": 0.75, "ci_low": 0.3, "ci_high": 0.95, "per_seed": {"0": 0.5, "1": 1.0}}
+    inst = {**base, "variant": "held-out", "successes": 1, "episodes": 2, "success_rate": 0.5, "per_seed": {"0": 0.5},
+            "instances": {"1": {"successes": 1, "episodes": 1, "objects": {}}, "2": {"successes": 0, "episodes": 1, "objects": {}}}}
+    md = instances_markdown({"config": cfg.to_json(), "rows": [base, inst]})
+    line = md.splitlines()[2]
+    # the nominal reference is pooled on the instance row's seeds only (seed 0: 1 of 2), so half of it is kept
+    assert line.startswith("| held-out | oriented | pour-tea | OOD | 50% [")
+    assert "(1/2) | 50% [" in line and "| 100% | 1: 1/1, 2: 0/1 |" in line
+    assert len(md.splitlines()) == 3  # the nominal row itself is not an instance row
