@@ -125,6 +125,9 @@ def _add_eval(sub) -> None:
                    help="run episode j on held-out object instance 1 + j %% N (other cups, teapots, spoons, "
                         "saucers, coasters; acpl.sim.instances) at the nominal evaluation's starts; per-instance "
                         "success in results.json (default: the nominal tea set)")
+    p.add_argument("--moving-base", type=float, default=0.0, metavar="SPEED",
+                   help="the robot's base sways in a figure of eight (5 cm sideways) at this peak speed in m/s "
+                        "during every episode (acpl.sim.base; truth perception only)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
@@ -301,7 +304,7 @@ def _run_eval(args) -> int:
     use_threads(args.threads or inference_threads())
     res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
                               other_task=args.other_task, perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps,
-                              instances=args.instances)
+                              instances=args.instances, base_speed=args.moving_base)
     print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
           f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
     if args.instances:

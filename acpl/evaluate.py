@@ -65,23 +65,25 @@ def summarise_instances(rows: list[dict]) -> dict:
 
 
 def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: bool = True,
-             env: TeaEnv | None = None, perception: str = "truth", instances: int = 0) -> dict:
+             env: TeaEnv | None = None, perception: str = "truth", instances: int = 0,
+             base_speed: float = 0.0) -> dict:
     """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``; the affordance
     frame comes from ``perception`` (truth, aruco, vision, vision-oracle; see TeaEnv).
     Episodes start as the policy's demonstrations did (``policy.start_mode``), on the arm
     they were recorded with (``policy.arm``). ``instances`` > 0 runs episode ``j`` with the
     task's objects at held-out instance ``1 + j % instances`` (:func:`instance_of_episode`;
     the starts are the nominal evaluation's, so the two pair up) and adds per-instance
-    counts (``instances`` in the result)."""
+    counts (``instances`` in the result). ``base_speed`` > 0 (m/s) sways the robot's base
+    during every episode (:class:`acpl.sim.base.BaseSway`; truth perception only)."""
     check_instance_count(instances)
-    if env is not None and instances:
-        raise InputError("give an env or instances, not both (an env holds its own objects)")
+    if env is not None and (instances or base_speed):
+        raise InputError("give an env, or instances and a base speed, not both (an env holds its own world)")
     envs: dict[int, TeaEnv] = {} if env is None else {0: env}
 
     def env_for(k: int) -> TeaEnv:
         if k not in envs:
             envs[k] = make_env(task, split, perception=perception, start=getattr(policy, "start_mode", "home"),
-                               arm=getattr(policy, "arm", None), instance=k)
+                               arm=getattr(policy, "arm", None), instance=k, base_speed=base_speed)
         return envs[k]
 
     rows = []
@@ -102,15 +104,17 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
         for row in rows:
             del row["objects"]
     out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed, "start_mode": env.start_mode,
-                "perception": "truth" if env.tracker is None else env.tracker.name, "instance_count": instances})
+                "perception": "truth" if env.tracker is None else env.tracker.name, "instance_count": instances,
+                "base_speed": base_speed})
     return out
 
 
 def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, out: str,
                         task: str | None = None, perception: str = "truth", sampler: str | None = None,
-                        inference_steps: int | None = None, other_task: bool = False, instances: int = 0) -> dict:
+                        inference_steps: int | None = None, other_task: bool = False, instances: int = 0,
+                        base_speed: float = 0.0) -> dict:
     """Evaluate a checkpoint folder and write ``out/results.json``; ``sampler`` and
-    ``inference_steps`` override the checkpoint's; ``instances`` as in :func:`evaluate`. ``task`` defaults to the checkpoint's
+    ``inference_steps`` override the checkpoint's; ``instances`` and ``base_speed`` as in :func:`evaluate`. ``task`` defaults to the checkpoint's
     own sub-task; another one is refused unless ``other_task`` (a transfer test)."""
     from acpl.policy import load
 
@@ -126,7 +130,8 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
         raise InputError(f"{checkpoint} was trained on {policy.task!r}, not {task!r}; "
                          f"leave out --task, or pass --other-task to run it on {task!r} anyway")
     task = task or policy.task
-    res = evaluate(policy, task, split, episodes, seed, perception=perception, instances=instances)
+    res = evaluate(policy, task, split, episodes, seed, perception=perception, instances=instances,
+                   base_speed=base_speed)
     res.update({"checkpoint": checkpoint, "sampler": policy.cfg.sampler, "inference_steps": policy.cfg.inference_steps})
     write_json(os.path.join(out, "results.json"), res)
     return res

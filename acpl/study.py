@@ -55,6 +55,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.collect import spread_quantiles
+from acpl.sim.base import BaseSway
 from acpl.sim.instances import check_instance_count
 from acpl.compute import run_parallel
 from acpl.errors import InputError, MissingError
@@ -112,6 +113,8 @@ class Variant:
     spread: str = "random"
     #: evaluate on this many held-out object instances (``acpl.evaluate.evaluate``; 0: the nominal tea set)
     instances: int = 0
+    #: evaluate with the robot's base swaying at this peak speed (m/s; ``acpl.sim.base``; 0: a fixed base)
+    base_speed: float = 0.0
 
     @property
     def trained_as(self) -> str:
@@ -129,6 +132,7 @@ class Variant:
             check_arm(self.arm)
             spread_quantiles(self.spread, 1, 0)
             check_instance_count(self.instances)
+            BaseSway(self.base_speed)
         except ValueError as e:
             raise StudyConfigError(f"variant {self.name!r}: {e}") from None
         known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed"}
@@ -416,6 +420,7 @@ def _settings(v: dict) -> dict:
     d["arm"] = v.get("arm") or LEGACY_ARM  # records from before the arm was a setting
     d["spread"] = v.get("spread") or "random"  # and before the spread was
     d["instances"] = v.get("instances") or 0  # and before instances were
+    d["base_speed"] = v.get("base_speed") or 0.0  # and before the base moved
     d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
     if "resolved" in v and not (v.get("checkpoints") or v.get("teacher")):  # those train nothing of their own:
         d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}  # their source is compared as its own variant
@@ -454,7 +459,8 @@ def _cell_job(job: tuple) -> dict:
         if os.path.isfile(path):
             continue
         t = time.perf_counter()
-        res = evaluate(policy, task, split, episodes, eval_seed, progress=False, instances=v.instances)
+        res = evaluate(policy, task, split, episodes, eval_seed, progress=False, instances=v.instances,
+                       base_speed=v.base_speed)
         res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
                     "train_seconds": train_s, "train_loss": train_loss, "checkpoint": ck, "sampler": policy.cfg.sampler,
                     "inference_steps": policy.cfg.inference_steps})
@@ -782,6 +788,8 @@ def study_markdown(summary: dict) -> str:
         start = v["start"] if v.get("arm", LEGACY_ARM) == LEGACY_ARM else f"{v['start']}, {v['arm']} arm"
         if v.get("instances"):
             start += f", {v['instances']} held-out instances"
+        if v.get("base_speed"):
+            start += f", base moving at {100 * v['base_speed']:g} cm/s"
         lines.append(f"| {name} | {v['frame']} | {start} | {pol} | {task} | {parts[0]} | {parts[1]} | "
                      f"{parts[2]} | {parts[3]} | {fl} | {loss} | {sec} |")
     return "\n".join(lines)

@@ -14,6 +14,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from acpl.errors import InputError
+from acpl.sim.base import BaseSway
 from acpl.sim.env import TeaEnv
 from acpl.sim.instances import check_instance, instance_objects
 from acpl.sim.scene import DEFAULT_ARM
@@ -44,12 +45,23 @@ def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
 
 def make_env(task, split: str = "ind", perception: str = "truth", start: str = "approach",
              world: World | None = None, depth_noise: float = 0.0, arm: str | None = None,
-             instance: int = 0) -> TeaEnv:
+             instance: int = 0, base_speed: float = 0.0) -> TeaEnv:
     """A :class:`TeaEnv` observing the affordance through perception ``name`` (see the module);
     ``arm`` names the arm's joint gains (``acpl.sim.scene.ARM_GAINS``); ``instance`` the
-    objects' instance (``acpl.sim.instances``; 0, the nominal tea set, by default)."""
+    objects' instance (``acpl.sim.instances``; 0, the nominal tea set, by default);
+    ``base_speed`` > 0 (m/s) sways the robot's base during every episode
+    (:class:`acpl.sim.base.BaseSway`; truth perception only)."""
     factory = tracker_factory(perception, depth_noise)
     check_instance(instance)
+    if base_speed:
+        if perception != "truth" or world is not None:
+            raise InputError(f"a moving base (base_speed {base_speed}) observes by the simulator's truth and builds "
+                             f"its own world; perception {perception!r} and a given world are not supported with it")
+        from acpl.sim.tasks import get_task
+
+        objects = (get_task(task) if isinstance(task, str) else task).objects
+        world = World(instance_objects(objects, instance), arm=arm or DEFAULT_ARM, base_motion=BaseSway(base_speed))
+        return TeaEnv(task, split, world=world, start=start, arm=arm)
     if world is None and (perception == "aruco" or instance):
         from acpl.sim.tasks import get_task
 

@@ -36,7 +36,8 @@ class TeaEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
-                 perception: Callable | None = None, start: str = "approach", arm: str | None = None):
+                 perception: Callable | None = None, start: str = "approach", arm: str | None = None,
+                 base_motion=None):
         """``perception``: where the affordance frame in the observations comes from:
         None (the simulator's truth) or a callable ``world -> tracker`` (an object with
         ``update()``, ``estimate(site)`` and ``age(site)``). The named trackers
@@ -46,7 +47,10 @@ class TeaEnv(gym.Env):
         ``acpl.sim.tasks.approach_pose``) or ``home`` (the policy starts where the tool is).
         The approach's steps are simulated and counted in ``steps``; a sub-task's time
         limit starts after it. ``arm``: the arm's joint gains (``acpl.sim.scene.ARM_GAINS``;
-        default: ``world``'s, else ``kitchen``); it must match a given ``world``'s."""
+        default: ``world``'s, else ``kitchen``); it must match a given ``world``'s.
+        ``base_motion``: the robot's base moves so during every episode (an
+        ``acpl.sim.base.BaseSway``; observations and actions stay in the base's frame, and the
+        approach re-aims at the drifting object every step); truth perception only."""
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
         self.start_mode = check_start_mode(start)
@@ -58,7 +62,10 @@ class TeaEnv(gym.Env):
         if world is not None and arm is not None and check_arm(arm) != world.arm:
             raise InputError(f"arm {arm!r} differs from the given world's {world.arm!r}; build the world with "
                              f"World(..., arm={arm!r}) or leave arm out")
-        self.world = world or World(self.task.objects, arm=arm or DEFAULT_ARM)
+        if base_motion is not None and (world is not None or perception is not None):
+            raise InputError("a moving base builds its own world and observes by the simulator's truth (the "
+                             "perception cameras stand on the floor, not on the base): give no world and no perception")
+        self.world = world or World(self.task.objects, arm=arm or DEFAULT_ARM, base_motion=base_motion)
         self.arm = self.world.arm
         self.tracker = None if perception is None else perception(self.world)
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
@@ -115,13 +122,15 @@ class TeaEnv(gym.Env):
     def approach(self) -> None:
         """Move the tool to the sub-task's pre-pose at ``APPROACH_SPEED``, the gripper as
         it is. The pre-pose is computed once, from the first observation of the
-        affordance (held still while it is not seen yet, at most ``APPROACH_WAIT``). A
+        affordance (held still while it is not seen yet, at most ``APPROACH_WAIT``), or
+        every step while the base moves (the object drifts in the base's frame). A
         joint limit on the way is kept as the episode's failure; an affordance never
         seen ends the approach where the tool is (the policy's tracking rules apply)."""
         grip = float(self.world.robot.gripper_state() >= 0.5)
         T_pre = None
         for _ in range(int(APPROACH_TIMEOUT / STEP_DT)):
-            T_pre = self.pre_pose() if T_pre is None else T_pre
+            if T_pre is None or self.world.base_motion is not None:  # a moving base: re-aim every step
+                T_pre = self.pre_pose()
             if T_pre is None:
                 if self.tracker is None or self.world.time - self.t_begin > APPROACH_WAIT:
                     break
@@ -137,9 +146,14 @@ class TeaEnv(gym.Env):
                 return
 
     def _reached(self, T_pre: np.ndarray) -> bool:
-        return bool(np.linalg.norm(self.cmd[:3, 3] - T_pre[:3, 3]) < 1e-6
-                    and rotation_angle(self.cmd[:3, :3].T @ T_pre[:3, :3]) < 1e-3
-                    and np.linalg.norm(self.world.robot.tool_pose()[:3, 3] - T_pre[:3, 3]) < APPROACH_TOL)
+        """The command is at the pre-pose and the tool within ``APPROACH_TOL`` of it. On a
+        moving base the pre-pose drifts a step ahead of the command, so both are allowed
+        ``APPROACH_TOL`` more (about the base's travel in one step at 5 cm/s)."""
+        moving = self.world.base_motion is not None
+        cmd_tol, turn_tol = (APPROACH_TOL, np.deg2rad(2.0)) if moving else (1e-6, 1e-3)
+        return bool(np.linalg.norm(self.cmd[:3, 3] - T_pre[:3, 3]) < cmd_tol
+                    and rotation_angle(self.cmd[:3, :3].T @ T_pre[:3, :3]) < turn_tol
+                    and np.linalg.norm(self.world.robot.tool_pose()[:3, 3] - T_pre[:3, 3]) < APPROACH_TOL * (1 + moving))
 
     def _approach_step(self, T_world_target: np.ndarray, gripper: float) -> bool:
         """One step of the approach; False (and the failure kept) on a joint limit."""

@@ -14,8 +14,8 @@ import mink
 import mujoco
 import numpy as np
 
-from acpl.geometry import make_pose, rotation_angle
-from acpl.sim.scene import ARM_JOINTS, FINGER_JOINTS, build_ik_model
+from acpl.geometry import invert_pose, make_pose, rotation_angle
+from acpl.sim.scene import ARM_JOINTS, BASE_JOINTS, FINGER_JOINTS, build_ik_model
 
 CONTROL_DT = 0.02  # s, 50 Hz IK
 #: Panda joint velocity limits (rad/s, datasheet).
@@ -36,11 +36,25 @@ def site_pose(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> np.ndarr
 
 
 class Panda:
-    """Drives the Panda in a compiled tea world ``model`` (see :mod:`acpl.sim.scene`)."""
+    """Drives the Panda in a compiled tea world ``model`` (see :mod:`acpl.sim.scene`).
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, substeps: int | None = None):
+    Poses in and out are in the robot's base frame (acpl's world frame). On a moving
+    base (a model built with ``moving_base``), ``base_motion`` (an
+    :class:`acpl.sim.base.BaseSway`) drives the base's servos every control tick."""
+
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, substeps: int | None = None,
+                 base_motion=None):
         self.model, self.data = model, data
         self.substeps = substeps or int(round(CONTROL_DT / model.opt.timestep))
+        moving = all(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, j) >= 0 for j in BASE_JOINTS)
+        if base_motion is not None and not moving:
+            raise ValueError("a base motion needs a model built with moving_base=True")
+        self.base_motion = base_motion
+        self.base_qadr = np.array([model.joint(j).qposadr[0] for j in BASE_JOINTS]) if moving else None
+        self.base_act = np.array([model.actuator(j).id for j in BASE_JOINTS]) if moving else None
+        link0 = model.body("panda0_link0")
+        if moving and (np.any(link0.pos != 0.0) or np.any(link0.quat != [1.0, 0.0, 0.0, 0.0])):
+            raise ValueError("a moving base needs the arm's link0 at the model's origin (base_pose assumes it)")
         self.qadr = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS])
         self.finger_qadr = np.array([model.joint(j).qposadr[0] for j in FINGER_JOINTS])
         self.jnt_range = np.array([model.joint(j).range for j in ARM_JOINTS])
@@ -61,6 +75,9 @@ class Panda:
         self.data.qpos[self.finger_qadr] = FINGER_OPEN * (1.0 - gripper)
         self.data.ctrl[:7] = q_arm
         self.data.ctrl[7:9] = FINGER_OPEN * (1.0 - gripper)
+        if self.base_qadr is not None:  # the base back at the origin of the simulator's frame
+            self.data.qpos[self.base_qadr] = 0.0
+            self.data.ctrl[self.base_act] = 0.0
         q_ik = np.zeros(self.ik_model.nq)
         q_ik[:7] = q_arm
         self.posture.set_target(q_ik)
@@ -73,9 +90,22 @@ class Panda:
     def q(self) -> np.ndarray:
         return self.data.qpos[self.qadr].copy()
 
+    def base_pose(self) -> np.ndarray:
+        """``T_sim_base``: the base in the simulator's fixed frame (identity on a fixed base)."""
+        if self.base_qadr is None:
+            return np.eye(4)
+        # from the slide joints themselves (valid before mj_forward): the base's body frame is
+        # the simulator's at zero slide (the kitchen model puts link0 at the origin)
+        x, y = self.data.qpos[self.base_qadr]
+        return make_pose(np.eye(3), [x, y, 0.0])
+
+    def in_base(self, T_sim_x: np.ndarray) -> np.ndarray:
+        """``T_base_x`` (acpl's ``T_world_x``) from a pose in the simulator's fixed frame."""
+        return T_sim_x if self.base_qadr is None else invert_pose(self.base_pose()) @ T_sim_x
+
     def tool_pose(self) -> np.ndarray:
-        """``T_world_tool``: the grasp site between the finger pads."""
-        return site_pose(self.model, self.data, "grasp")
+        """``T_world_tool``: the grasp site between the finger pads, in the base frame."""
+        return self.in_base(site_pose(self.model, self.data, "grasp"))
 
     def gripper_state(self) -> float:
         """Finger closure in [0, 1]: 0 fully open, 1 fully closed."""
@@ -98,6 +128,8 @@ class Panda:
         tracking monitor sees no joint-limit stall."""
         self.data.ctrl[:7] = self.solve_ik(T_world_target, self.q)
         self.data.ctrl[7:9] = 0.0 if gripper >= 0.5 else FINGER_OPEN
+        if self.base_motion is not None:
+            self.data.ctrl[self.base_act] = self.base_motion.offset(self.data.time + CONTROL_DT)
         mujoco.mj_step(self.model, self.data, self.substeps)
         return self._monitor(T_world_target)
 

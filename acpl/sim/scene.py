@@ -120,16 +120,35 @@ def _patch_robot(spec: mujoco.MjSpec, arm: str = DEFAULT_ARM) -> None:
             geom.friction = [1.0, FINGER_TORSIONAL_FRICTION, 0.0001]
 
 
+#: The slide joints (and their servos, after the arm's nine actuators) of a moving base.
+BASE_JOINTS = ("panda0_base_x", "panda0_base_y")
+
+
+def _add_moving_base(spec: mujoco.MjSpec) -> None:
+    """Put the Panda's base on two horizontal slide joints, each with a stiff position
+    servo (:data:`acpl.sim.base.BASE_KP`, ``BASE_KV``); see :mod:`acpl.sim.base`."""
+    from acpl.sim.base import BASE_KP, BASE_KV
+
+    base = spec.body("panda0_link0")
+    for name, axis in zip(BASE_JOINTS, ([1, 0, 0], [0, 1, 0])):
+        base.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis, range=[-0.3, 0.3], limited=True)
+        act = spec.add_actuator(name=name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=BASE_KP, kv=BASE_KV)
+
+
 def build_model(objects: Mapping[str, object] | None = None, markers: bool = False,
-                arm: str = DEFAULT_ARM) -> mujoco.MjModel:
+                arm: str = DEFAULT_ARM, moving_base: bool = False) -> mujoco.MjModel:
     """Compile the tea world with ``objects`` (body name -> object from
     :mod:`acpl.sim.objects`; default: the whole tea set). ``markers`` puts an
     ArUco sticker on each object (visual only; see :mod:`acpl.sim.markers`).
-    ``arm`` names the arm's joint gains (:data:`ARM_GAINS`)."""
+    ``arm`` names the arm's joint gains (:data:`ARM_GAINS`). ``moving_base`` puts the
+    base on servoed slide joints (:data:`BASE_JOINTS`; :mod:`acpl.sim.base`)."""
     objects = TEA_SET if objects is None else objects
     bodies = [obj.mjcf(name) for name, obj in objects.items()]
     spec = mujoco.MjSpec.from_string(_robot_xml("\n    ".join(bodies)))
     _patch_robot(spec, arm)
+    if moving_base:
+        _add_moving_base(spec)
     if markers:
         add_markers(spec, dict(objects))
     return spec.compile()

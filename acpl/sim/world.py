@@ -49,10 +49,13 @@ class StartState:
 class World:
     """The simulator as both robot and perfect perception (the truth source)."""
 
-    def __init__(self, objects=("cup", "saucer"), markers: bool = False, arm: str = DEFAULT_ARM):
+    def __init__(self, objects=("cup", "saucer"), markers: bool = False, arm: str = DEFAULT_ARM,
+                 base_motion=None):
         """``objects``: body names from the tea set, or a mapping name -> object
-        (other sizes of a category). ``markers``: ArUco stickers on the objects.
-        ``arm``: the arm's joint gains (``acpl.sim.scene.ARM_GAINS``)."""
+        (other sizes of a category, ``acpl.sim.instances``). ``markers``: ArUco stickers on
+        the objects. ``arm``: the arm's joint gains (``acpl.sim.scene.ARM_GAINS``).
+        ``base_motion``: the base moves so (an ``acpl.sim.base.BaseSway``); every pose the
+        world reports or takes is then in the base's frame (see :mod:`acpl.sim.base`)."""
         if not isinstance(objects, dict):
             unknown = [n for n in objects if n not in TEA_SET]
             if unknown:
@@ -60,9 +63,10 @@ class World:
             objects = {n: TEA_SET[n] for n in objects}
         self.objects = dict(objects)
         self.arm = check_arm(arm)
-        self.model = build_model(self.objects, markers=markers, arm=arm)
+        self.base_motion = base_motion
+        self.model = build_model(self.objects, markers=markers, arm=arm, moving_base=base_motion is not None)
         self.data = mujoco.MjData(self.model)
-        self.robot = Panda(self.model, self.data)
+        self.robot = Panda(self.model, self.data, base_motion=base_motion)
         self.bodies = list(self.objects)
 
     @property
@@ -100,6 +104,9 @@ class World:
         self.robot.reset_monitor()
 
     def set_object_pose(self, name: str, T_world_obj: np.ndarray) -> None:
+        """Put an object at ``T_world_obj`` (base frame), at rest."""
+        if self.base_motion is not None:
+            T_world_obj = self.robot.base_pose() @ T_world_obj  # into the simulator's fixed frame
         adr = self.model.joint(f"{name}/free").qposadr[0]
         self.data.qpos[adr : adr + 3] = T_world_obj[:3, 3]
         q = np.empty(4)
@@ -112,10 +119,11 @@ class World:
         """``T_world_obj``: the object's body frame (origin on its base, z up when upright)."""
         adr = self.model.joint(f"{name}/free").qposadr[0]
         q = self.data.qpos[adr : adr + 7]
-        return make_pose(quat_to_matrix(q[3:]), q[:3])
+        return self.robot.in_base(make_pose(quat_to_matrix(q[3:]), q[:3]))
 
     def site(self, name: str) -> np.ndarray:
-        return site_pose(self.model, self.data, name)
+        """``T_world_site`` (base frame)."""
+        return self.robot.in_base(site_pose(self.model, self.data, name))
 
     def affordances(self) -> dict[str, np.ndarray]:
         """Every affordance frame in the scene, ``T_world_afford`` by site name."""
@@ -123,7 +131,7 @@ class World:
         for i in range(self.model.nsite):
             name = self.model.site(i).name
             if "/" in name:
-                out[name] = make_pose(self.data.site_xmat[i].reshape(3, 3), self.data.site_xpos[i])
+                out[name] = self.robot.in_base(make_pose(self.data.site_xmat[i].reshape(3, 3), self.data.site_xpos[i]))
         return out
 
     def tilt(self, name: str) -> float:

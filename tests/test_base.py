@@ -1,0 +1,70 @@
+"""A moving robot base (Fig. 10): the documented motion, poses in the base's frame."""
+
+import numpy as np
+import pytest
+
+from acpl.errors import InputError
+from acpl.perception.sources import make_env
+from acpl.sim.base import BaseSway
+from acpl.sim.demo import DEMONSTRATORS
+from acpl.sim.env import TeaEnv
+from acpl.sim.tasks import get_task
+from acpl.sim.world import World
+
+
+def test_the_sway_starts_at_the_origin_and_peaks_at_its_speed():
+    sway = BaseSway(0.05)
+    assert np.allclose(sway.offset(0.0), 0.0)
+    t = np.linspace(0.0, 2 * np.pi / sway.omega, 2001)
+    speeds = [np.linalg.norm(sway.velocity(x)) for x in t]
+    assert max(speeds) == pytest.approx(0.05, rel=1e-3)
+    offsets = np.array([sway.offset(x) for x in t])
+    assert np.abs(offsets[:, 1]).max() == pytest.approx(0.05, rel=1e-3)  # sideways amplitude
+    assert np.abs(offsets[:, 0]).max() == pytest.approx(0.025, rel=1e-3)  # half of it forward
+    # finite differences agree with the velocity
+    assert np.allclose((sway.offset(1.0 + 1e-6) - sway.offset(1.0)) / 1e-6, sway.velocity(1.0), atol=1e-5)
+
+
+@pytest.mark.parametrize("bad", [-0.01, float("nan"), "fast", True])
+def test_bad_speeds_are_refused(bad):
+    with pytest.raises(InputError, match="speed"):
+        BaseSway(bad)
+
+
+def _demonstrate(env, seed, steps):
+    env.reset(seed=seed)
+    demo = DEMONSTRATORS[env.task.name](env.task, env.world, np.random.default_rng([seed, 1]))
+    for i, (T, g) in enumerate(demo.run()):
+        if i == steps:
+            break
+        env.step_pose(T, g)
+    return env
+
+
+def test_a_base_that_stands_still_on_its_joints_behaves_as_the_fixed_base():
+    task = get_task("rotate-grasp-cup")
+    fixed = _demonstrate(TeaEnv(task, "ood"), 1002, 40)
+    still = _demonstrate(TeaEnv(task, "ood", world=World(task.objects, base_motion=BaseSway(0.0))), 1002, 40)
+    assert np.allclose(fixed.world.robot.base_pose(), np.eye(4))
+    assert np.allclose(still.world.robot.base_pose(), np.eye(4), atol=1e-4)
+    # mid-push the servoed base's extra joints change the arm's dynamics by a few mm (its lag is 8 mm)
+    assert np.linalg.norm(fixed.world.robot.tool_pose()[:3, 3] - still.world.robot.tool_pose()[:3, 3]) < 0.005
+    assert np.linalg.norm(fixed.world.object_pose("cup")[:3, 3] - still.world.object_pose("cup")[:3, 3]) < 0.005
+
+
+def test_on_a_moving_base_the_base_follows_the_sway_and_the_world_is_seen_from_it():
+    env = make_env("pick-spoon", "ood", base_speed=0.05)
+    env.reset(seed=1001)
+    robot, sway = env.world.robot, env.world.base_motion
+    # the basin stands still on the table: its pose in the simulator's fixed frame
+    T_sim_basin = robot.base_pose() @ env.world.object_pose("basin")
+    for _ in range(30):
+        env.step_pose(env.cmd, 0.0)
+        base = robot.base_pose()[:2, 3]
+        assert np.linalg.norm(base - sway.offset(env.world.time)) < 0.003
+    assert np.linalg.norm(base) > 0.02  # it really moved
+    # seen from the base, the basin moved by the base's travel the other way
+    assert np.allclose(env.world.object_pose("basin")[:2, 3], T_sim_basin[:2, 3] - base, atol=0.002)
+    assert np.allclose(robot.base_pose() @ env.world.object_pose("basin"), T_sim_basin, atol=0.002)
+    with pytest.raises(InputError, match="truth"):
+        make_env("pick-spoon", "ood", perception="aruco", base_speed=0.05)
