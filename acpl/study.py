@@ -27,7 +27,8 @@ Layout of ``--out DIR``::
     study.json  study.md  study.png        pooled over seeds: Wilson intervals, per-seed spread
     chains/RUN/COMPOSITION/sSEED-SPLIT.json  one chained-composition cell (the ``chains`` stage)
     chains.md                              compositions pooled over seeds, per hand-over rule
-    instances.md                           variants on held-out object instances beside their nominal set (Fig. 9)
+    transfer.md  moving-base.png           variants on held-out object instances or a moving base beside the
+                                           same policies in the nominal setting (Figs. 9 and 10)
 
 The optional ``chains`` stage chains a variant's sub-policies (``acpl.chain``) on the
 config's compositions whose sub-tasks the study has, once its cells are trained::
@@ -66,6 +67,8 @@ from acpl.progress import progress_bar
 from acpl.sim.scene import DEFAULT_ARM, check_arm
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
+#: A variant's keys that say where it is measured (not what it is): not part of its settings.
+WHERE_KEYS = ("tasks", "seeds", "splits")
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
 CHAIN_KEYS = ("compositions", "episodes", "runs")
 CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name")
@@ -98,9 +101,10 @@ class Variant:
     start: str = "approach"
     policy: dict = field(default_factory=dict)
     description: str = ""
-    #: only these sub-tasks / training seeds (default: the study's)
+    #: only these sub-tasks / training seeds / evaluation splits (default: the study's)
     tasks: tuple[str, ...] | None = None
     seeds: tuple[int, ...] | None = None
+    splits: tuple[str, ...] | None = None
     #: evaluate this other variant's checkpoints (only INFERENCE_SETTINGS may differ)
     checkpoints: str | None = None
     #: distil this flow variant's checkpoints into one-step students (acpl.distil); ``distil``
@@ -143,6 +147,9 @@ class Variant:
         unknown = [t for t in (self.tasks or ()) if t not in TASKS]
         if unknown:
             raise StudyConfigError(f"variant {self.name!r}: unknown tasks {unknown}; available: {', '.join(TASKS)}")
+        unknown = [t for t in (self.splits or ()) if t not in SPLITS]
+        if unknown or self.splits == ():
+            raise StudyConfigError(f"variant {self.name!r}: unknown or no splits {unknown}; choose from {', '.join(SPLITS)}")
         if self.checkpoints is not None and self.teacher is not None:
             raise StudyConfigError(f"variant {self.name!r}: give checkpoints or teacher, not both")
         if (self.teacher is None) != (self.distil is None):
@@ -164,6 +171,10 @@ class Variant:
         except ValueError as e:
             raise StudyConfigError(f"variant {self.name!r}: {e}") from None
         return self
+
+    def splits_in(self, cfg: "StudyConfig") -> list[str]:
+        """The evaluation splits this variant is measured on: its own, within the study's."""
+        return [s for s in cfg.splits if self.splits is None or s in self.splits]
 
     def cells(self, cfg: "StudyConfig") -> list[tuple[str, int]]:
         """(task, seed) pairs this variant is measured on: its own tasks and seeds, within the study's."""
@@ -338,11 +349,11 @@ class StudyConfig:
             if extra:
                 raise StudyConfigError(f"variant {v.get('name')!r}: unknown keys {extra}; choose from {', '.join(sorted(vkeys))}")
             v = dict(v)
-            for key in ("tasks", "seeds"):
+            for key in WHERE_KEYS:
                 if v.get(key) is not None:
                     v[key] = tuple(v[key])
             variants.append(Variant(**v))
-        for key in ("tasks", "seeds", "splits"):
+        for key in WHERE_KEYS:
             if key in d:
                 d[key] = tuple(d[key])
         d["chains"] = ChainStage.from_json(d.get("chains"))
@@ -363,7 +374,7 @@ def load_config(path: str) -> StudyConfig:
 def _variant_json(v: Variant) -> dict:
     """A variant as its JSON (what names its cells: tuples as lists)."""
     d = asdict(v)
-    for key in ("tasks", "seeds"):
+    for key in WHERE_KEYS:
         if d[key] is not None:
             d[key] = list(d[key])
     return d
@@ -436,7 +447,7 @@ def _cell_job(job: tuple) -> dict:
 
     use_threads(1)  # jobs run side by side, one per core
     out, variant_d, source_d, task, seed, data, splits, episodes, eval_seed = job
-    v, src = (Variant(**{k: x for k, x in d.items() if k not in ("tasks", "seeds")}) for d in (variant_d, source_d))
+    v, src = (Variant(**{k: x for k, x in d.items() if k not in WHERE_KEYS}) for d in (variant_d, source_d))
     ck = os.path.join(out, "checkpoints", src.name, task, f"s{seed}")
     t = time.perf_counter()
     train_s = None
@@ -497,7 +508,7 @@ def _chain_job(job: tuple) -> dict:
     use_threads(1)
     out, run_d, variant_d, composition, seed, split, episodes, eval_seed = job
     run = ChainRun(**run_d)
-    v = Variant(**{k: x for k, x in variant_d.items() if k not in ("tasks", "seeds")})
+    v = Variant(**{k: x for k, x in variant_d.items() if k not in WHERE_KEYS})
     cks = [checkpoint_dir(out, v, t, seed) for t in get_composition(composition)]
     policies = [_sampled_as(load(ck), v) for ck in cks]
     t = time.perf_counter()
@@ -567,7 +578,7 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
     phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
-        missing = [s for s in cfg.splits if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
+        missing = [s for s in v.splits_in(cfg) if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
         if missing:
             src = by_name[v.trained_as]
             phases[v.checkpoints is not None or v.teacher is not None].append(
@@ -614,8 +625,9 @@ def report_study(cfg: StudyConfig, out: str) -> dict:
         write_text(os.path.join(out, "table1.md"), table1_markdown(summary) + "\n")
     if summary["chains"]:
         write_text(os.path.join(out, "chains.md"), chains_markdown(summary) + "\n")
-    if any("instances" in r for r in summary["rows"]):
-        write_text(os.path.join(out, "instances.md"), instances_markdown(summary) + "\n")
+    if _transfer_rows(summary):
+        write_text(os.path.join(out, "transfer.md"), transfer_markdown(summary) + "\n")
+        plot_base_speed(summary, os.path.join(out, "moving-base.png"))
     return summary
 
 
@@ -634,7 +646,7 @@ def summarise(cfg: StudyConfig, out: str) -> dict:
     rows = []
     for v in cfg.variants:
         for task in dict.fromkeys(t for t, _ in v.cells(cfg)):
-            for split in cfg.splits:
+            for split in v.splits_in(cfg):
                 cells = _read_cells(cell_path(out, v.name, task, seed, split)
                                     for seed in dict.fromkeys(s for t, s in v.cells(cfg) if t == task))
                 if not cells:
@@ -714,25 +726,74 @@ def chains_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def instances_markdown(summary: dict) -> str:
-    """Fig. 9: for each variant evaluated on held-out object instances, per sub-task and
-    split, its success on the instances beside the same checkpoints' on the nominal tea
-    set (same training seeds and starts), the fraction of it kept, and each instance's
-    successes pooled over the seeds."""
+def _transfer_rows(summary: dict) -> list[tuple[dict, dict, dict | None]]:
+    """(variant, row, the same policies' nominal row on the row's seeds) for every row of a
+    variant evaluated off its training conditions: on held-out instances or a moving base."""
     variants = {v["name"]: v for v in summary["config"]["variants"]}
     nominal = {(r["variant"], r["task"], r["split"]): r for r in summary["rows"]}
-    lines = ["| variant | frame | sub-task | split | on instances (95% CI) | nominal set, same policies (95% CI) | kept | "
-             "per instance |", "|---|---|---|---|---|---|---|---|"]
+    out = []
     for r in summary["rows"]:
-        if "instances" not in r:
-            continue
-        ref = _on_seeds(nominal.get((variants[r["variant"]].get("checkpoints"), r["task"], r["split"])), r["per_seed"])
-        cell = lambda x: f"{_pct(x['success_rate'])} [{_pct(x['ci_low'])}, {_pct(x['ci_high'])}] ({x['successes']}/{x['episodes']})"
+        v = variants[r["variant"]]
+        if v.get("instances") or v.get("base_speed"):
+            ref = nominal.get((v.get("checkpoints"), r["task"], r["split"]))
+            out.append((v, r, _on_seeds(ref, r["per_seed"])))
+    return out
+
+
+def transfer_markdown(summary: dict) -> str:
+    """Figs. 9 and 10: for each variant evaluated on held-out object instances or with a
+    moving base, per sub-task and split, its success beside the same checkpoints' in the
+    nominal setting (same training seeds and starts), the fraction of it kept, and for
+    instances each instance's successes pooled over the seeds."""
+    cell = lambda x: f"{_pct(x['success_rate'])} [{_pct(x['ci_low'])}, {_pct(x['ci_high'])}] ({x['successes']}/{x['episodes']})"
+    lines = ["| variant | frame | sub-task | split | condition | success (95% CI) | same policies, nominal (95% CI) | "
+             "kept | per instance |", "|---|---|---|---|---|---|---|---|---|"]
+    for v, r, ref in _transfer_rows(summary):
+        condition = ", ".join(x for x in (f"{v['instances']} held-out instances" if v.get("instances") else "",
+                                          f"base at {100 * v['base_speed']:g} cm/s" if v.get("base_speed") else "") if x)
         kept = f"{_pct(r['success_rate'] / ref['success_rate'])}" if ref and ref["success_rate"] > 0 else "—"
-        per = ", ".join(f"{k}: {x['successes']}/{x['episodes']}" for k, x in r["instances"].items())
-        lines.append(f"| {r['variant']} | {r['frame']} | {r['task']} | {r['split'].upper()} | {cell(r)} | "
+        per = ", ".join(f"{k}: {x['successes']}/{x['episodes']}" for k, x in r.get("instances", {}).items()) or "—"
+        lines.append(f"| {r['variant']} | {r['frame']} | {r['task']} | {r['split'].upper()} | {condition} | {cell(r)} | "
                      f"{cell(ref) if ref else '—'} | {kept} | {per} |")
     return "\n".join(lines)
+
+
+def plot_base_speed(summary: dict, path: str) -> bool:
+    """Fig. 10: success against the base's speed, one panel per sub-task, a line per
+    frame and split (0 cm/s: the same policies on the fixed base), Wilson intervals as
+    bars. Returns False (and draws nothing) when no variant moved the base."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    curves: dict[tuple[str, str], dict[tuple[str, str], list]] = {}
+    for v, r, ref in _transfer_rows(summary):
+        if v.get("instances") or not v.get("base_speed"):
+            continue
+        line = curves.setdefault(r["task"], {}).setdefault((r["frame"], r["split"]), [])
+        line.append((100 * v["base_speed"], r))
+        if ref is not None and not any(x == 0 for x, _ in line):
+            line.append((0.0, ref))
+    if not curves:
+        return False
+    fig, axes = plt.subplots(1, len(curves), figsize=(0.6 + 3.2 * len(curves), 3.4), squeeze=False)
+    for ax, (task, lines) in zip(axes[0], curves.items()):
+        for (frame, split), pts in sorted(lines.items()):
+            pts.sort(key=lambda p: p[0])
+            x = [p[0] for p in pts]
+            y = [p[1]["success_rate"] for p in pts]
+            err = [[p[1]["success_rate"] - p[1]["ci_low"] for p in pts], [p[1]["ci_high"] - p[1]["success_rate"] for p in pts]]
+            ax.errorbar(x, y, err, marker="o", capsize=2, lw=1, ls="-" if split == "ood" else "--", label=f"{frame} {split.upper()}")
+        ax.set_title(task, fontsize=9)
+        ax.set_xlabel("base speed (cm/s)")
+        ax.set_ylim(0, 1.05)
+    axes[0][0].set_ylabel("success (95% CI)")
+    axes[0][0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
 
 
 def _on_seeds(row: dict | None, seeds) -> dict | None:

@@ -363,18 +363,26 @@ def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study
         render_chain("cup-rearrangement", "ood", 1000, pattern, str(tmp_path / "c.avi"))
 
 
-def test_instances_table_sets_each_instance_row_beside_the_same_policies_on_the_nominal_set():
-    from acpl.study import instances_markdown
+def test_transfer_table_sets_each_row_beside_the_same_policies_in_the_nominal_setting(tmp_path):
+    from acpl.study import plot_base_speed, transfer_markdown
 
-    cfg = StudyConfig([Variant("plain"), Variant("held-out", checkpoints="plain", instances=2)],
+    cfg = StudyConfig([Variant("plain"), Variant("held-out", checkpoints="plain", instances=2),
+                       Variant("moving", checkpoints="plain", base_speed=0.05, splits=("ood",))],
                       tasks=("pour-tea",)).validate()
     base = {"variant": "plain", "frame": "oriented", "task": "pour-tea", "split": "ood", "successes": 3, "episodes": 4,
             "success_rate": 0.75, "ci_low": 0.3, "ci_high": 0.95, "per_seed": {"0": 0.5, "1": 1.0}}
     inst = {**base, "variant": "held-out", "successes": 1, "episodes": 2, "success_rate": 0.5, "per_seed": {"0": 0.5},
             "instances": {"1": {"successes": 1, "episodes": 1, "objects": {}}, "2": {"successes": 0, "episodes": 1, "objects": {}}}}
-    md = instances_markdown({"config": cfg.to_json(), "rows": [base, inst]})
-    line = md.splitlines()[2]
-    # the nominal reference is pooled on the instance row's seeds only (seed 0: 1 of 2), so half of it is kept
-    assert line.startswith("| held-out | oriented | pour-tea | OOD | 50% [")
-    assert "(1/2) | 50% [" in line and "| 100% | 1: 1/1, 2: 0/1 |" in line
-    assert len(md.splitlines()) == 3  # the nominal row itself is not an instance row
+    moving = {**base, "variant": "moving", "successes": 0, "episodes": 4, "success_rate": 0.0, "ci_low": 0.0}
+    summary = {"config": cfg.to_json(), "rows": [base, inst, moving]}
+    lines = transfer_markdown(summary).splitlines()
+    assert len(lines) == 4  # the nominal row itself is not a transfer row
+    # the nominal reference is pooled on the row's seeds only (seed 0: 1 of 2), so half of it is kept
+    assert lines[2].startswith("| held-out | oriented | pour-tea | OOD | 2 held-out instances | 50% [")
+    assert "(1/2) | 50% [" in lines[2] and "| 100% | 1: 1/1, 2: 0/1 |" in lines[2]
+    assert "| base at 5 cm/s | 0% [" in lines[3] and "(3/4) | 0% | — |" in lines[3]
+    assert plot_base_speed(summary, str(tmp_path / "speed.png")) and (tmp_path / "speed.png").stat().st_size > 1000
+    assert not plot_base_speed({"config": cfg.to_json(), "rows": [base, inst]}, str(tmp_path / "none.png"))
+    assert cfg.variants[2].splits_in(cfg) == ["ood"]
+    with pytest.raises(StudyConfigError, match="unknown or no splits"):
+        Variant("x", splits=("test",)).validate()
