@@ -38,7 +38,6 @@ from acpl.sim.scene import DEFAULT_ARM
 from acpl.sim.tasks import (
     OOD_MIN_DISTANCE,
     OOD_REGION,
-    SPLITS,
     TABLE_LAYOUT,
     TRAIN_JITTER,
     PickSpoon,
@@ -57,6 +56,8 @@ COMPOSITIONS: dict[str, tuple[str, ...]] = {
     "serve-tea": ("rotate-grasp-cup", "place-cup-on-saucer", "rotate-grasp-teapot", "pour-tea", "place-teapot",
                   "pick-spoon", "stir-spoon"),
 }
+#: The splits a composition starts from (the Fig. 3 training sets are single sub-tasks' only).
+COMPOSITION_SPLITS = ("train", "ind", "ood")
 #: Footprint radius (m) of each object on the table, for OOD placements that do not overlap.
 FOOTPRINT = {"cup": 0.065, "saucer": 0.075, "teapot": 0.09, "coaster": 0.08, "basin": 0.055}
 #: Five objects do not fit apart in the sub-tasks' OOD region: serve-tea spreads wider.
@@ -97,8 +98,8 @@ def sample_start(name: str, split: str, rng: np.random.Generator, max_tries: int
     anywhere in ``OOD_REGION`` (``SERVE_OOD_REGION`` for more than three) at least ``OOD_MIN_DISTANCE`` from its training place,
     no two footprints overlapping, so relative placements vary too.
     """
-    if split not in SPLITS:
-        raise InputError(f"unknown split {split!r}; choose one of {', '.join(SPLITS)}")
+    if split not in COMPOSITION_SPLITS:
+        raise InputError(f"a composition starts from split {', '.join(COMPOSITION_SPLITS)}, not {split!r}")
     tasks = get_composition(name)
     objs = _table_objects(name)
     (x0, x1), (y0, y1) = OOD_REGION if len(objs) <= 3 else SERVE_OOD_REGION

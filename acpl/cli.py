@@ -9,14 +9,13 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
-from acpl.chain import COMPOSITIONS  # noqa: E402
+from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS  # noqa: E402
 from acpl.errors import AcplError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
 from acpl.policy import PolicyConfig  # noqa: E402
 from acpl.sim.scene import ARM_GAINS, DEFAULT_ARM  # noqa: E402
-from acpl.sim.tasks import TASKS  # noqa: E402
+from acpl.sim.tasks import SPLITS, TASKS  # noqa: E402
 
-SPLITS = ["train", "ind", "ood"]
 
 
 class _HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -137,7 +136,7 @@ def _add_eval_task(sub) -> None:
     p.add_argument("composition", choices=list(COMPOSITIONS))
     p.add_argument("--checkpoints", required=True, help="folder laid out as DIR/TASK/FRAME/ (reproduce's checkpoints)")
     p.add_argument("--frame", default="oriented", choices=FRAMES)
-    p.add_argument("--split", default="ind", choices=SPLITS)
+    p.add_argument("--split", default="ind", choices=COMPOSITION_SPLITS)
     p.add_argument("--episodes", type=_count, default=10)
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--handover", default="progress", choices=["progress", "oracle"],

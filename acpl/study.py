@@ -67,6 +67,8 @@ from acpl.progress import progress_bar
 from acpl.sim.scene import DEFAULT_ARM, check_arm
 from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
 
+#: The splits a variant's demonstrations may start from (``Variant.demos_split``).
+DEMO_SPLITS = ("train", "spread-fixed", "spread-any")
 #: A variant's keys that say where it is measured (not what it is): not part of its settings.
 WHERE_KEYS = ("tasks", "seeds", "splits")
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
@@ -115,10 +117,18 @@ class Variant:
     arm: str = DEFAULT_ARM
     #: how its demonstrations' start yaws are chosen (``acpl.collect.SPREADS``)
     spread: str = "random"
+    #: the split its demonstrations start from: ``train`` (the object rotated in place) or
+    #: a Fig. 3 training set, ``spread-fixed`` or ``spread-any`` (``acpl.sim.tasks``)
+    demos_split: str = "train"
     #: evaluate on this many held-out object instances (``acpl.evaluate.evaluate``; 0: the nominal tea set)
     instances: int = 0
     #: evaluate with the robot's base swaying at this peak speed (m/s; ``acpl.sim.base``; 0: a fixed base)
     base_speed: float = 0.0
+
+    @property
+    def demos(self) -> tuple[str, str, str, str]:
+        """What its demonstrations depend on: (start mode, arm, spread, demos split)."""
+        return (self.start, self.arm, self.spread, self.demos_split)
 
     @property
     def trained_as(self) -> str:
@@ -135,6 +145,8 @@ class Variant:
             check_start_mode(self.start)
             check_arm(self.arm)
             spread_quantiles(self.spread, 1, 0)
+            if self.demos_split not in DEMO_SPLITS:
+                raise StudyConfigError(f"unknown demos_split {self.demos_split!r}; choose one of {', '.join(DEMO_SPLITS)}")
             check_instance_count(self.instances)
             BaseSway(self.base_speed)
         except ValueError as e:
@@ -295,10 +307,11 @@ class StudyConfig:
             if v.teacher is not None and src.policy_config(0).objective != "flow":
                 raise StudyConfigError(f"variant {v.name!r}: its teacher {src.name!r} must be a flow policy "
                                        f"(\"sampler\": \"flow\"), not {src.policy_config(0).sampler!r}")
-            if (v.frame, v.start, v.arm, v.spread) != (src.frame, src.start, src.arm, src.spread):
+            if (v.frame, *v.demos) != (src.frame, *src.demos):
                 raise StudyConfigError(f"variant {v.name!r} evaluates {src.name!r}'s checkpoints, so it needs its frame "
-                                       f"{src.frame!r}, start {src.start!r}, arm {src.arm!r} and spread {src.spread!r}, "
-                                       f"not {v.frame!r}, {v.start!r}, {v.arm!r} and {v.spread!r}")
+                                       f"{src.frame!r}, start {src.start!r}, arm {src.arm!r}, spread {src.spread!r} and "
+                                       f"demos split {src.demos_split!r}, not {v.frame!r}, {v.start!r}, {v.arm!r}, "
+                                       f"{v.spread!r} and {v.demos_split!r}")
             bad = [k for k in v.policy if k not in INFERENCE_SETTINGS]
             if bad:  # (validated per variant too)
                 raise StudyConfigError(f"variant {v.name!r} may not change {bad}")
@@ -430,6 +443,7 @@ def _settings(v: dict) -> dict:
     d = {k: v.get(k) for k in ("frame", "start", "checkpoints", "teacher", "distil")}
     d["arm"] = v.get("arm") or LEGACY_ARM  # records from before the arm was a setting
     d["spread"] = v.get("spread") or "random"  # and before the spread was
+    d["demos_split"] = v.get("demos_split") or "train"  # and before the Fig. 3 training sets
     d["instances"] = v.get("instances") or 0  # and before instances were
     d["base_speed"] = v.get("base_speed") or 0.0  # and before the base moved
     d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
@@ -571,10 +585,11 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     cfg.validate()
     _check_same_variants(out, cfg)
     by_name = {v.name: v for v in cfg.variants}
-    for start, arm, spread, task in sorted({(v.start, v.arm, v.spread, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
-        data = data_path(out, start, arm, task, spread)
+    for demos, task in sorted({(v.demos, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
+        start, arm, spread, split = demos
+        data = data_path(out, start, arm, task, spread, split)
         if not os.path.isfile(os.path.join(data, "summary.json")):
-            collect(task, cfg.demos, "train", 0, data, progress=progress, start=start, arm=arm, spread=spread)
+            collect(task, cfg.demos, split, 0, data, progress=progress, start=start, arm=arm, spread=spread)
     cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
     phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
@@ -582,7 +597,7 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
         if missing:
             src = by_name[v.trained_as]
             phases[v.checkpoints is not None or v.teacher is not None].append(
-                (out, _variant_json(v), _variant_json(src), task, seed, data_path(out, v.start, v.arm, task, v.spread),
+                (out, _variant_json(v), _variant_json(src), task, seed, data_path(out, v.start, v.arm, task, v.spread, v.demos_split),
                  tuple(missing), cfg.episodes, cfg.eval_seed))
     for jobs in phases:
         _run_jobs(_cell_job, jobs, cfg.jobs, progress, ray, "study",
@@ -608,11 +623,13 @@ def _run_jobs(fn, jobs: list[tuple], n_jobs: int, progress: bool, ray: str | Non
         bar.write(line(r))
 
 
-def data_path(out: str, start: str, arm: str, task: str, spread: str = "random") -> str:
-    """Where a study keeps the demonstrations of ``task`` for a start mode, an arm and a
-    spread of start yaws (every frame of the study trains on the same ones)."""
+def data_path(out: str, start: str, arm: str, task: str, spread: str = "random", split: str = "train") -> str:
+    """Where a study keeps the demonstrations of ``task`` for a start mode, an arm, a
+    spread of start yaws and the split they start from (every frame of the study trains
+    on the same ones)."""
     name = start if arm == DEFAULT_ARM else f"{start}-{arm}"
-    return os.path.join(out, "data", name if spread == "random" else f"{name}-{spread}", task)
+    name = name if spread == "random" else f"{name}-{spread}"
+    return os.path.join(out, "data", name if split == "train" else f"{name}-{split}", task)
 
 
 def report_study(cfg: StudyConfig, out: str) -> dict:
@@ -847,6 +864,8 @@ def study_markdown(summary: dict) -> str:
         losses = (cells.get((name, task, "ind")) or r or {}).get("train_loss_per_seed", {})
         loss = " / ".join("—" if x is None else f"{x:.3f}" for x in losses.values()) or "—"
         start = v["start"] if v.get("arm", LEGACY_ARM) == LEGACY_ARM else f"{v['start']}, {v['arm']} arm"
+        if v.get("demos_split", "train") != "train":
+            start += f", demonstrations {v['demos_split']}"
         if v.get("instances"):
             start += f", {v['instances']} held-out instances"
         if v.get("base_speed"):

@@ -45,6 +45,34 @@ def test_train_placements_stay_at_the_nominal_place(name):
         assert np.linalg.norm(xy - np.array(task.nominal)) < 0.01
 
 
+@pytest.mark.parametrize("name", list(TASKS))
+def test_fig3_training_sets_spread_the_object_over_the_table_with_one_or_any_yaw(name):
+    from acpl.sim.tasks import OOD_REGION
+
+    task = get_task(name)
+    rng = np.random.default_rng(2)
+    (x0, x1), (y0, y1) = OOD_REGION
+    for split in ("spread-fixed", "spread-any"):
+        starts = [task.sample_start(split, rng) for _ in range(40)]
+        xy = np.array([_table_xy(s, task) for s in starts])
+        assert np.all((xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1))
+        assert np.ptp(xy[:, 0]) > 0.15 and np.ptp(xy[:, 1]) > 0.3  # spread over the region
+        assert np.min(np.linalg.norm(xy - np.array(task.nominal), axis=1)) < 0.08  # near the training place too
+        yaws = np.array([_start_yaw_of(s, task) for s in starts])
+        spread = np.ptp(np.unwrap(yaws))
+        if split == "spread-fixed":
+            assert spread < 1e-9, (name, spread)  # one world yaw
+        else:
+            assert spread > 0.5, (name, spread)
+
+
+def _start_yaw_of(start, task):
+    if "spoon" in start.poses:
+        T = start.poses["spoon"]
+        return float(np.arctan2(T[1, 0], T[0, 0]))
+    return start.objects[task.obj][2]
+
+
 def test_same_seed_same_start():
     env = TeaEnv("rotate-grasp-cup", "ood")
     a, _ = env.reset(seed=5)

@@ -14,6 +14,13 @@ Splits (a seed makes every episode reproducible):
            where a held object is involved its start relative to the placed
            object varies too.
 
+Two more training sets for the Fig. 3 ablation (demonstrations, not evaluation):
+
+``spread-fixed``  the object anywhere in the region (near the nominal place too),
+                  always at one world yaw: the one that puts it at ``FIXED_QUANTILE``
+                  of its yaw range at the nominal place;
+``spread-any``    anywhere in the region, any yaw in the range.
+
 Success may depend on what happened during the episode (a pour held for a
 second, a full stirring revolution): ``track(world, memo)`` runs after every
 10 Hz step with a dict that lives for one episode, and ``success(world, memo)``
@@ -35,7 +42,9 @@ from acpl.sim.world import StartState, World
 
 STEP_DT = CONTROL_PERIOD  # s, the rate at which commands are sent and track() is called
 
-SPLITS = ("train", "ind", "ood")
+SPLITS = ("train", "ind", "ood", "spread-fixed", "spread-any")
+#: Where a ``spread-fixed`` start's yaw sits in its range at the nominal place.
+FIXED_QUANTILE = 0.75
 OOD_MIN_DISTANCE = 0.08  # m from the training place
 #: Reachable table region used by ``ood`` placements (x, y bounds in m).
 OOD_REGION = ((0.38, 0.62), (-0.25, 0.25))
@@ -60,6 +69,8 @@ def _place(split: str, nominal: np.ndarray, rng: np.random.Generator) -> np.ndar
     if split in ("train", "ind"):
         return nominal + rng.uniform(-TRAIN_JITTER, TRAIN_JITTER, 2)
     (x0, x1), (y0, y1) = OOD_REGION
+    if split.startswith("spread"):
+        return np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
     while True:
         p = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
         if np.linalg.norm(p - nominal) >= OOD_MIN_DISTANCE:
@@ -73,6 +84,16 @@ def _yaw_in(low: float, high: float, rng: np.random.Generator, quantile: float |
     if not 0.0 <= quantile < 1.0:
         raise InputError(f"a start's quantile must be in [0, 1), got {quantile}")
     return float(low + quantile * (high - low))
+
+
+def _start_yaw(split: str, xy: np.ndarray, nominal, low: float, high: float, rng: np.random.Generator,
+               quantile: float | None = None, facing: bool = True) -> float:
+    """A start's world yaw (rad): ``facing`` adds the direction from ``xy`` to the base to an
+    offset in [low, high) drawn (or at ``quantile``); a ``spread-fixed`` start has the one
+    yaw that ``FIXED_QUANTILE`` of the range gives at the ``nominal`` place."""
+    if split == "spread-fixed":
+        return (facing_yaw(np.asarray(nominal)) if facing else 0.0) + _yaw_in(low, high, rng, FIXED_QUANTILE)
+    return (facing_yaw(xy) if facing else 0.0) + _yaw_in(low, high, rng, quantile)
 
 
 def _tool_start(rng: np.random.Generator, yaw: float = 0.0) -> np.ndarray:
@@ -145,7 +166,7 @@ class SubTask:
             raise NotImplementedError(f"{self.name} must define its start states")
         xy = _place(split, np.array(self.nominal), rng)
         tool, home = self._held_tool_start(split, rng)
-        yaw = _yaw_in(-np.pi, np.pi, rng, quantile)
+        yaw = _start_yaw(split, xy, self.nominal, -np.pi, np.pi, rng, quantile, facing=False)
         return StartState(tool, 1.0, {self.obj: (xy[0], xy[1], yaw)}, held=self.held, meta={"T_world_home": home})
 
     def success(self, world: World, memo: dict | None = None) -> bool:
@@ -211,7 +232,7 @@ class RotateGrasp(SubTask):
 
     def sample_start(self, split, rng, quantile=None):
         xy = _place(split, np.array(self.nominal), rng)
-        yaw = facing_yaw(xy) + _yaw_in(-self.YAW_RANGE, self.YAW_RANGE, rng, quantile)
+        yaw = _start_yaw(split, xy, self.nominal, -self.YAW_RANGE, self.YAW_RANGE, rng, quantile)
         return StartState(_tool_start(rng), 0.0, {self.obj: (xy[0], xy[1], yaw)})
 
     def handle_error(self, world: World) -> float:
@@ -315,7 +336,7 @@ class PickSpoon(SubTask):
 
     def sample_start(self, split, rng, quantile=None):
         xy = _place(split, np.array(self.nominal), rng)
-        yaw = facing_yaw(xy) + _yaw_in(-self.YAW_RANGE, self.YAW_RANGE, rng, quantile)
+        yaw = _start_yaw(split, xy, self.nominal, -self.YAW_RANGE, self.YAW_RANGE, rng, quantile)
         return StartState(_tool_start(rng), 0.0, {"basin": (xy[0], xy[1], 0.0)}, poses={"spoon": spoon_in_basin(xy, yaw)})
 
     def success(self, world, memo=None):
