@@ -120,15 +120,21 @@ class Variant:
     #: the split its demonstrations start from: ``train`` (the object rotated in place) or
     #: a Fig. 3 training set, ``spread-fixed`` or ``spread-any`` (``acpl.sim.tasks``)
     demos_split: str = "train"
+    #: how many demonstrations it trains on (default: the study's ``demos``; Fig. 6b)
+    demos: int | None = None
     #: evaluate on this many held-out object instances (``acpl.evaluate.evaluate``; 0: the nominal tea set)
     instances: int = 0
     #: evaluate with the robot's base swaying at this peak speed (m/s; ``acpl.sim.base``; 0: a fixed base)
     base_speed: float = 0.0
 
-    @property
-    def demos(self) -> tuple[str, str, str, str]:
-        """What its demonstrations depend on: (start mode, arm, spread, demos split)."""
-        return (self.start, self.arm, self.spread, self.demos_split)
+    def demo_set(self, cfg: "StudyConfig") -> tuple[str, str, str, str, int]:
+        """What its demonstrations depend on: (start mode, arm, spread, demos split, how many)."""
+        return (self.start, self.arm, self.spread, self.demos_split, self.demos or cfg.demos)
+
+    def data_dir(self, out: str, task: str, cfg: "StudyConfig") -> str:
+        """Where its demonstrations of ``task`` are kept in the study folder ``out``."""
+        start, arm, spread, split, n = self.demo_set(cfg)
+        return data_path(out, start, arm, task, spread, split, None if n == cfg.demos else n)
 
     @property
     def trained_as(self) -> str:
@@ -145,6 +151,9 @@ class Variant:
             check_start_mode(self.start)
             check_arm(self.arm)
             spread_quantiles(self.spread, 1, 0)
+            if self.demos is not None and (isinstance(self.demos, bool) or not isinstance(self.demos, int)
+                                           or self.demos < 1):
+                raise StudyConfigError(f"demos must be a whole number >= 1, got {self.demos!r}")
             if self.demos_split not in DEMO_SPLITS:
                 raise StudyConfigError(f"unknown demos_split {self.demos_split!r}; choose one of {', '.join(DEMO_SPLITS)}")
             check_instance_count(self.instances)
@@ -307,11 +316,12 @@ class StudyConfig:
             if v.teacher is not None and src.policy_config(0).objective != "flow":
                 raise StudyConfigError(f"variant {v.name!r}: its teacher {src.name!r} must be a flow policy "
                                        f"(\"sampler\": \"flow\"), not {src.policy_config(0).sampler!r}")
-            if (v.frame, *v.demos) != (src.frame, *src.demos):
+            if (v.frame, *v.demo_set(self)) != (src.frame, *src.demo_set(self)):
                 raise StudyConfigError(f"variant {v.name!r} evaluates {src.name!r}'s checkpoints, so it needs its frame "
-                                       f"{src.frame!r}, start {src.start!r}, arm {src.arm!r}, spread {src.spread!r} and "
-                                       f"demos split {src.demos_split!r}, not {v.frame!r}, {v.start!r}, {v.arm!r}, "
-                                       f"{v.spread!r} and {v.demos_split!r}")
+                                       f"{src.frame!r}, start {src.start!r}, arm {src.arm!r}, spread {src.spread!r}, "
+                                       f"demos split {src.demos_split!r} and {src.demos or self.demos} demonstrations, not "
+                                       f"{v.frame!r}, {v.start!r}, {v.arm!r}, {v.spread!r}, {v.demos_split!r} and "
+                                       f"{v.demos or self.demos}")
             bad = [k for k in v.policy if k not in INFERENCE_SETTINGS]
             if bad:  # (validated per variant too)
                 raise StudyConfigError(f"variant {v.name!r} may not change {bad}")
@@ -444,6 +454,7 @@ def _settings(v: dict) -> dict:
     d["arm"] = v.get("arm") or LEGACY_ARM  # records from before the arm was a setting
     d["spread"] = v.get("spread") or "random"  # and before the spread was
     d["demos_split"] = v.get("demos_split") or "train"  # and before the Fig. 3 training sets
+    d["demos"] = v.get("demos")  # and before a variant had its own number of demonstrations
     d["instances"] = v.get("instances") or 0  # and before instances were
     d["base_speed"] = v.get("base_speed") or 0.0  # and before the base moved
     d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
@@ -585,11 +596,12 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     cfg.validate()
     _check_same_variants(out, cfg)
     by_name = {v.name: v for v in cfg.variants}
-    for demos, task in sorted({(v.demos, t) for v in cfg.variants for t, _ in v.cells(cfg)}):
-        start, arm, spread, split = demos
-        data = data_path(out, start, arm, task, spread, split)
+    needed = {(v.demo_set(cfg), t): v for v in cfg.variants for t, _ in v.cells(cfg)}  # one variant per set
+    for (demo_set, task), v in sorted(needed.items(), key=lambda kv: kv[0]):
+        start, arm, spread, split, n = demo_set
+        data = v.data_dir(out, task, cfg)
         if not os.path.isfile(os.path.join(data, "summary.json")):
-            collect(task, cfg.demos, split, 0, data, progress=progress, start=start, arm=arm, spread=spread)
+            collect(task, n, split, 0, data, progress=progress, start=start, arm=arm, spread=spread)
     cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
     phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
@@ -597,7 +609,7 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
         if missing:
             src = by_name[v.trained_as]
             phases[v.checkpoints is not None or v.teacher is not None].append(
-                (out, _variant_json(v), _variant_json(src), task, seed, data_path(out, v.start, v.arm, task, v.spread, v.demos_split),
+                (out, _variant_json(v), _variant_json(src), task, seed, v.data_dir(out, task, cfg),
                  tuple(missing), cfg.episodes, cfg.eval_seed))
     for jobs in phases:
         _run_jobs(_cell_job, jobs, cfg.jobs, progress, ray, "study",
@@ -623,13 +635,15 @@ def _run_jobs(fn, jobs: list[tuple], n_jobs: int, progress: bool, ray: str | Non
         bar.write(line(r))
 
 
-def data_path(out: str, start: str, arm: str, task: str, spread: str = "random", split: str = "train") -> str:
+def data_path(out: str, start: str, arm: str, task: str, spread: str = "random", split: str = "train",
+              count: int | None = None) -> str:
     """Where a study keeps the demonstrations of ``task`` for a start mode, an arm, a
-    spread of start yaws and the split they start from (every frame of the study trains
-    on the same ones)."""
+    spread of start yaws, the split they start from and, when it is not the study's, their
+    number (every frame of the study trains on the same ones)."""
     name = start if arm == DEFAULT_ARM else f"{start}-{arm}"
     name = name if spread == "random" else f"{name}-{spread}"
-    return os.path.join(out, "data", name if split == "train" else f"{name}-{split}", task)
+    name = name if split == "train" else f"{name}-{split}"
+    return os.path.join(out, "data", name if count is None else f"{name}-n{count}", task)
 
 
 def report_study(cfg: StudyConfig, out: str) -> dict:
@@ -866,6 +880,8 @@ def study_markdown(summary: dict) -> str:
         start = v["start"] if v.get("arm", LEGACY_ARM) == LEGACY_ARM else f"{v['start']}, {v['arm']} arm"
         if v.get("demos_split", "train") != "train":
             start += f", demonstrations {v['demos_split']}"
+        if v.get("demos"):
+            start += f", {v['demos']} demonstrations"
         if v.get("instances"):
             start += f", {v['instances']} held-out instances"
         if v.get("base_speed"):

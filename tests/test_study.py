@@ -16,10 +16,12 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a", "start": "teleport"}]}, "variant 'a': unknown start mode 'teleport'"),
     ({"variants": [{"name": "a", "arm": "soft"}]}, "variant 'a': unknown arm 'soft'; choose from kitchen, stiff"),
     ({"variants": [{"name": "a", "spread": "grid"}]}, "variant 'a': unknown spread 'grid'; choose one of random, even"),
-    ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "spread": "even"}]}, "spread 'random' and demos split"),
+    ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "spread": "even"}]}, "spread 'random', demos split 'train'"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "demos_split": "spread-any"}]},
-     "demos split 'train', not"),
+     "demos split 'train' and 10 demonstrations, not"),
     ({"variants": [{"name": "a", "demos_split": "ood"}]}, "variant 'a': unknown demos_split 'ood'; choose one of train,"),
+    ({"variants": [{"name": "a", "demos": 0}]}, "variant 'a': demos must be a whole number >= 1, got 0"),
+    ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "demos": 3}]}, "and 10 demonstrations, not"),
     ({"variants": [{"name": "a", "instances": -2}]}, "variant 'a': instances must be an integer >= 0"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "arm": "stiff"}]},
      "needs its frame 'oriented', start 'approach', arm 'kitchen'"),
@@ -199,6 +201,9 @@ def test_each_arm_has_its_own_demonstrations_and_older_records_mean_the_kitchen_
     assert data_path(out, "approach", "kitchen", "pour-tea", "even") == os.path.join(out, "data", "approach-even", "pour-tea")
     assert data_path(out, "approach", "kitchen", "pour-tea", "random", "spread-any") == os.path.join(
         out, "data", "approach-spread-any", "pour-tea")
+    few = StudyConfig([Variant("plain"), Variant("three", demos=3), Variant("ten", demos=10)], tasks=("pour-tea",)).validate()
+    assert few.variants[1].data_dir(out, "pour-tea", few) == os.path.join(out, "data", "approach-n3", "pour-tea")
+    assert few.variants[2].data_dir(out, "pour-tea", few) == few.variants[0].data_dir(out, "pour-tea", few)
     cfg = StudyConfig([Variant("plain")], tasks=("place-cup-on-saucer",)).validate()
     _check_same_variants(out, cfg)
     with open(os.path.join(out, "config.json")) as f:
