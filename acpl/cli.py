@@ -103,6 +103,9 @@ def _add_train(sub) -> None:
     p.add_argument("--clock", action=argparse.BooleanOptionalAction, default=PolicyConfig.clock,
                    help="the network also sees the seconds since the sub-task began")
     p.add_argument("--lr", type=float, default=PolicyConfig.lr, help="peak learning rate")
+    p.add_argument("--plateau-restarts", type=int, default=PolicyConfig.plateau_restarts,
+                   help="times a run still on the loss plateau at 3/4 of its steps starts again from a new "
+                        "initialisation (0: never)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
@@ -274,7 +277,8 @@ def _run_train(args) -> int:
     from acpl.frames import check_frame
     from acpl.policy import PolicyConfig, train
 
-    cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr)
+    cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr,
+                       plateau_restarts=args.plateau_restarts)
     if args.steps is not None:
         cfg.steps = args.steps
     if args.inference_steps is not None:

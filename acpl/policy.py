@@ -44,10 +44,17 @@ STATE_NORMS = ("minmax", "bounded")
 
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
-LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear"}
+LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0}
 #: A final smoothed loss above this marks a run that stayed on the loss plateau: converged runs of
 #: the default end at 0.006-0.03, plateaued ones at 0.05-0.12 and fail IND and OOD (docs/generalisation).
 PLATEAU_LOSS = 0.05
+#: When a run is checked for the plateau, as a fraction of its steps (``PolicyConfig.plateau_restarts``):
+#: of 88 converged 3000-step runs (docs/generalisation) the loss fell below PLATEAU_LOSS by step
+#: 2175 at the latest (seed 0's initialisation is the slow one: median 1150 against 675 for
+#: seeds 1-2), and the two runs still above it at 3/4 never came down.
+PLATEAU_CHECK = 0.75
+#: How far apart the seeds of a run's restarts are.
+RESTART_SEED_STEP = 7919
 #: The hand-over level of a ``done`` progress label (0 before success, 1 after): more likely done than not.
 DONE_THRESHOLD = 0.5
 
@@ -92,6 +99,9 @@ class PolicyConfig:
     noise_sigma: float = 0.01
     val_fraction: float = 0.2
     seed: int = 0
+    #: times a run still above ``PLATEAU_LOSS`` at ``PLATEAU_CHECK`` of its steps starts again from
+    #: a new initialisation (seed ``seed + RESTART_SEED_STEP * k``); 0 never (docs/generalisation)
+    plateau_restarts: int = 0
     save_every: int = 500
     extra: dict = field(default_factory=dict)
 
@@ -129,6 +139,8 @@ class PolicyConfig:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
             raise PolicyConfigError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if isinstance(self.plateau_restarts, bool) or not isinstance(self.plateau_restarts, int) or self.plateau_restarts < 0:
+            raise PolicyConfigError(f"plateau_restarts must be a whole number >= 0, got {self.plateau_restarts!r}")
         return self
 
     def to_json(self) -> dict:
@@ -463,7 +475,29 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
     episodes, train_eps, val_eps, s_aug, a_aug = data
     state_norm = Normaliser.fit(s_aug) if cfg.state_norm == "minmax" else Normaliser.fit_bounded_state(s_aug, clock=cfg.clock)
     action_norm = Normaliser.fit(a_aug)
-    torch.manual_seed(cfg.seed)  # before the network is built, so its initial weights follow the seed
+    S = torch.as_tensor(state_norm.normalise(s_aug), dtype=torch.float32)
+    A = torch.as_tensor(action_norm.normalise(a_aug), dtype=torch.float32)
+    val = None
+    if val_eps:
+        s_va, a_va = build_windows(val_eps, cfg)
+        val = (torch.as_tensor(state_norm.normalise(s_va), dtype=torch.float32),
+               torch.as_tensor(action_norm.normalise(a_va), dtype=torch.float32))
+    restarts: list[dict] = []
+    while True:  # once, or again from a new initialisation while a plateau restart is due
+        done = _train_attempt(episodes, val_eps or train_eps, cfg, out, progress, state_norm, action_norm, S, A, val,
+                              restarts)
+        if done is not None:
+            return done
+
+
+def _train_attempt(episodes, threshold_eps, cfg: PolicyConfig, out: str, progress: bool, state_norm, action_norm,
+                   S, A, val, restarts: list[dict]) -> dict | None:
+    """One run from the initialisation of seed ``cfg.seed + RESTART_SEED_STEP * len(restarts)``
+    (or from the saved state); returns the history when finished, or None after recording a
+    restart in ``restarts`` (the loss still above ``PLATEAU_LOSS`` at ``PLATEAU_CHECK`` of the steps). The
+    progress threshold comes from ``threshold_eps`` (the held-out episodes, else the training ones)."""
+    seed = cfg.seed + RESTART_SEED_STEP * len(restarts)
+    torch.manual_seed(seed)  # before the network is built, so its initial weights follow the seed
     policy = DiffusionPolicy(cfg, state_norm, action_norm)
     policy.task = episodes[0].attrs.get("task")
     for attr, default, what in (("start_mode", "home", "start modes"), ("arm", LEGACY_ARM, "arms")):
@@ -471,26 +505,23 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
         if len(values) > 1:
             raise DatasetError(f"the episodes mix {what} {sorted(values)}; train on one")
         setattr(policy, attr, values.pop())
-    S = torch.as_tensor(state_norm.normalise(s_aug), dtype=torch.float32)
-    A = torch.as_tensor(action_norm.normalise(a_aug), dtype=torch.float32)
-    if val_eps:
-        s_va, a_va = build_windows(val_eps, cfg)
-        S_val = torch.as_tensor(state_norm.normalise(s_va), dtype=torch.float32)
-        A_val = torch.as_tensor(action_norm.normalise(a_va), dtype=torch.float32)
 
     model = policy.model
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     sched = _scheduler(cfg, "ddpm")
     ema = EMA(model, cfg.ema_power)
-    history = {"step": [], "train_loss": [], "val_step": [], "val_loss": []}
+    history = {"step": [], "train_loss": [], "val_step": [], "val_loss": [], "restarts": restarts, "seed": seed}
     start = 0
     running = None
     # one generator draws every batch and every noise sample; its state is saved with the weights, so a
     # resumed run continues bit for bit as the uninterrupted one would have
-    gen = torch.Generator().manual_seed(cfg.seed * 1_000_003)
+    gen = torch.Generator().manual_seed(seed * 1_000_003)
     state_path = os.path.join(out, "train_state.safetensors")
     if os.path.isfile(state_path):
         start, history, running = _load_train_state(out, model, ema, opt, cfg, gen)
+        restarts[:] = history.setdefault("restarts", [])
+        history.setdefault("seed", cfg.seed)
+    check = int(cfg.steps * PLATEAU_CHECK) if len(restarts) < cfg.plateau_restarts else None
     bar = progress_bar(range(start, cfg.steps), desc=f"train {cfg.frame}", enabled=progress, initial=start, total=cfg.steps)
     t0 = time.perf_counter()
     for step in bar:
@@ -503,13 +534,20 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
         if step % 25 == 0 or step == cfg.steps - 1:
             history["step"].append(step)
             history["train_loss"].append(float(loss.item()))
-        if val_eps and (step % 250 == 0 or step == cfg.steps - 1):
+        if val is not None and (step % 250 == 0 or step == cfg.steps - 1):
             with torch.no_grad():
                 vgen = torch.Generator().manual_seed(123)
-                vl = _loss(cfg, ema.model, sched, S_val, A_val, vgen).item()
+                vl = _loss(cfg, ema.model, sched, *val, vgen).item()
             history["val_step"].append(step)
             history["val_loss"].append(vl)
         bar.set_postfix(loss=f"{running:.4f}")
+        if check is not None and step + 1 == check and running > PLATEAU_LOSS:
+            restarts.append({"seed": seed, "step": step + 1, "loss": running})
+            bar.close()
+            for name in ("train_state.safetensors", "train_state.json"):  # the next attempt starts afresh
+                if os.path.isfile(os.path.join(out, name)):
+                    os.remove(os.path.join(out, name))
+            return None
         if (step + 1) % cfg.save_every == 0 or step == cfg.steps - 1:
             _save_train_state(out, step + 1, model, ema, opt, gen, running, history, policy, cfg)
     history["seconds"] = time.perf_counter() - t0
@@ -519,7 +557,7 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
         history["plateau"] = bool(running > PLATEAU_LOSS)
     policy.model = ema.model
     # with no episode held out, the threshold comes from the training episodes (a looser check)
-    policy.progress_threshold = progress_threshold(policy, val_eps or train_eps)
+    policy.progress_threshold = progress_threshold(policy, threshold_eps)
     policy.save(out)
     write_json(os.path.join(out, "history.json"), history)
     return history

@@ -515,3 +515,23 @@ def test_done_policy_hands_over_at_one_half(tmp_path):
     pol = load(ck)
     # 0.5 is below the measured rule's floor (0.8): it can only be the done label's level
     assert pol.progress_threshold == 0.5 and pol.cfg.progress_label == "done"
+
+
+def test_a_run_on_the_plateau_at_half_its_steps_restarts_from_a_new_initialisation(dataset, tmp_path, monkeypatch):
+    import acpl.policy as P
+    tiny = {**TINY, "save_every": 10}
+    plain = PolicyConfig(frame="affordance", steps=20, **tiny)
+    h0 = train(dataset, plain, str(tmp_path / "plain"), progress=False)
+    assert h0["restarts"] == [] and h0["seed"] == 0
+    monkeypatch.setattr(P, "PLATEAU_LOSS", -1.0)  # every run counts as stuck
+    cfg = PolicyConfig(frame="affordance", steps=20, plateau_restarts=1, **tiny)
+    h1 = train(dataset, cfg, str(tmp_path / "a"), progress=False)
+    assert [(r["seed"], r["step"]) for r in h1["restarts"]] == [(0, 15)]  # checked at 3/4 of the steps, once
+    assert h1["seed"] == P.RESTART_SEED_STEP and h1["step"][-1] == 19 and h1["plateau"]
+    h2 = train(dataset, cfg, str(tmp_path / "b"), progress=False)
+    w = [load_file(str(tmp_path / d / "model.safetensors")) for d in ("plain", "a", "b")]
+    assert all(torch.equal(w[1][k], w[2][k]) for k in w[1])  # the restart is deterministic
+    assert any(not torch.equal(w[0][k], w[1][k]) for k in w[0])  # and not the first initialisation's run
+    assert h2["restarts"] == h1["restarts"]
+    with pytest.raises(ValueError, match="plateau_restarts must be a whole number"):
+        PolicyConfig(plateau_restarts=-1)
