@@ -130,6 +130,9 @@ def _add_eval(sub) -> None:
     p.add_argument("--moving-base", type=float, default=0.0, metavar="SPEED",
                    help="the robot's base sways in a figure of eight (5 cm sideways) at this peak speed in m/s "
                         "during every episode (acpl.sim.base; truth perception only)")
+    p.add_argument("--base-compensation", action=argparse.BooleanOptionalAction, default=True,
+                   help="with --moving-base: carry each queued action along with the base's own motion since "
+                        "its chunk was predicted (the base's odometry)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
@@ -307,7 +310,8 @@ def _run_eval(args) -> int:
     use_threads(args.threads or inference_threads())
     res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
                               other_task=args.other_task, perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps,
-                              instances=args.instances, base_speed=args.moving_base)
+                              instances=args.instances, base_speed=args.moving_base,
+                              base_compensation=args.base_compensation)
     print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
           f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
     if args.instances:

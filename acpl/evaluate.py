@@ -66,7 +66,7 @@ def summarise_instances(rows: list[dict]) -> dict:
 
 def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: bool = True,
              env: TeaEnv | None = None, perception: str = "truth", instances: int = 0,
-             base_speed: float = 0.0) -> dict:
+             base_speed: float = 0.0, base_compensation: bool = True) -> dict:
     """Roll ``policy`` out on ``episodes`` seeds ``seed, seed+1, ...``; the affordance
     frame comes from ``perception`` (truth, aruco, vision, vision-oracle; see TeaEnv).
     Episodes start as the policy's demonstrations did (``policy.start_mode``), on the arm
@@ -74,7 +74,9 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
     task's objects at held-out instance ``1 + j % instances`` (:func:`instance_of_episode`;
     the starts are the nominal evaluation's, so the two pair up) and adds per-instance
     counts (``instances`` in the result). ``base_speed`` > 0 (m/s) sways the robot's base
-    during every episode (:class:`acpl.sim.base.BaseSway`; truth perception only)."""
+    during every episode (:class:`acpl.sim.base.BaseSway`; truth perception only), the queued
+    actions carried along with the base's motion unless not ``base_compensation``
+    (:func:`acpl.runtime.drive`)."""
     check_instance_count(instances)
     if env is not None and (instances or base_speed):
         raise InputError("give an env, or instances and a base speed, not both (an env holds its own world)")
@@ -91,7 +93,7 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
     for j, s in enumerate(bar):
         k = instance_of_episode(j, instances)
         env = env_for(k)
-        r = run_policy(env, policy, s)
+        r = run_policy(env, policy, s, base_compensation=base_compensation)
         row = {"seed": s, "success": bool(r.outcome.success), "failure": r.outcome.failure,
                "reason": r.outcome.reason, "steps": r.outcome.steps, "approach_steps": env.approach_steps}
         if instances:
@@ -105,16 +107,17 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
             del row["objects"]
     out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed, "start_mode": env.start_mode,
                 "perception": "truth" if env.tracker is None else env.tracker.name, "instance_count": instances,
-                "base_speed": base_speed})
+                "base_speed": base_speed, "base_compensation": base_compensation})
     return out
 
 
 def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, out: str,
                         task: str | None = None, perception: str = "truth", sampler: str | None = None,
                         inference_steps: int | None = None, other_task: bool = False, instances: int = 0,
-                        base_speed: float = 0.0) -> dict:
+                        base_speed: float = 0.0, base_compensation: bool = True) -> dict:
     """Evaluate a checkpoint folder and write ``out/results.json``; ``sampler`` and
-    ``inference_steps`` override the checkpoint's; ``instances`` and ``base_speed`` as in :func:`evaluate`. ``task`` defaults to the checkpoint's
+    ``inference_steps`` override the checkpoint's; ``instances``, ``base_speed`` and
+    ``base_compensation`` as in :func:`evaluate`. ``task`` defaults to the checkpoint's
     own sub-task; another one is refused unless ``other_task`` (a transfer test)."""
     from acpl.policy import load
 
@@ -131,7 +134,7 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
                          f"leave out --task, or pass --other-task to run it on {task!r} anyway")
     task = task or policy.task
     res = evaluate(policy, task, split, episodes, seed, perception=perception, instances=instances,
-                   base_speed=base_speed)
+                   base_speed=base_speed, base_compensation=base_compensation)
     res.update({"checkpoint": checkpoint, "sampler": policy.cfg.sampler, "inference_steps": policy.cfg.inference_steps})
     write_json(os.path.join(out, "results.json"), res)
     return res

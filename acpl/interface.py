@@ -43,6 +43,12 @@ class Robot(Protocol):
         """Hold still (the episode is over)."""
         ...
 
+    # Optional: a robot on a moving base may also have
+    #     def base_odometry(self) -> np.ndarray | None
+    # ``T_odom_base`` now, the base in a fixed odometry frame (None on a fixed base). The loop
+    # then carries an action chunk's queued targets along with the base's own motion between
+    # the chunk's prediction and each command (``acpl.runtime.drive``'s ``base_compensation``).
+
 
 class Perception(Protocol):
     """The sub-task's affordance frame, as last seen."""

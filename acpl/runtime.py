@@ -17,7 +17,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.data import clocked
-from acpl.geometry import step_towards
+from acpl.geometry import invert_pose, step_towards
 from acpl.interface import CONTROL_PERIOD, Perception, Robot
 from acpl.outcome import Outcome, Reason
 from acpl.sim.env import SimPerception, SimRobot, TeaEnv
@@ -73,7 +73,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
           p_world_reference: np.ndarray, max_steps: int, safety: SafetyFilter | None = None,
           judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
           on_step: Callable[[], None] | None = None, stop_on_success: bool = True,
-          on_chunk: Callable[[np.ndarray, np.ndarray], None] | None = None, progress_hold: int = 1) -> Rollout:
+          on_chunk: Callable[[np.ndarray, np.ndarray], None] | None = None, progress_hold: int = 1,
+          base_compensation: bool = True) -> Rollout:
     """Run ``policy`` on ``robot`` for at most ``max_steps`` control periods.
 
     ``p_world_tool_start`` is where the tool stood when the sub-task began and
@@ -85,7 +86,10 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     budget end the loop. ``seed`` seeds the sampler's noise; ``on_step()`` runs after
     every step; ``on_chunk(T_world_ee, T_world_frame)`` gets every predicted chunk, its whole
     horizon decoded into the world, and the frame it was predicted in. The robot is
-    stopped at the end.
+    stopped at the end. On a robot whose base moves (it has ``base_odometry()``, see
+    :mod:`acpl.interface`) and with ``base_compensation``, each queued target is moved by
+    the base's own motion since its chunk was predicted, so a chunk keeps its place in the
+    world while the base drives under it; without, the targets ride along with the base.
     """
     cfg = policy.cfg
     safety = safety or SafetyFilter()
@@ -96,6 +100,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     outcome = judge() if judge is not None else Outcome.running(0)
     grip = float(robot.gripper() >= 0.5)
     steps, above = 0, 0  # above: executed actions in a row whose progress passed progress_stop
+    odometry = getattr(robot, "base_odometry", None) if base_compensation else None
+    T_odom_base_chunk = None  # where the base stood when the queued chunk was predicted
 
     def observe_now():  # (T_world_tool, T_world_afford, gripper, steps since the start)
         return robot.tool_pose(), perception.affordance(), robot.gripper(), steps
@@ -128,7 +134,10 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
                     queue.extend(zip(T_world_ee, g, p))
                     chunks += 1
+                    T_odom_base_chunk = odometry() if odometry is not None else None
                 T_target, g, prog = queue.popleft()
+                if T_odom_base_chunk is not None:  # the base moved since: T_base_now_target
+                    T_target = invert_pose(odometry()) @ T_odom_base_chunk @ T_target
                 progress.append(float(prog))
                 T_safe, grip = safety(T_target, robot.last_command(), g)
             ok = robot.command(T_safe, grip)
@@ -157,7 +166,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
 def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | None = None,
                max_steps: int | None = None, progress_stop: float | None = None,
                reset: bool = True, on_step=None, stop_on_success: bool = True, on_chunk=None,
-               progress_hold: int = 1) -> Rollout:
+               progress_hold: int = 1, base_compensation: bool = True) -> Rollout:
     """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out:
     :func:`drive` on the simulated robot, judged by the simulator.
 
@@ -167,7 +176,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     simulator's success check never ends the loop (a chain must hand over on the
     policy's own progress, not on the oracle's).
     ``on_step(env)`` is called after every executed step (rendering, logging);
-    ``on_chunk`` as in :func:`drive`.
+    ``on_chunk`` and ``base_compensation`` as in :func:`drive`.
     """
     if reset:
         env.reset(seed=seed)
@@ -175,7 +184,8 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     return drive(robot, SimPerception(env), policy, env.p_world_tool_start, env.p_world_reference,
                  max_steps or int(env.task.time_limit / CONTROL_PERIOD), safety=safety, judge=lambda: robot.outcome,
                  seed=seed, progress_stop=progress_stop, on_step=None if on_step is None else (lambda: on_step(env)),
-                 stop_on_success=stop_on_success, on_chunk=on_chunk, progress_hold=progress_hold)
+                 stop_on_success=stop_on_success, on_chunk=on_chunk, progress_hold=progress_hold,
+                 base_compensation=base_compensation)
 
 
 class ReplayPolicy:

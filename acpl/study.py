@@ -126,6 +126,8 @@ class Variant:
     instances: int = 0
     #: evaluate with the robot's base swaying at this peak speed (m/s; ``acpl.sim.base``; 0: a fixed base)
     base_speed: float = 0.0
+    #: carry queued actions along with the base's motion (``acpl.runtime.drive``); only with ``base_speed``
+    base_compensation: bool = True
 
     def demo_set(self, cfg: "StudyConfig") -> tuple[str, str, str, str, int]:
         """What its demonstrations depend on: (start mode, arm, spread, demos split, how many)."""
@@ -158,6 +160,8 @@ class Variant:
                 raise StudyConfigError(f"unknown demos_split {self.demos_split!r}; choose one of {', '.join(DEMO_SPLITS)}")
             check_instance_count(self.instances)
             BaseSway(self.base_speed)
+            if not isinstance(self.base_compensation, bool):
+                raise StudyConfigError(f"base_compensation must be true or false, got {self.base_compensation!r}")
         except ValueError as e:
             raise StudyConfigError(f"variant {self.name!r}: {e}") from None
         known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed"}
@@ -457,6 +461,7 @@ def _settings(v: dict) -> dict:
     d["demos"] = v.get("demos")  # and before a variant had its own number of demonstrations
     d["instances"] = v.get("instances") or 0  # and before instances were
     d["base_speed"] = v.get("base_speed") or 0.0  # and before the base moved
+    d["base_compensation"] = v.get("base_compensation", True)
     d["policy"] = {**LEGACY_SETTINGS, **(v.get("policy") or {})}
     if "resolved" in v and not (v.get("checkpoints") or v.get("teacher")):  # those train nothing of their own:
         d["resolved"] = {**LEGACY_SETTINGS, **v["resolved"]}  # their source is compared as its own variant
@@ -496,7 +501,7 @@ def _cell_job(job: tuple) -> dict:
             continue
         t = time.perf_counter()
         res = evaluate(policy, task, split, episodes, eval_seed, progress=False, instances=v.instances,
-                       base_speed=v.base_speed)
+                       base_speed=v.base_speed, base_compensation=v.base_compensation)
         res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
                     "train_seconds": train_s, "train_loss": train_loss, "checkpoint": ck, "sampler": policy.cfg.sampler,
                     "inference_steps": policy.cfg.inference_steps})
@@ -781,7 +786,9 @@ def transfer_markdown(summary: dict) -> str:
              "kept | per instance |", "|---|---|---|---|---|---|---|---|---|"]
     for v, r, ref in _transfer_rows(summary):
         condition = ", ".join(x for x in (f"{v['instances']} held-out instances" if v.get("instances") else "",
-                                          f"base at {100 * v['base_speed']:g} cm/s" if v.get("base_speed") else "") if x)
+                                          f"base at {100 * v['base_speed']:g} cm/s"
+                                          + ("" if v.get("base_compensation", True) else ", not compensated")
+                                          if v.get("base_speed") else "") if x)
         kept = f"{_pct(r['success_rate'] / ref['success_rate'])}" if ref and ref["success_rate"] > 0 else "—"
         per = ", ".join(f"{k}: {x['successes']}/{x['episodes']}" for k, x in r.get("instances", {}).items()) or "—"
         lines.append(f"| {r['variant']} | {r['frame']} | {r['task']} | {r['split'].upper()} | {condition} | {cell(r)} | "
@@ -802,7 +809,8 @@ def plot_base_speed(summary: dict, path: str) -> bool:
     for v, r, ref in _transfer_rows(summary):
         if v.get("instances") or not v.get("base_speed"):
             continue
-        line = curves.setdefault(r["task"], {}).setdefault((r["frame"], r["split"]), [])
+        comp = "" if v.get("base_compensation", True) else ", not compensated"
+        line = curves.setdefault(r["task"], {}).setdefault((r["frame"], r["split"] + comp), [])
         line.append((100 * v["base_speed"], r))
         if ref is not None and not any(x == 0 for x, _ in line):
             line.append((0.0, ref))
@@ -815,7 +823,8 @@ def plot_base_speed(summary: dict, path: str) -> bool:
             x = [p[0] for p in pts]
             y = [p[1]["success_rate"] for p in pts]
             err = [[p[1]["success_rate"] - p[1]["ci_low"] for p in pts], [p[1]["ci_high"] - p[1]["success_rate"] for p in pts]]
-            ax.errorbar(x, y, err, marker="o", capsize=2, lw=1, ls="-" if split == "ood" else "--", label=f"{frame} {split.upper()}")
+            ax.errorbar(x, y, err, marker="o", capsize=2, lw=1, ls="-" if split.startswith("ood") else "--",
+                        label=f"{frame} {split.upper()}")
         ax.set_title(task, fontsize=9)
         ax.set_xlabel("base speed (cm/s)")
         ax.set_ylim(0, 1.05)
@@ -886,6 +895,7 @@ def study_markdown(summary: dict) -> str:
             start += f", {v['instances']} held-out instances"
         if v.get("base_speed"):
             start += f", base moving at {100 * v['base_speed']:g} cm/s"
+            start += "" if v.get("base_compensation", True) else " (chunks not compensated)"
         lines.append(f"| {name} | {v['frame']} | {start} | {pol} | {task} | {parts[0]} | {parts[1]} | "
                      f"{parts[2]} | {parts[3]} | {fl} | {loss} | {sec} |")
     return "\n".join(lines)

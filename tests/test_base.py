@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from acpl.errors import InputError
+from acpl.geometry import make_pose
 from acpl.perception.sources import make_env
 from acpl.sim.base import BaseSway
 from acpl.sim.demo import DEMONSTRATORS
@@ -68,3 +69,59 @@ def test_on_a_moving_base_the_base_follows_the_sway_and_the_world_is_seen_from_i
     assert np.allclose(robot.base_pose() @ env.world.object_pose("basin"), T_sim_basin, atol=0.002)
     with pytest.raises(InputError, match="truth"):
         make_env("pick-spoon", "ood", perception="aruco", base_speed=0.05)
+
+
+class _DriftingRobot:
+    """A stub arm whose base drifts 1 cm along x per command; it records the commands."""
+
+    def __init__(self):
+        self.x, self.commands = 0.0, []
+
+    def tool_pose(self):
+        return make_pose(np.eye(3), [0.3, 0.0, 0.2])
+
+    def gripper(self):
+        return 0.0
+
+    def last_command(self):
+        return self.commands[-1] if self.commands else self.tool_pose()
+
+    def command(self, T, g):
+        self.commands.append(T.copy())
+        self.x += 0.01
+        return True
+
+    def stop(self):
+        pass
+
+    def base_odometry(self):
+        return make_pose(np.eye(3), [self.x, 0.0, 0.0])
+
+
+class _StillObject:
+    def affordance(self):
+        return make_pose(np.eye(3), [0.5, 0.0, 0.0])
+
+    def age(self):
+        return 0.0
+
+
+def test_queued_targets_are_carried_along_with_the_bases_motion():
+    from acpl.runtime import ReplayPolicy, drive
+
+    class _Held:  # a recording that commands one pose throughout
+        T_world_cmd = np.stack([make_pose(np.eye(3), [0.3, 0.0, 0.2])] * 40)
+        gripper_cmd, progress = np.zeros(40), np.zeros(40)
+
+        def __len__(self):
+            return 40
+
+    ep = _Held()
+    ends = {}
+    for comp in (True, False):
+        robot = _DriftingRobot()
+        drive(robot, _StillObject(), ReplayPolicy(ep), np.zeros(3), np.zeros(3), max_steps=8, base_compensation=comp)
+        ends[comp] = np.array([c[0, 3] for c in robot.commands])
+    # one chunk of 8: without compensation the same base-frame target; with, it moves back 1 cm per command
+    assert np.allclose(ends[False], 0.3)
+    assert np.allclose(ends[True], 0.3 - 0.01 * np.arange(8))

@@ -264,6 +264,10 @@ class SimRobot:
     def last_command(self) -> np.ndarray:
         return self.env.cmd
 
+    def base_odometry(self) -> np.ndarray | None:
+        """``T_sim_base``: the moving base in the simulator's fixed frame (None on a fixed base)."""
+        return self.env.world.robot.base_pose() if self.env.world.base_motion is not None else None
+
     def command(self, T_world_target: np.ndarray, gripper: float) -> bool:
         _, _, _, _, info = self.env.step_pose(T_world_target, gripper)
         self.outcome = info["outcome"]
