@@ -50,8 +50,8 @@ LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plat
 PLATEAU_LOSS = 0.05
 #: When a run is checked for the plateau, as a fraction of its steps (``PolicyConfig.plateau_restarts``):
 #: of 88 converged 3000-step runs (docs/generalisation) the loss fell below PLATEAU_LOSS by step
-#: 2175 at the latest (seed 0's initialisation is the slow one: median 1150 against 675 for
-#: seeds 1-2), and the two runs still above it at 3/4 never came down.
+#: 2175 at the latest (seed 0's initialisation is the slow one: median step 1190 against 675-690
+#: for seeds 1-2), and the two runs still above it at 3/4 never came down.
 PLATEAU_CHECK = 0.75
 #: How far apart the seeds of a run's restarts are.
 RESTART_SEED_STEP = 7919
