@@ -131,8 +131,8 @@ def _add_eval(sub) -> None:
                    help="the robot's base sways in a figure of eight (5 cm sideways) at this peak speed in m/s "
                         "during every episode (acpl.sim.base; truth perception only)")
     p.add_argument("--base-compensation", action=argparse.BooleanOptionalAction, default=True,
-                   help="with --moving-base: carry each queued action along with the base's own motion since "
-                        "its chunk was predicted (the base's odometry)")
+                   help="with --moving-base: the arm's controller holds each step's target where it is in the room "
+                        "and the loop carries a chunk's queued actions along with the base (its odometry)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 

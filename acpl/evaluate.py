@@ -74,9 +74,10 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
     task's objects at held-out instance ``1 + j % instances`` (:func:`instance_of_episode`;
     the starts are the nominal evaluation's, so the two pair up) and adds per-instance
     counts (``instances`` in the result). ``base_speed`` > 0 (m/s) sways the robot's base
-    during every episode (:class:`acpl.sim.base.BaseSway`; truth perception only), the queued
-    actions carried along with the base's motion unless not ``base_compensation``
-    (:func:`acpl.runtime.drive`)."""
+    during every episode (:class:`acpl.sim.base.BaseSway`; truth perception only); with
+    ``base_compensation`` the arm's controller holds each step's target in the room and the
+    loop carries a chunk's queued actions along with the base's motion (``TeaEnv``,
+    :func:`acpl.runtime.drive`), without, targets ride along with the base."""
     check_instance_count(instances)
     if env is not None and (instances or base_speed):
         raise InputError("give an env, or instances and a base speed, not both (an env holds its own world)")
@@ -85,7 +86,8 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
     def env_for(k: int) -> TeaEnv:
         if k not in envs:
             envs[k] = make_env(task, split, perception=perception, start=getattr(policy, "start_mode", "home"),
-                               arm=getattr(policy, "arm", None), instance=k, base_speed=base_speed)
+                               arm=getattr(policy, "arm", None), instance=k, base_speed=base_speed,
+                               base_compensation=base_compensation)
         return envs[k]
 
     rows = []

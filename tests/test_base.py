@@ -125,3 +125,20 @@ def test_queued_targets_are_carried_along_with_the_bases_motion():
     # one chunk of 8: without compensation the same base-frame target; with, it moves back 1 cm per command
     assert np.allclose(ends[False], 0.3)
     assert np.allclose(ends[True], 0.3 - 0.01 * np.arange(8))
+
+
+@pytest.mark.parametrize("compensate", [True, False])
+def test_with_compensation_the_arm_holds_a_target_in_the_room_while_the_base_drives(compensate):
+    env = make_env("pick-spoon", "ood", base_speed=0.05, base_compensation=compensate)
+    env.reset(seed=1001)
+    robot = env.world.robot
+    T_sim_target = robot.base_pose() @ env.cmd  # where the tool is, in the room
+    drift = []
+    for _ in range(40):
+        # the command the loop would give: the room-fixed target in the base's frame now
+        env.step_pose(np.linalg.inv(robot.base_pose()) @ T_sim_target if compensate else env.cmd, 0.0)
+        drift.append(np.linalg.norm((robot.base_pose() @ robot.tool_pose())[:3, 3] - T_sim_target[:3, 3]))
+    if compensate:  # within the kitchen arm's tracking lag (about 5 mm at 5 cm/s, 10 mm at the sway's peak)
+        assert np.median(drift) < 0.008 and max(drift) < 0.015
+    else:  # the targets ride along with the base: the tool travels with it
+        assert max(drift) > 0.03

@@ -45,12 +45,13 @@ def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
 
 def make_env(task, split: str = "ind", perception: str = "truth", start: str = "approach",
              world: World | None = None, depth_noise: float = 0.0, arm: str | None = None,
-             instance: int = 0, base_speed: float = 0.0) -> TeaEnv:
+             instance: int = 0, base_speed: float = 0.0, base_compensation: bool = True) -> TeaEnv:
     """A :class:`TeaEnv` observing the affordance through perception ``name`` (see the module);
     ``arm`` names the arm's joint gains (``acpl.sim.scene.ARM_GAINS``); ``instance`` the
     objects' instance (``acpl.sim.instances``; 0, the nominal tea set, by default);
     ``base_speed`` > 0 (m/s) sways the robot's base during every episode
-    (:class:`acpl.sim.base.BaseSway`; truth perception only)."""
+    (:class:`acpl.sim.base.BaseSway`; truth perception only), its motion compensated in the
+    arm's controller unless not ``base_compensation`` (:class:`TeaEnv`)."""
     factory = tracker_factory(perception, depth_noise)
     check_instance(instance)
     if base_speed:
@@ -61,7 +62,7 @@ def make_env(task, split: str = "ind", perception: str = "truth", start: str = "
 
         objects = (get_task(task) if isinstance(task, str) else task).objects
         world = World(instance_objects(objects, instance), arm=arm or DEFAULT_ARM, base_motion=BaseSway(base_speed))
-        return TeaEnv(task, split, world=world, start=start, arm=arm)
+        return TeaEnv(task, split, world=world, start=start, arm=arm, base_compensation=base_compensation)
     if world is None and (perception == "aruco" or instance):
         from acpl.sim.tasks import get_task
 

@@ -37,7 +37,7 @@ class TeaEnv(gym.Env):
 
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
                  perception: Callable | None = None, start: str = "approach", arm: str | None = None,
-                 base_motion=None):
+                 base_motion=None, base_compensation: bool = True):
         """``perception``: where the affordance frame in the observations comes from:
         None (the simulator's truth) or a callable ``world -> tracker`` (an object with
         ``update()``, ``estimate(site)`` and ``age(site)``). The named trackers
@@ -50,7 +50,10 @@ class TeaEnv(gym.Env):
         default: ``world``'s, else ``kitchen``); it must match a given ``world``'s.
         ``base_motion``: the robot's base moves so during every episode (an
         ``acpl.sim.base.BaseSway``; observations and actions stay in the base's frame, and the
-        approach re-aims at the drifting object every step); truth perception only."""
+        approach re-aims at the drifting object every step); truth perception only. With
+        ``base_compensation`` (on a moving base, the world's or this) the arm's controller
+        holds each step's targets where they are in the room (see :meth:`_drive`); without,
+        they ride along with the base."""
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
         self.start_mode = check_start_mode(start)
@@ -66,6 +69,7 @@ class TeaEnv(gym.Env):
             raise InputError("a moving base builds its own world and observes by the simulator's truth (the "
                              "perception cameras stand on the floor, not on the base): give no world and no perception")
         self.world = world or World(self.task.objects, arm=arm or DEFAULT_ARM, base_motion=base_motion)
+        self.base_compensation = base_compensation
         self.arm = self.world.arm
         self.tracker = None if perception is None else perception(self.world)
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
@@ -167,11 +171,19 @@ class TeaEnv(gym.Env):
 
     def _drive(self, T_world_target: np.ndarray, gripper: float) -> bool:
         """Move the command linearly to the target over one 10 Hz step of IK ticks;
-        False if a joint reached its limit."""
-        ok = True
+        False if a joint reached its limit. On a moving base the step's targets (base
+        frame when it began) are held where they are in the room: each tick re-expresses
+        them in the base frame of that tick, as a mobile manipulator's arm controller holds
+        an odometry-frame target, and the command ends in the base frame of the step's end."""
+        robot, ok = self.world.robot, True
+        moving = self.world.base_motion is not None and self.base_compensation
+        T_sim_base0 = robot.base_pose() if moving else None
         for k in range(1, TICKS_PER_STEP + 1):
-            ok = self.world.robot.act(interpolate_pose(self.cmd, T_world_target, k / TICKS_PER_STEP), gripper) and ok
-        self.cmd = T_world_target
+            T = interpolate_pose(self.cmd, T_world_target, k / TICKS_PER_STEP)
+            if moving:
+                T = invert_pose(robot.base_pose()) @ T_sim_base0 @ T
+            ok = robot.act(T, gripper) and ok
+        self.cmd = invert_pose(robot.base_pose()) @ T_sim_base0 @ T_world_target if moving else T_world_target
         self.steps += 1
         return ok
 
@@ -265,8 +277,10 @@ class SimRobot:
         return self.env.cmd
 
     def base_odometry(self) -> np.ndarray | None:
-        """``T_sim_base``: the moving base in the simulator's fixed frame (None on a fixed base)."""
-        return self.env.world.robot.base_pose() if self.env.world.base_motion is not None else None
+        """``T_sim_base``: the moving base in the simulator's fixed frame (None on a fixed base,
+        and when the environment does not compensate the base's motion)."""
+        moving = self.env.world.base_motion is not None and self.env.base_compensation
+        return self.env.world.robot.base_pose() if moving else None
 
     def command(self, T_world_target: np.ndarray, gripper: float) -> bool:
         _, _, _, _, info = self.env.step_pose(T_world_target, gripper)
