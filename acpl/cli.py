@@ -375,8 +375,17 @@ def _run_study(args) -> int:
         if unknown:
             raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
         keep = set(args.variants)
-        keep |= {v.trained_as for v in cfg.variants if v.name in keep}  # the sources of reused checkpoints
-        cfg = replace(cfg, variants=[v for v in cfg.variants if v.name in keep],
+        chosen = [v for v in cfg.variants if v.name in keep]
+        # the sources of reused checkpoints come along to train what the chosen ones use, not to be evaluated
+        needs: dict[str, set] = {}
+        for v in chosen:
+            if v.trained_as not in keep:
+                needs.setdefault(v.trained_as, set()).update(v.cells(cfg))
+        variants = [v if v.name in keep else replace(v, tasks=tuple(sorted({t for t, _ in needs[v.name]})),
+                                                     seeds=tuple(sorted({s for _, s in needs[v.name]})), splits=())
+                    for v in cfg.variants if v.name in keep or v.name in needs]
+        keep |= set(needs)
+        cfg = replace(cfg, variants=variants,
                       table1={col: n for col, n in cfg.table1.items() if n in keep},
                       chains=replace(cfg.chains, runs=tuple(r for r in cfg.chains.runs if r.variant in args.variants)))
     if args.compositions is not None:

@@ -173,8 +173,8 @@ class Variant:
         if unknown:
             raise StudyConfigError(f"variant {self.name!r}: unknown tasks {unknown}; available: {', '.join(TASKS)}")
         unknown = [t for t in (self.splits or ()) if t not in SPLITS]
-        if unknown or self.splits == ():
-            raise StudyConfigError(f"variant {self.name!r}: unknown or no splits {unknown}; choose from {', '.join(SPLITS)}")
+        if unknown:  # no splits at all (): a variant that only trains checkpoints another one evaluates
+            raise StudyConfigError(f"variant {self.name!r}: unknown splits {unknown}; choose from {', '.join(SPLITS)}")
         if self.checkpoints is not None and self.teacher is not None:
             raise StudyConfigError(f"variant {self.name!r}: give checkpoints or teacher, not both")
         if (self.teacher is None) != (self.distil is None):

@@ -394,5 +394,22 @@ def test_transfer_table_sets_each_row_beside_the_same_policies_in_the_nominal_se
     assert plot_base_speed(summary, str(tmp_path / "speed.png")) and (tmp_path / "speed.png").stat().st_size > 1000
     assert not plot_base_speed({"config": cfg.to_json(), "rows": [base, inst]}, str(tmp_path / "none.png"))
     assert cfg.variants[2].splits_in(cfg) == ["ood"]
-    with pytest.raises(StudyConfigError, match="unknown or no splits"):
+    with pytest.raises(StudyConfigError, match="unknown splits"):
         Variant("x", splits=("test",)).validate()
+
+
+def test_choosing_a_variant_that_reuses_checkpoints_trains_its_source_without_evaluating_it(tmp_path):
+    from acpl.cli import main
+
+    config = {"tasks": ["place-cup-on-saucer"], "seeds": [0], "episodes": 1, "demos": 2, "splits": ["ood"], "jobs": 1,
+              "variants": [{"name": "base", "policy": TINY_POLICY},
+                           {"name": "moving", "checkpoints": "base", "base_speed": 0.05}]}
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(config))
+    out = str(tmp_path / "out")
+    assert main(["study", str(path), "--variants", "moving", "--compositions", "none", "--out", out]) == 0
+    assert os.path.isfile(os.path.join(out, "checkpoints", "base", "place-cup-on-saucer", "s0", "model.safetensors"))
+    assert os.path.isfile(cell_path(out, "moving", "place-cup-on-saucer", 0, "ood"))
+    assert not os.path.exists(os.path.join(out, "cells", "base"))  # the source was trained, not evaluated
+    with open(cell_path(out, "moving", "place-cup-on-saucer", 0, "ood")) as f:
+        assert json.load(f)["base_speed"] == 0.05
