@@ -797,9 +797,9 @@ def transfer_markdown(summary: dict) -> str:
 
 
 def plot_base_speed(summary: dict, path: str) -> bool:
-    """Fig. 10: success against the base's speed, one panel per sub-task, a line per
-    frame and split (0 cm/s: the same policies on the fixed base), Wilson intervals as
-    bars. Returns False (and draws nothing) when no variant moved the base."""
+    """Fig. 10: success against the base's speed, one panel per sub-task, a line per set
+    of policies and split (0 cm/s: the same policies on the fixed base), Wilson intervals
+    as bars. Returns False (and draws nothing) when no variant moved the base."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -810,7 +810,8 @@ def plot_base_speed(summary: dict, path: str) -> bool:
         if v.get("instances") or not v.get("base_speed"):
             continue
         comp = "" if v.get("base_compensation", True) else ", not compensated"
-        line = curves.setdefault(r["task"], {}).setdefault((r["frame"], r["split"] + comp), [])
+        source = v.get("checkpoints") or v["name"]  # one line per set of policies
+        line = curves.setdefault(r["task"], {}).setdefault((f"{r['frame']} ({source})", r["split"] + comp), [])
         line.append((100 * v["base_speed"], r))
         if ref is not None and not any(x == 0 for x, _ in line):
             line.append((0.0, ref))
@@ -828,8 +829,8 @@ def plot_base_speed(summary: dict, path: str) -> bool:
         ax.set_title(task, fontsize=9)
         ax.set_xlabel("base speed (cm/s)")
         ax.set_ylim(0, 1.05)
+        ax.legend(fontsize=6, loc="lower left")
     axes[0][0].set_ylabel("success (95% CI)")
-    axes[0][0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
