@@ -90,6 +90,7 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
                                base_compensation=base_compensation)
         return envs[k]
 
+    env_for(instance_of_episode(0, instances))  # bad settings fail here, before the progress bar
     rows = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"eval {task}/{policy.cfg.frame}/{split}", enabled=progress)
     for j, s in enumerate(bar):
