@@ -54,13 +54,14 @@ def instance_of_episode(j: int, instances: int) -> int:
     return 0 if instances == 0 else 1 + j % instances
 
 
-def summarise_instances(rows: list[dict]) -> dict:
-    """Per instance: episodes, successes and the varied sizes of each object (rows carry ``instance``)."""
+def summarise_instances(rows: list[dict], objects) -> dict:
+    """Per instance: episodes, successes and the varied sizes of each of ``objects`` (body
+    names; rows carry ``instance``)."""
     out = {}
     for k in sorted({r["instance"] for r in rows}):
         mine = [r for r in rows if r["instance"] == k]
         out[str(k)] = {"episodes": len(mine), "successes": sum(r["success"] for r in mine),
-                       "objects": {name: describe(instance(name, k)) for name in mine[0]["objects"]}}
+                       "objects": {name: describe(instance(name, k)) for name in objects}}
     return out
 
 
@@ -100,14 +101,12 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
         row = {"seed": s, "success": bool(r.outcome.success), "failure": r.outcome.failure,
                "reason": r.outcome.reason, "steps": r.outcome.steps, "approach_steps": env.approach_steps}
         if instances:
-            row.update(instance=k, objects=list(env.world.bodies))
+            row["instance"] = k
         rows.append(row)
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     out = summarise(rows)
     if instances:
-        out["instances"] = summarise_instances(rows)
-        for row in rows:
-            del row["objects"]
+        out["instances"] = summarise_instances(rows, env.world.bodies)
     out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed, "start_mode": env.start_mode,
                 "perception": "truth" if env.tracker is None else env.tracker.name, "instance_count": instances,
                 "base_speed": base_speed, "base_compensation": base_compensation})

@@ -87,6 +87,12 @@ def invert_pose(T_a_b: np.ndarray) -> np.ndarray:
     return make_pose(R_t, -(R_t @ T_a_b[..., :3, 3, None])[..., 0])
 
 
+def rebase(T_odom_base_then: np.ndarray, T_odom_base_now: np.ndarray, T_then_x: np.ndarray) -> np.ndarray:
+    """``T_now_x``: a pose given in a moving base's frame as it stood then, in its frame now
+    (both base poses in one fixed frame ``odom``), so the pose stays where it is in the room."""
+    return invert_pose(T_odom_base_now) @ T_odom_base_then @ T_then_x
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix ``[v]_x`` of ``(..., 3)`` vectors, shape ``(..., 3, 3)``."""
     v = np.asarray(v, dtype=np.float64)

@@ -17,7 +17,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.data import clocked
-from acpl.geometry import invert_pose, step_towards
+from acpl.geometry import rebase, step_towards
 from acpl.interface import CONTROL_PERIOD, Perception, Robot
 from acpl.outcome import Outcome, Reason
 from acpl.sim.env import SimPerception, SimRobot, TeaEnv
@@ -137,7 +137,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_odom_base_chunk = odometry() if odometry is not None else None
                 T_target, g, prog = queue.popleft()
                 if T_odom_base_chunk is not None:  # the base moved since: T_base_now_target
-                    T_target = invert_pose(odometry()) @ T_odom_base_chunk @ T_target
+                    T_target = rebase(T_odom_base_chunk, odometry(), T_target)
                 progress.append(float(prog))
                 T_safe, grip = safety(T_target, robot.last_command(), g)
             ok = robot.command(T_safe, grip)

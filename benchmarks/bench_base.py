@@ -24,8 +24,8 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np  # noqa: E402
 
 from _results import write_results  # noqa: E402
+from acpl.collect import record_episode  # noqa: E402
 from acpl.perception.sources import make_env  # noqa: E402
-from acpl.sim.demo import DEMONSTRATORS  # noqa: E402
 from acpl.sim.scene import ARM_GAINS  # noqa: E402
 from acpl.sim.tasks import TASKS  # noqa: E402
 
@@ -46,15 +46,7 @@ def tool_drift(arm: str, speed: float) -> list[float]:
 
 
 def demonstrate(task: str, arm: str, speed: float, seed: int) -> bool:
-    env = make_env(task, "ood", base_speed=speed, arm=arm)
-    env.reset(seed=seed)
-    demo = DEMONSTRATORS[task](env.task, env.world, np.random.default_rng([seed, 1]))
-    outcome = env.outcome()
-    for T_cmd, grip in demo.run():
-        outcome = env.step_pose(T_cmd, grip)[4]["outcome"]
-        if outcome.failure is not None:
-            break
-    return bool(outcome.success or env.task.success(env.world, env.memo))
+    return record_episode(make_env(task, "ood", base_speed=speed, arm=arm), seed)["attrs"]["success"]
 
 
 def run_cell(cell: tuple) -> dict:

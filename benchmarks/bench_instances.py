@@ -22,27 +22,17 @@ from multiprocessing import Pool
 os.environ.setdefault("MUJOCO_GL", "egl")
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import numpy as np  # noqa: E402
-
 from _results import write_results  # noqa: E402
+from acpl.collect import record_episode  # noqa: E402
 from acpl.perception.sources import make_env  # noqa: E402
-from acpl.sim.demo import DEMONSTRATORS  # noqa: E402
 from acpl.sim.tasks import SPLITS, TASKS  # noqa: E402
 
 
 def demonstrate(task: str, split: str, seed: int, instance: int) -> dict:
     """The demonstrator from ``seed``'s start with the objects at ``instance``: success and reason."""
-    env = make_env(task, split, instance=instance)
-    env.reset(seed=seed)
-    demo = DEMONSTRATORS[task](env.task, env.world, np.random.default_rng([seed, 1]))
-    outcome = env.outcome()
-    for T_cmd, grip in demo.run():
-        outcome = env.step_pose(T_cmd, grip)[4]["outcome"]
-        if outcome.failure is not None:
-            break
-    success = bool(outcome.success or env.task.success(env.world, env.memo))
-    return {"seed": seed, "instance": instance, "success": success,
-            "reason": None if success else (outcome.reason or "unfinished")}
+    attrs = record_episode(make_env(task, split, instance=instance), seed)["attrs"]
+    return {"seed": seed, "instance": instance, "success": attrs["success"],
+            "reason": None if attrs["success"] else (attrs["reason"] or "unfinished")}
 
 
 def run_cell(cell: tuple[str, str, int, int]) -> dict:

@@ -54,20 +54,17 @@ def make_env(task, split: str = "ind", perception: str = "truth", start: str = "
     arm's controller unless not ``base_compensation`` (:class:`TeaEnv`)."""
     factory = tracker_factory(perception, depth_noise)
     check_instance(instance)
-    if base_speed:
-        if perception != "truth" or world is not None:
-            raise InputError(f"a moving base (base_speed {base_speed}) observes by the simulator's truth and builds "
-                             f"its own world; perception {perception!r} and a given world are not supported with it")
+    if base_speed and perception != "truth":  # (a given world on a moving base: TeaEnv refuses the same)
+        raise InputError(f"a moving base (base_speed {base_speed}) observes by the simulator's truth, "
+                         f"not perception {perception!r}: the perception cameras stand on the floor")
+    if world is not None and (instance or base_speed):
+        raise InputError("give a world, or an instance and a base speed, not both (the world holds its own objects "
+                         "and base)")
+    if world is None and (perception == "aruco" or instance or base_speed):
         from acpl.sim.tasks import get_task
 
         objects = (get_task(task) if isinstance(task, str) else task).objects
-        world = World(instance_objects(objects, instance), arm=arm or DEFAULT_ARM, base_motion=BaseSway(base_speed))
-        return TeaEnv(task, split, world=world, start=start, arm=arm, base_compensation=base_compensation)
-    if world is None and (perception == "aruco" or instance):
-        from acpl.sim.tasks import get_task
-
-        objects = (get_task(task) if isinstance(task, str) else task).objects
-        world = World(instance_objects(objects, instance), markers=perception == "aruco", arm=arm or DEFAULT_ARM)
-    elif world is not None and instance:
-        raise InputError("give a world or an instance, not both (the world holds its own objects)")
-    return TeaEnv(task, split, world=world, perception=factory, start=start, arm=arm)
+        world = World(instance_objects(objects, instance), markers=perception == "aruco", arm=arm or DEFAULT_ARM,
+                      base_motion=BaseSway(base_speed) if base_speed else None)
+    return TeaEnv(task, split, world=world, perception=factory, start=start, arm=arm,
+                  base_compensation=base_compensation)

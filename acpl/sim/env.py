@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 from acpl.errors import InputError
-from acpl.geometry import interpolate_pose, invert_pose, make_pose, rotation_angle, rotation_from_6d, rotation_to_6d, step_towards
+from acpl.geometry import interpolate_pose, invert_pose, make_pose, rebase, rotation_angle, rotation_from_6d, rotation_to_6d, step_towards
 from acpl.frames import ActionLayout as ACTION
 from acpl.outcome import Outcome, Reason
 from acpl.sim.tasks import STEP_DT, TOOL_HOME, SubTask, approach_pose, check_start_mode, get_task
@@ -37,7 +37,7 @@ class TeaEnv(gym.Env):
 
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
                  perception: Callable | None = None, start: str = "approach", arm: str | None = None,
-                 base_motion=None, base_compensation: bool = True):
+                 base_compensation: bool = True):
         """``perception``: where the affordance frame in the observations comes from:
         None (the simulator's truth) or a callable ``world -> tracker`` (an object with
         ``update()``, ``estimate(site)`` and ``age(site)``). The named trackers
@@ -48,12 +48,11 @@ class TeaEnv(gym.Env):
         The approach's steps are simulated and counted in ``steps``; a sub-task's time
         limit starts after it. ``arm``: the arm's joint gains (``acpl.sim.scene.ARM_GAINS``;
         default: ``world``'s, else ``kitchen``); it must match a given ``world``'s.
-        ``base_motion``: the robot's base moves so during every episode (an
-        ``acpl.sim.base.BaseSway``; observations and actions stay in the base's frame, and the
-        approach re-aims at the drifting object every step); truth perception only. With
-        ``base_compensation`` (on a moving base, the world's or this) the arm's controller
-        holds each step's targets where they are in the room (see :meth:`_drive`); without,
-        they ride along with the base."""
+        A ``world`` built with a moving base (``World(base_motion=...)``; observations and
+        actions stay in the base's frame, and the approach re-aims at the drifting object
+        every step) takes truth perception only. With ``base_compensation`` the arm's
+        controller then holds each step's targets where they are in the room (see
+        :meth:`_drive`); without, they ride along with the base."""
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
         self.start_mode = check_start_mode(start)
@@ -65,10 +64,10 @@ class TeaEnv(gym.Env):
         if world is not None and arm is not None and check_arm(arm) != world.arm:
             raise InputError(f"arm {arm!r} differs from the given world's {world.arm!r}; build the world with "
                              f"World(..., arm={arm!r}) or leave arm out")
-        if base_motion is not None and (world is not None or perception is not None):
-            raise InputError("a moving base builds its own world and observes by the simulator's truth (the "
-                             "perception cameras stand on the floor, not on the base): give no world and no perception")
-        self.world = world or World(self.task.objects, arm=arm or DEFAULT_ARM, base_motion=base_motion)
+        if world is not None and world.base_motion is not None and perception is not None:
+            raise InputError("a moving base observes by the simulator's truth (the perception cameras stand on "
+                             "the floor, not on the base): give no perception")
+        self.world = world or World(self.task.objects, arm=arm or DEFAULT_ARM)
         self.base_compensation = base_compensation
         self.arm = self.world.arm
         self.tracker = None if perception is None else perception(self.world)
@@ -180,10 +179,8 @@ class TeaEnv(gym.Env):
         T_sim_base0 = robot.base_pose() if moving else None
         for k in range(1, TICKS_PER_STEP + 1):
             T = interpolate_pose(self.cmd, T_world_target, k / TICKS_PER_STEP)
-            if moving:
-                T = invert_pose(robot.base_pose()) @ T_sim_base0 @ T
-            ok = robot.act(T, gripper) and ok
-        self.cmd = invert_pose(robot.base_pose()) @ T_sim_base0 @ T_world_target if moving else T_world_target
+            ok = robot.act(rebase(T_sim_base0, robot.base_pose(), T) if moving else T, gripper) and ok
+        self.cmd = rebase(T_sim_base0, robot.base_pose(), T_world_target) if moving else T_world_target
         self.steps += 1
         return ok
 
