@@ -520,7 +520,7 @@ def _train_attempt(episodes, threshold_eps, cfg: PolicyConfig, out: str, progres
     if os.path.isfile(state_path):
         start, history, running = _load_train_state(out, model, ema, opt, cfg, gen)
         restarts[:] = history.setdefault("restarts", [])
-        history.setdefault("seed", cfg.seed)
+        seed = history.setdefault("seed", cfg.seed)  # the attempt the saved state belongs to
     check = int(cfg.steps * PLATEAU_CHECK) if len(restarts) < cfg.plateau_restarts else None
     bar = progress_bar(range(start, cfg.steps), desc=f"train {cfg.frame}", enabled=progress, initial=start, total=cfg.steps)
     t0 = time.perf_counter()
