@@ -762,6 +762,15 @@ def chains_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def _condition(v: dict) -> str:
+    """What a variant changes in its evaluation, in words ("" for the nominal setting)."""
+    parts = [f"{v['instances']} held-out instances"] if v.get("instances") else []
+    if v.get("base_speed"):
+        parts.append(f"base at {100 * v['base_speed']:g} cm/s"
+                     + ("" if v.get("base_compensation", True) else ", not compensated"))
+    return ", ".join(parts)
+
+
 def _transfer_rows(summary: dict) -> list[tuple[dict, dict, dict | None]]:
     """(variant, row, the same policies' nominal row on the row's seeds) for every row of a
     variant evaluated off its training conditions: on held-out instances or a moving base."""
@@ -785,10 +794,7 @@ def transfer_markdown(summary: dict) -> str:
     lines = ["| variant | frame | sub-task | split | condition | success (95% CI) | same policies, nominal (95% CI) | "
              "kept | per instance |", "|---|---|---|---|---|---|---|---|---|"]
     for v, r, ref in _transfer_rows(summary):
-        condition = ", ".join(x for x in (f"{v['instances']} held-out instances" if v.get("instances") else "",
-                                          f"base at {100 * v['base_speed']:g} cm/s"
-                                          + ("" if v.get("base_compensation", True) else ", not compensated")
-                                          if v.get("base_speed") else "") if x)
+        condition = _condition(v)
         kept = f"{_pct(r['success_rate'] / ref['success_rate'])}" if ref and ref["success_rate"] > 0 else "—"
         per = ", ".join(f"{k}: {x['successes']}/{x['episodes']}" for k, x in r.get("instances", {}).items()) or "—"
         lines.append(f"| {r['variant']} | {r['frame']} | {r['task']} | {r['split'].upper()} | {condition} | {cell(r)} | "
@@ -892,11 +898,8 @@ def study_markdown(summary: dict) -> str:
             start += f", demonstrations {v['demos_split']}"
         if v.get("demos"):
             start += f", {v['demos']} demonstrations"
-        if v.get("instances"):
-            start += f", {v['instances']} held-out instances"
-        if v.get("base_speed"):
-            start += f", base moving at {100 * v['base_speed']:g} cm/s"
-            start += "" if v.get("base_compensation", True) else " (chunks not compensated)"
+        if _condition(v):
+            start += f", {_condition(v)}"
         lines.append(f"| {name} | {v['frame']} | {start} | {pol} | {task} | {parts[0]} | {parts[1]} | "
                      f"{parts[2]} | {parts[3]} | {fl} | {loss} | {sec} |")
     return "\n".join(lines)
