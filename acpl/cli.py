@@ -106,6 +106,9 @@ def _add_train(sub) -> None:
     p.add_argument("--plateau-restarts", type=int, default=PolicyConfig.plateau_restarts,
                    help="times a run still on the loss plateau at 3/4 of its steps starts again from a new "
                         "initialisation (0: never)")
+    p.add_argument("--round-afford", action=argparse.BooleanOptionalAction, default=PolicyConfig.round_afford,
+                   help="the affordance is round about its z-axis (the tea set's saucer, cup rim and coaster): "
+                        "the state shows its tilt, not its turn")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
@@ -281,7 +284,7 @@ def _run_train(args) -> int:
     from acpl.policy import PolicyConfig, train
 
     cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr,
-                       plateau_restarts=args.plateau_restarts)
+                       plateau_restarts=args.plateau_restarts, round_afford=args.round_afford)
     if args.steps is not None:
         cfg.steps = args.steps
     if args.inference_steps is not None:

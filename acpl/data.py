@@ -197,16 +197,19 @@ def progress_labels(ep: Episode, kind: str = "linear") -> np.ndarray:
 
 
 def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,
-                    clock: bool = False, progress_label: str = "linear") -> tuple[np.ndarray, np.ndarray]:
+                    clock: bool = False, progress_label: str = "linear",
+                    round_afford: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """States (T, n_obs, D) and actions (T, horizon, 11) of every window in ``frame``;
     with ``clock`` the states end with each observation's time (:func:`clocked`); the
-    actions' progress is :func:`progress_labels` of ``progress_label``."""
+    actions' progress is :func:`progress_labels` of ``progress_label``; ``round_afford``:
+    :func:`acpl.frames.encode_state`'s."""
     oi, ai = window_indices(len(ep), n_obs, horizon)
     anchor = ep.anchor(frame)
     if anchor is not None:
         anchor = np.broadcast_to(anchor, (len(ep), 3))
     T_frame = F.frame_pose(frame, ep.T_world_tool[oi], ep.T_world_afford[oi], anchor, check=False)
-    states = F.encode_state(frame, T_frame, ep.T_world_tool[oi], ep.T_world_afford[oi], ep.gripper[oi], check=False)
+    states = F.encode_state(frame, T_frame, ep.T_world_tool[oi], ep.T_world_afford[oi], ep.gripper[oi], check=False,
+                            round_afford=round_afford)
     actions = F.encode_action(T_frame, ep.T_world_cmd[ai], ep.gripper_cmd[ai],
                                progress_labels(ep, progress_label)[ai], check=False)
     if clock:

@@ -21,8 +21,8 @@ the rotation that turns x towards it. ``oriented`` and ``oriented-yaw`` share
 the rotation and differ only in the anchor.
 
 States (per observation): tool position (3), tool rotation 6-D (6), affordance
-rotation 6-D (6), gripper (1) = 16-D; ``global`` and ``end-effector`` add the
-affordance position (3) = 19-D. Actions: end-effector position (3), rotation
+rotation 6-D (6; of a round affordance only its tilt, :func:`untwisted`), gripper
+(1) = 16-D; ``global`` and ``end-effector`` add the affordance position (3) = 19-D. Actions: end-effector position (3), rotation
 6-D (6), gripper command (1), self-progress (1) = 11-D. Actions are absolute
 poses in the frame, not deltas.
 """
@@ -169,6 +169,23 @@ def yaw_funnel_rotation(
     return rot_z(np.arctan2(d[..., 1], d[..., 0]))
 
 
+def untwisted(R_frame_afford: np.ndarray) -> np.ndarray:
+    """A round affordance's rotation ``(..., 3, 3)`` with its turn about its own z-axis
+    taken out: the same z-axis, and the x-axis the frame's x projected on the plane
+    normal to it (the frame's y where x is along z). A rim, a saucer or a coaster looks
+    the same at every turn, so only its tilt tells a policy anything; its turn
+    (the handle's direction, for a cup's rim) is a nuisance that demonstrations
+    spread over it can teach a dependence on (docs/generalisation). An upright
+    affordance in a z-up frame becomes the identity."""
+    z = R_frame_afford[..., :, 2]
+    ex = np.broadcast_to(np.array([1.0, 0.0, 0.0]), z.shape)
+    ey = np.broadcast_to(np.array([0.0, 1.0, 0.0]), z.shape)
+    ref = np.where((np.abs(z[..., 0]) > 0.9)[..., None], ey, ex)
+    x = ref - np.sum(ref * z, axis=-1, keepdims=True) * z
+    x = x / np.linalg.norm(x, axis=-1, keepdims=True)
+    return np.stack([x, np.cross(z, x), z], axis=-1)
+
+
 def frame_pose(
     frame: str,
     T_world_tool: np.ndarray,
@@ -219,11 +236,14 @@ def encode_state(
     T_world_afford: np.ndarray,
     gripper: np.ndarray,
     check: bool = True,
+    round_afford: bool = False,
 ) -> np.ndarray:
     """States ``(..., n_obs, D)`` of an observation history in ``T_world_frame``.
 
     ``T_world_frame`` is ``(..., 4, 4)`` (one frame per history), the poses are
     ``(..., n_obs, 4, 4)`` and ``gripper`` is ``(..., n_obs)`` (0 open, 1 closed).
+    ``round_afford``: the affordance is round about its z-axis, and its rotation
+    enters :func:`untwisted` (``PolicyConfig.round_afford``).
     """
     check_frame(frame)
     if check:
@@ -237,7 +257,8 @@ def encode_state(
     out = np.empty(T_frame_tool.shape[:-2] + (state_dim(frame),))
     out[..., S.TOOL_POSITION] = T_frame_tool[..., :3, 3]
     out[..., S.TOOL_ROTATION] = rotation_to_6d(T_frame_tool[..., :3, :3])
-    out[..., S.AFFORD_ROTATION] = rotation_to_6d(T_frame_afford[..., :3, :3])
+    R_frame_afford = T_frame_afford[..., :3, :3]
+    out[..., S.AFFORD_ROTATION] = rotation_to_6d(untwisted(R_frame_afford) if round_afford else R_frame_afford)
     out[..., S.GRIPPER] = gripper[..., 0]
     if frame not in AFFORDANCE_FRAMES:
         out[..., S.AFFORD_POSITION] = T_frame_afford[..., :3, 3]

@@ -44,7 +44,7 @@ STATE_NORMS = ("minmax", "bounded")
 
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
-LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0}
+LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False}
 #: A final smoothed loss above this marks a run that stayed on the loss plateau: converged runs of
 #: the default end at 0.006-0.03, plateaued ones at 0.05-0.12 and fail IND and OOD (docs/generalisation).
 PLATEAU_LOSS = 0.05
@@ -95,6 +95,9 @@ class PolicyConfig:
     #: the paper's elapsed fraction of the demonstration, or ``done``, whether its success
     #: predicate has held yet (the hand-over then waits for the task, not the time)
     progress_label: str = "linear"
+    #: the affordance is round about its z-axis (a rim, a saucer, a coaster: ``SubTask.afford_round``):
+    #: the state shows its tilt and not its turn (:func:`acpl.frames.untwisted`)
+    round_afford: bool = False
     noise_copies: int = 5
     noise_sigma: float = 0.01
     val_fraction: float = 0.2
@@ -135,6 +138,8 @@ class PolicyConfig:
             raise PolicyConfigError(f"lr must be positive, got {self.lr}")
         if not isinstance(self.clock, bool):
             raise PolicyConfigError(f"clock must be true or false, got {self.clock!r}")
+        if not isinstance(self.round_afford, bool):
+            raise PolicyConfigError(f"round_afford must be true or false, got {self.round_afford!r}")
         if self.progress_label not in PROGRESS_LABELS:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
@@ -200,7 +205,7 @@ def state_dim(cfg: PolicyConfig) -> int:
 
 
 def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
-    s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock, cfg.progress_label)
+    s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock, cfg.progress_label, cfg.round_afford)
                  for ep in episodes))
     return np.concatenate(s), np.concatenate(a)
 
@@ -572,7 +577,8 @@ def progress_threshold(policy: DiffusionPolicy, episodes: list[Episode]) -> floa
         return DONE_THRESHOLD
     finals = []
     for ep in episodes:
-        s, _ = episode_windows(ep, policy.cfg.frame, policy.cfg.n_obs, policy.cfg.horizon, policy.cfg.clock)
+        cfg = policy.cfg
+        s, _ = episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock, round_afford=cfg.round_afford)
         finals.append(policy.predict(s[-1], seed=0)[:, F.ActionLayout.PROGRESS].max())
     return float(np.clip(np.min(finals) - 0.05, 0.8, 0.94))
 

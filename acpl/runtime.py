@@ -125,7 +125,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_aff = np.stack([h[1] for h in hist])
                     grips = np.array([h[2] for h in hist])
                     T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
-                    states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips)
+                    states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips, round_afford=cfg.round_afford)
                     if cfg.clock:
                         states = clocked(states, np.array([h[3] for h in hist]) * CONTROL_PERIOD)
                     chunk = policy.predict(states, seed=seed * 7919 + chunks)

@@ -75,6 +75,8 @@ CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "
 CHAIN_KEYS = ("compositions", "episodes", "runs")
 CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name")
 #: policy settings that change how a trained policy is run, not how it is trained
+#: ``"round_afford": "task"`` in a variant's policy: each sub-task's own ``afford_round``
+ROUND_FROM_TASK = "task"
 INFERENCE_SETTINGS = ("sampler", "inference_steps", "n_action_steps")
 
 
@@ -207,12 +209,16 @@ class Variant:
         seeds = [s for s in cfg.seeds if self.seeds is None or s in self.seeds]
         return [(t, s) for t in tasks for s in seeds]
 
-    def policy_config(self, seed: int):
+    def policy_config(self, seed: int, task: str | None = None):
+        """Its policy settings for training ``seed`` on ``task``: ``"round_afford": "task"``
+        takes the sub-task's own ``afford_round`` (false where no task is named)."""
         from acpl.policy import PolicyConfig
 
         kw = dict(self.policy)
         if "down_dims" in kw:
             kw["down_dims"] = tuple(kw["down_dims"])
+        if kw.get("round_afford") == ROUND_FROM_TASK:
+            kw["round_afford"] = task is not None and TASKS[task].afford_round
         return PolicyConfig(frame=self.frame, seed=seed, **kw)
 
 
@@ -482,7 +488,7 @@ def _cell_job(job: tuple) -> dict:
     t = time.perf_counter()
     train_s = None
     if not os.path.isfile(os.path.join(ck, "history.json")):
-        train(data, src.policy_config(seed), ck, progress=False, threads=1)
+        train(data, src.policy_config(seed, task), ck, progress=False, threads=1)
         train_s = time.perf_counter() - t
     if v.teacher is not None:  # src is the teacher; the student is this variant's own checkpoint
         from acpl.distil import DistilConfig, distil

@@ -202,6 +202,39 @@ def test_oriented_frame_ignores_object_rotation_but_affordance_frame_does_not():
         assert np.allclose(T0, T1) == same, frame
 
 
+@pytest.mark.parametrize("frame", ["oriented", "global", "end-effector"])
+def test_round_affordance_state_ignores_its_turn_and_keeps_its_tilt(frame):
+    """A round affordance's state is the same whatever its turn about its own z-axis
+    (a cup rim's handle), differs from the turned state without the option, and
+    still changes when the affordance tilts."""
+    T_tool, T_aff, *rest = random_episode(np.random.default_rng(5))
+    anchor = rest[-1]
+    turned = T_aff @ g.make_pose(g.rot_z(1.3), np.zeros(3))
+    tilted = T_aff @ g.make_pose(g.axis_angle(np.array([1.0, 0.0, 0.0]), 0.4), np.zeros(3))
+
+    def state(T_a, round_afford):
+        T_frame = F.frame_pose(frame, T_tool, T_a, anchor)
+        return F.encode_state(frame, T_frame, T_tool, T_a, rest[1][:3], round_afford=round_afford)
+
+    np.testing.assert_allclose(state(turned, True), state(T_aff, True), atol=1e-9)
+    assert not np.allclose(state(turned, False), state(T_aff, False))
+    assert not np.allclose(state(tilted, True), state(T_aff, True))
+    np.testing.assert_allclose(state(T_aff, True)[..., F.S.TOOL_POSITION], state(T_aff, False)[..., F.S.TOOL_POSITION])
+
+
+@given(seeds)
+def test_untwisted_keeps_the_z_axis_and_is_upright_identity(seed):
+    rng = np.random.default_rng(seed)
+    R = g.random_rotation(rng, (4,))
+    U = F.untwisted(R)
+    np.testing.assert_allclose(U[..., :, 2], R[..., :, 2], atol=1e-12)
+    np.testing.assert_allclose(np.swapaxes(U, -1, -2) @ U, np.broadcast_to(np.eye(3), U.shape), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(U), 1.0, atol=1e-9)
+    np.testing.assert_allclose(F.untwisted(g.rot_z(rng.uniform(-np.pi, np.pi))), np.eye(3), atol=1e-12)
+    lying = g.axis_angle(np.array([0.0, 1.0, 0.0]), np.pi / 2) @ g.rot_z(0.7)  # z along the frame's x
+    assert np.all(np.isfinite(F.untwisted(lying)))
+
+
 def scale_rotation(T, k):
     T = T.copy()
     T[..., :3, :3] *= k

@@ -33,6 +33,7 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a"}], "episodes": 0}, "episodes must be at least 1"),
     ({"variants": []}, "at least one variant"),
     ({"variants": [{"name": "a", "policy": {"sampler": "euler"}}]}, "variant 'a': sampler 'euler' is not one of"),
+    ({"variants": [{"name": "a", "policy": {"round_afford": "yes"}}]}, "round_afford must be true or false, got 'yes'"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "c"}]}, "checkpoints 'c' must name a variant of the config"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "policy": {"steps": 9}}]},
      r"it may only change sampler, inference_steps, n_action_steps, not \['steps'\]"),
@@ -59,6 +60,13 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
 def test_bad_configs_name_what_is_wrong(d, match):
     with pytest.raises(StudyConfigError, match=match):
         StudyConfig.from_json(d)
+
+
+def test_round_afford_from_the_task_follows_each_sub_tasks_declaration():
+    v = Variant("r", policy={"round_afford": "task"}).validate()
+    assert v.policy_config(0, "pour-tea").round_afford is True  # the cup's rim
+    assert v.policy_config(0, "rotate-grasp-cup").round_afford is False  # the handle
+    assert v.policy_config(0).round_afford is False
 
 
 def _cell(path, seed, outcomes, failure="out_of_distribution"):

@@ -154,6 +154,9 @@ class SubTask:
     #: whether the task moves its affordance's object (perception must then keep seeing it;
     #: a static target's last pose stands while the robot's own arm occludes it)
     afford_moves: bool = False
+    #: the affordance is round about its z-axis (a rim, a saucer, a coaster), so its turn
+    #: carries nothing a policy needs (``PolicyConfig.round_afford``, :func:`acpl.frames.untwisted`)
+    afford_round: bool = False
 
     def sample_start(self, split: str, rng: np.random.Generator, quantile: float | None = None) -> StartState:
         """Default for a task that starts holding something: ``obj`` on the table at
@@ -411,17 +414,18 @@ TASKS: dict[str, SubTask] = {
     for t in (
         RotateGrasp("rotate-grasp-cup", "cup/handle", "base", 30.0, TABLE_LAYOUT["cup"], "cup", ("cup",), upright=("cup",),
                     afford_moves=True),
-        PlaceHeld("place-cup-on-saucer", "saucer/centre", "cup", 20.0, TABLE_LAYOUT["saucer"], "saucer", ("cup", "saucer"), held="cup"),
+        PlaceHeld("place-cup-on-saucer", "saucer/centre", "cup", 20.0, TABLE_LAYOUT["saucer"], "saucer", ("cup", "saucer"), held="cup",
+                  afford_round=True),
         RotateGrasp("rotate-grasp-teapot", "teapot/handle", "base", 30.0, TABLE_LAYOUT["teapot"], "teapot", ("teapot",),
                     upright=("teapot",), afford_moves=True),
         PourTea("pour-tea", "cup/rim", "teapot", 25.0, TABLE_LAYOUT["saucer"], "cup", ("teapot", "cup"), held="teapot",
-                upright=("cup",)),
+                upright=("cup",), afford_round=True),
         PlaceHeld("place-teapot", "coaster/centre", "teapot", 20.0, TABLE_LAYOUT["coaster"], "coaster", ("teapot", "coaster"),
-                  held="teapot"),
+                  held="teapot", afford_round=True),
         PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, TABLE_LAYOUT["basin"], "basin", ("basin", "spoon"),
                   upright=("basin",), afford_moves=True),
         StirSpoon("stir-spoon", "cup/rim", "spoon", 25.0, TABLE_LAYOUT["saucer"], "cup", ("cup", "spoon"), held="spoon",
-                  upright=("cup",)),
+                  upright=("cup",), afford_round=True),
     )
 }
 
