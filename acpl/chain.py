@@ -36,15 +36,15 @@ from acpl.runtime import Policy, SafetyFilter, run_policy
 from acpl.sim.env import TeaEnv
 from acpl.sim.scene import DEFAULT_ARM
 from acpl.sim.tasks import (
-    OOD_MIN_DISTANCE,
     OOD_REGION,
     TABLE_LAYOUT,
-    TRAIN_JITTER,
     PickSpoon,
     RotateGrasp,
     _tool_start,
     facing_yaw,
     get_task,
+    jittered_place,
+    ood_place,
     spoon_in_basin,
 )
 from acpl.sim.world import StartState, World
@@ -102,23 +102,19 @@ def sample_start(name: str, split: str, rng: np.random.Generator, max_tries: int
         raise InputError(f"a composition starts from split {', '.join(COMPOSITION_SPLITS)}, not {split!r}")
     tasks = get_composition(name)
     objs = _table_objects(name)
-    (x0, x1), (y0, y1) = OOD_REGION if len(objs) <= 3 else SERVE_OOD_REGION
+    region = OOD_REGION if len(objs) <= 3 else SERVE_OOD_REGION
     for _ in range(max_tries):
         xy: dict[str, np.ndarray] = {}
         for o in objs:
             nominal = _nominal(name, o)
             if split != "ood":
-                xy[o] = nominal + rng.uniform(-TRAIN_JITTER, TRAIN_JITTER, 2)
+                xy[o] = jittered_place(nominal, rng)
                 continue
-            for _ in range(200):  # this object anywhere free, far enough from its place
-                p = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
-                if np.linalg.norm(p - nominal) >= OOD_MIN_DISTANCE and all(
-                    np.linalg.norm(p - q) >= FOOTPRINT[o] + FOOTPRINT[k] for k, q in xy.items()
-                ):
-                    xy[o] = p
-                    break
-            else:
+            p = ood_place(nominal, rng, region, tries=200,  # anywhere free, far enough from its place
+                          free=lambda p, o=o: all(np.linalg.norm(p - q) >= FOOTPRINT[o] + FOOTPRINT[k] for k, q in xy.items()))
+            if p is None:
                 break  # boxed in: place everything again
+            xy[o] = p
         if len(xy) == len(objs):
             break
     else:

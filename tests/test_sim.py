@@ -377,3 +377,14 @@ def test_even_spread_puts_one_demonstration_in_each_part_of_the_yaw_range(tmp_pa
         collect("rotate-grasp-cup", 2, "train", 0, str(tmp_path / "x"), progress=False, spread="grid")
     with pytest.raises(ValueError, match=r"quantile must be in \[0, 1\), got 1.5"):
         env.reset(seed=0, options={"quantile": 1.5})
+
+
+def test_ood_place_keeps_its_distance_and_the_free_test_and_gives_up_after_its_tries():
+    from acpl.sim.tasks import OOD_REGION, ood_place
+
+    nominal, rng = np.array([0.45, 0.0]), np.random.default_rng(0)
+    for _ in range(50):
+        p = ood_place(nominal, rng, free=lambda p: p[1] > 0.0)
+        (x0, x1), (y0, y1) = OOD_REGION
+        assert np.linalg.norm(p - nominal) >= OOD_MIN_DISTANCE and p[1] > 0.0 and x0 <= p[0] <= x1 and y0 <= p[1] <= y1
+    assert ood_place(nominal, rng, free=lambda p: False, tries=20) is None

@@ -29,6 +29,8 @@ reads it.
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -63,18 +65,34 @@ def wrap(a: float) -> float:
     return float((a + np.pi) % (2 * np.pi) - np.pi)
 
 
+def jittered_place(nominal: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """An object's (x, y) (m) at its training place ``nominal``, within ``TRAIN_JITTER``."""
+    return nominal + rng.uniform(-TRAIN_JITTER, TRAIN_JITTER, 2)
+
+
+def ood_place(nominal: np.ndarray, rng: np.random.Generator, region=OOD_REGION,
+              free: Callable[[np.ndarray], bool] | None = None, tries: int | None = None) -> np.ndarray | None:
+    """An OOD (x, y) (m): drawn uniformly in ``region`` ((x0, x1), (y0, y1)) until it lies at
+    least ``OOD_MIN_DISTANCE`` from the training place ``nominal`` and ``free(p)`` holds (a
+    composition's other objects' footprints). None after ``tries`` draws (default: no limit).
+    Every OOD start of a sub-task and of a composition is drawn here, in this order."""
+    (x0, x1), (y0, y1) = region
+    for _ in itertools.count() if tries is None else range(tries):
+        p = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
+        if np.linalg.norm(p - nominal) >= OOD_MIN_DISTANCE and (free is None or free(p)):
+            return p
+    return None
+
+
 def _place(split: str, nominal: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     if split not in SPLITS:
         raise InputError(f"unknown split {split!r}; choose one of {', '.join(SPLITS)}")
     if split in ("train", "ind"):
-        return nominal + rng.uniform(-TRAIN_JITTER, TRAIN_JITTER, 2)
-    (x0, x1), (y0, y1) = OOD_REGION
+        return jittered_place(nominal, rng)
     if split.startswith("spread"):
+        (x0, x1), (y0, y1) = OOD_REGION
         return np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
-    while True:
-        p = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
-        if np.linalg.norm(p - nominal) >= OOD_MIN_DISTANCE:
-            return p
+    return ood_place(nominal, rng)
 
 
 def _yaw_in(low: float, high: float, rng: np.random.Generator, quantile: float | None = None) -> float:
