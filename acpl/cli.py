@@ -9,12 +9,12 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
-from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS  # noqa: E402
+from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS, HANDOVER_RULES  # noqa: E402
 from acpl.errors import AcplError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
 from acpl.policy import PolicyConfig  # noqa: E402
 from acpl.sim.scene import ARM_GAINS, DEFAULT_ARM  # noqa: E402
-from acpl.sim.tasks import SPLITS, TASKS  # noqa: E402
+from acpl.sim.tasks import EVAL_SEED, SPLITS, TASKS  # noqa: E402
 
 
 
@@ -120,7 +120,7 @@ def _add_eval(sub) -> None:
                    help="allow --task to differ from the checkpoint's own sub-task (a transfer test)")
     p.add_argument("--split", default="ind", choices=SPLITS)
     p.add_argument("--episodes", type=_count, default=10)
-    p.add_argument("--seed", type=int, default=1000)
+    p.add_argument("--seed", type=int, default=EVAL_SEED)
     p.add_argument("--perception", default="truth", choices=["truth", "aruco", "vision", "vision-oracle"],
                    help="affordance frames from the simulator, ArUco stickers, the foundation-model pipeline "
                         "(needs its weights), or mesh registration on the simulator's masks")
@@ -147,8 +147,8 @@ def _add_eval_task(sub) -> None:
     p.add_argument("--frame", default="oriented", choices=FRAMES)
     p.add_argument("--split", default="ind", choices=COMPOSITION_SPLITS)
     p.add_argument("--episodes", type=_count, default=10)
-    p.add_argument("--seed", type=int, default=1000)
-    p.add_argument("--handover", default="progress", choices=["progress", "oracle"],
+    p.add_argument("--seed", type=int, default=EVAL_SEED)
+    p.add_argument("--handover", default="progress", choices=HANDOVER_RULES,
                    help="progress: the sub-policy's predicted progress passes its threshold (the method); oracle: "
                         "the simulator's success check holds (a diagnostic: the sub-policies as chained)")
     p.add_argument("--hold", type=_count, default=1,

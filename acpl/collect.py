@@ -8,6 +8,7 @@ import numpy as np
 
 from acpl.data import write_store
 from acpl.errors import InputError
+from acpl.interface import GRIPPER_CLOSED
 from acpl.progress import progress_bar
 from acpl.sim.demo import DEMONSTRATORS
 from acpl.sim.env import TeaEnv
@@ -45,7 +46,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None) -> dic
         rec["T_world_afford"].append(obs["T_world_afford"])
         rec["gripper"].append(obs["gripper"])
         rec["T_world_cmd"].append(T_cmd)
-        rec["gripper_cmd"].append(float(grip >= 0.5))
+        rec["gripper_cmd"].append(float(grip >= GRIPPER_CLOSED))
         for name, T in env.world.affordances().items():
             affs.setdefault(name, []).append(T)
         obs, _, _, _, info = env.step_pose(T_cmd, grip)

@@ -15,6 +15,8 @@ import numpy as np
 
 #: Seconds between two commands: policies are trained on 10 Hz recordings.
 CONTROL_PERIOD = 0.1
+#: A gripper command at or above this closes the fingers; a gripper reading above it counts as closed.
+GRIPPER_CLOSED = 0.5
 
 
 class Robot(Protocol):

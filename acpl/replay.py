@@ -17,6 +17,7 @@ import numpy as np
 
 from acpl.data import Episode
 from acpl.geometry import invert_pose, rotation_angle
+from acpl.interface import GRIPPER_CLOSED
 from acpl.runtime import Policy, Rollout, SafetyFilter, drive
 
 
@@ -79,5 +80,5 @@ def dry_run(policy: Policy, episode: Episode, seed: int = 0, safety: SafetyFilte
     T_rec = episode.T_world_cmd[:n]
     pos = np.linalg.norm(T_cmd[:, :3, 3] - T_rec[:, :3, 3], axis=1)
     rot = np.array([rotation_angle((invert_pose(a) @ b)[:3, :3]) for a, b in zip(T_cmd, T_rec)])
-    grip = float(np.mean([c[1] for c in robot.commands] == (episode.gripper_cmd[:n] >= 0.5)))
+    grip = float(np.mean([c[1] for c in robot.commands] == (episode.gripper_cmd[:n] >= GRIPPER_CLOSED)))
     return DryRun(rollout, pos, rot, grip)

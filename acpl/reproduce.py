@@ -29,7 +29,7 @@ from acpl.compute import run_parallel
 from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.progress import progress_bar
-from acpl.sim.tasks import TASKS
+from acpl.sim.tasks import EVAL_SEED, TASKS
 
 #: The paper's Table 2 (real robot, 11 trials): (IND, OOD) per frame; state dims 16 / 19 / 19.
 PAPER_TABLE2 = {
@@ -154,13 +154,13 @@ def _run_job(job: tuple) -> tuple[str, float]:
         from acpl.policy import load
 
         _, ck, task, split, episodes, path, perception = job
-        res = evaluate(load(ck), task, split, episodes, seed=1000, progress=False, perception=perception)
+        res = evaluate(load(ck), task, split, episodes, seed=EVAL_SEED, progress=False, perception=perception)
         key = f"eval {task}/{os.path.basename(ck)}/{split}" + ("" if perception == "truth" else f"/{perception}")
     else:
         from acpl.chain import evaluate_chain, load_chain
 
         _, ck_root, name, frame, split, episodes, path = job
-        res = evaluate_chain(name, load_chain(ck_root, name, frame), split, episodes, seed=1000, progress=False)
+        res = evaluate_chain(name, load_chain(ck_root, name, frame), split, episodes, seed=EVAL_SEED, progress=False)
         res["frame"] = frame
         key = f"eval-task {name}/{frame}/{split}"
     write_json(path, res)
@@ -317,7 +317,7 @@ def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> li
                 res_path = os.path.join(out, "results_sweep", task, frame, f"n{n:02d}_{split}.json")
                 if not os.path.isfile(res_path):
                     t = time.perf_counter()
-                    res = evaluate(load(ck), task, split, plan.episodes, seed=1000, progress=progress)
+                    res = evaluate(load(ck), task, split, plan.episodes, seed=EVAL_SEED, progress=progress)
                     timings[f"eval sweep {frame}/n{n}/{split}"] = time.perf_counter() - t
                     write_json(res_path, res)
                 with open(res_path) as f:

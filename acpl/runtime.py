@@ -18,7 +18,7 @@ import numpy as np
 from acpl import frames as F
 from acpl.data import clocked
 from acpl.geometry import rebase, step_towards
-from acpl.interface import CONTROL_PERIOD, Perception, Robot
+from acpl.interface import CONTROL_PERIOD, GRIPPER_CLOSED, Perception, Robot
 from acpl.outcome import Outcome, Reason
 from acpl.sim.env import SimPerception, SimRobot, TeaEnv
 
@@ -52,7 +52,7 @@ class SafetyFilter:
     def __call__(self, T_world_target: np.ndarray, T_world_prev: np.ndarray, gripper: float) -> tuple[np.ndarray, float]:
         T = step_towards(T_world_prev, T_world_target, self.max_step, self.max_turn)
         T[:3, 3] = np.clip(T[:3, 3], self.low, self.high)
-        return T, float(gripper >= 0.5)
+        return T, float(gripper >= GRIPPER_CLOSED)
 
 
 @dataclass
@@ -98,7 +98,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     queue: deque = deque()
     path, progress, chunks = [robot.tool_pose()[:3, 3]], [], 0
     outcome = judge() if judge is not None else Outcome.running(0)
-    grip = float(robot.gripper() >= 0.5)
+    grip = float(robot.gripper() >= GRIPPER_CLOSED)
     steps, above = 0, 0  # above: executed actions in a row whose progress passed progress_stop
     odometry = getattr(robot, "base_odometry", None) if base_compensation else None
     T_odom_base_chunk = None  # where the base stood when the queued chunk was predicted

@@ -65,7 +65,7 @@ from acpl.outcome import FAILURE_CLASSES
 from acpl.jsonio import write_json, write_text
 from acpl.progress import progress_bar
 from acpl.sim.scene import DEFAULT_ARM, check_arm
-from acpl.sim.tasks import SPLITS, START_MODES, TASKS, check_start_mode
+from acpl.sim.tasks import EVAL_SEED, SPLITS, START_MODES, TASKS, check_start_mode
 
 #: The splits a variant's demonstrations may start from (``Variant.demos_split``).
 DEMO_SPLITS = ("train", "spread-fixed", "spread-any")
@@ -298,7 +298,7 @@ class StudyConfig:
     tasks: tuple[str, ...] = ("place-cup-on-saucer", "rotate-grasp-cup")
     seeds: tuple[int, ...] = (0, 1, 2)
     episodes: int = 20
-    eval_seed: int = 1000
+    eval_seed: int = EVAL_SEED
     demos: int = 10
     splits: tuple[str, ...] = ("ind", "ood")
     jobs: int = 2

@@ -14,19 +14,18 @@ from collections.abc import Callable, Iterator
 import numpy as np
 
 from acpl.errors import InputError
-from acpl.geometry import invert_pose, make_pose, rot_z, rotation_angle, step_towards
+from acpl.geometry import invert_pose, make_pose, rot_z, rotation_angle, step_towards, yaw_of
 from acpl.sim.objects import GRASP_SITES
-from acpl.sim.tasks import STEP_DT, PourTea, RotateGrasp, SubTask, wrap
+from acpl.sim.tasks import R_TOOL_DOWN, STEP_DT, PourTea, RotateGrasp, SubTask, wrap
 from acpl.sim.world import R_OBJ_TOOL, World
 
 Target = tuple[np.ndarray, float]
-R_DOWN = np.diag([1.0, -1.0, -1.0])  # tool z down, x along world x
 
 
 def vertical_tool(T_world_tool: np.ndarray, z: float | None = None) -> np.ndarray:
     """The pose with the same heading but the tool exactly vertical (z down), optionally at height ``z``."""
-    yaw = np.arctan2(T_world_tool[1, 0], T_world_tool[0, 0])
-    out = make_pose(rot_z(yaw) @ R_DOWN, T_world_tool[:3, 3])
+    yaw = yaw_of(T_world_tool[:3, :3])
+    out = make_pose(rot_z(yaw) @ R_TOOL_DOWN, T_world_tool[:3, 3])
     if z is not None:
         out[2, 3] = z
     return out
@@ -96,7 +95,7 @@ class RotateGraspDemo(Demonstrator):
         c = self.world.object_pose(self.task.obj)[:3, 3]
         p = c + np.array([radius * np.cos(angle), radius * np.sin(angle), 0.0])
         p[2] = z
-        return make_pose(rot_z(angle + np.pi + self.flip) @ R_DOWN, p)
+        return make_pose(rot_z(angle + np.pi + self.flip) @ R_TOOL_DOWN, p)
 
     def choose_flip(self, a_from: float, a_to: float) -> float:
         """0 or pi: the heading offset whose largest tool yaw over the arc is smallest."""
@@ -106,7 +105,7 @@ class RotateGraspDemo(Demonstrator):
 
     def handle_angle(self) -> float:
         T = self.world.object_pose(self.task.obj)
-        return float(np.arctan2(T[1, 0], T[0, 0]))
+        return float(yaw_of(T[:3, :3]))
 
     def run(self):
         task: RotateGrasp = self.task  # type: ignore[assignment]
@@ -142,9 +141,9 @@ class RotateGraspDemo(Demonstrator):
             yield from self.move(away, 1.0, tol=0.01)
             up = self.cmd
             if self.flip:  # turn back through yaw 0, away from the wrist's limits
-                yaw = np.arctan2(up[1, 0], up[0, 0])
+                yaw = yaw_of(up[:3, :3])
                 back = yaw - np.pi if yaw > 0 else yaw + np.pi
-                mid = make_pose(rot_z(0.5 * (yaw + back)) @ R_DOWN, up[:3, 3])
+                mid = make_pose(rot_z(0.5 * (yaw + back)) @ R_TOOL_DOWN, up[:3, 3])
                 yield from self.move(mid, 1.0, tol=0.01)
                 self.flip = 0.0
         # Grasp: above the handle bar, fingers open, then down, close, lift.
@@ -296,7 +295,7 @@ class StirSpoonDemo(Demonstrator):
         cup = self.world.objects["cup"]
         rim = self.world.site("cup/rim")[:3, 3]
         heading = np.arctan2(rim[1], rim[0])
-        R = rot_z(heading) @ R_DOWN
+        R = rot_z(heading) @ R_TOOL_DOWN
         p_bowl = rim + np.array([0.0, 0.0, height + cup.wall - cup.height])
         p_bowl[:2] += self.bias
         if angle is not None:

@@ -16,6 +16,7 @@ import numpy as np
 from acpl.errors import InputError
 from acpl.geometry import interpolate_pose, invert_pose, make_pose, rebase, rotation_angle, rotation_from_6d, rotation_to_6d, step_towards
 from acpl.frames import ActionLayout as ACTION
+from acpl.interface import GRIPPER_CLOSED
 from acpl.outcome import Outcome, Reason
 from acpl.sim.tasks import STEP_DT, TOOL_HOME, SubTask, approach_pose, check_start_mode, get_task
 from acpl.sim.scene import DEFAULT_ARM, check_arm
@@ -129,7 +130,7 @@ class TeaEnv(gym.Env):
         every step while the base moves (the object drifts in the base's frame). A
         joint limit on the way is kept as the episode's failure; an affordance never
         seen ends the approach where the tool is (the policy's tracking rules apply)."""
-        grip = float(self.world.robot.gripper_state() >= 0.5)
+        grip = float(self.world.robot.gripper_state() >= GRIPPER_CLOSED)
         T_pre = None
         for _ in range(int(APPROACH_TIMEOUT / STEP_DT)):
             if T_pre is None or self.world.base_motion is not None:  # a moving base: re-aim every step

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from acpl.geometry import invert_pose, make_pose, rotation_angle
+from acpl.interface import GRIPPER_CLOSED
 from acpl.sim.scene import ARM_JOINTS, BASE_JOINTS, FINGER_JOINTS, build_ik_model
 
 CONTROL_DT = 0.02  # s, 50 Hz IK
@@ -124,10 +125,10 @@ class Panda:
         return self.config.q[:7].copy()
 
     def act(self, T_world_target: np.ndarray, gripper: float) -> bool:
-        """One control tick. ``gripper`` >= 0.5 closes. Returns True while the
+        """One control tick. ``gripper`` >= ``GRIPPER_CLOSED`` closes. Returns True while the
         tracking monitor sees no joint-limit stall."""
         self.data.ctrl[:7] = self.solve_ik(T_world_target, self.q)
-        self.data.ctrl[7:9] = 0.0 if gripper >= 0.5 else FINGER_OPEN
+        self.data.ctrl[7:9] = 0.0 if gripper >= GRIPPER_CLOSED else FINGER_OPEN
         if self.base_motion is not None:
             self.data.ctrl[self.base_act] = self.base_motion.offset(self.data.time + CONTROL_DT)
         mujoco.mj_step(self.model, self.data, self.substeps)

@@ -36,8 +36,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from acpl.errors import InputError
-from acpl.geometry import make_pose, rot_z
-from acpl.interface import CONTROL_PERIOD
+from acpl.geometry import make_pose, rot_z, yaw_of
+from acpl.interface import CONTROL_PERIOD, GRIPPER_CLOSED
 from acpl.outcome import Reason
 from acpl.sim.objects import GRASP_SITES, TEA_SET
 from acpl.sim.world import StartState, World
@@ -45,6 +45,8 @@ from acpl.sim.world import StartState, World
 STEP_DT = CONTROL_PERIOD  # s, the rate at which commands are sent and track() is called
 
 SPLITS = ("train", "ind", "ood", "spread-fixed", "spread-any")
+#: The first evaluation episode's seed (episode i starts from seed EVAL_SEED + i); demonstrations use 0, 1, ...
+EVAL_SEED = 1000
 #: Where a ``spread-fixed`` start's yaw sits in its range at the nominal place.
 FIXED_QUANTILE = 0.75
 OOD_MIN_DISTANCE = 0.08  # m from the training place
@@ -231,11 +233,11 @@ DROP_DISTANCE = 0.05  # m between the tool and a held object's grasp point
 
 
 def held_by_gripper(world: World, name: str) -> bool:
-    return world.robot.gripper_state() > 0.5 and world.touching(name, "panda0_")
+    return world.robot.gripper_state() > GRIPPER_CLOSED and world.touching(name, "panda0_")
 
 
 def released(world: World, name: str) -> bool:
-    return world.robot.gripper_state() < 0.5 and not world.touching(name, "panda0_")
+    return world.robot.gripper_state() < GRIPPER_CLOSED and not world.touching(name, "panda0_")
 
 
 class RotateGrasp(SubTask):
@@ -259,7 +261,7 @@ class RotateGrasp(SubTask):
     def handle_error(self, world: World) -> float:
         """Signed angle (rad) from the direction facing the robot to the handle's direction."""
         T = world.object_pose(self.obj)
-        return wrap(np.arctan2(T[1, 0], T[0, 0]) - facing_yaw(T[:2, 3]))
+        return wrap(yaw_of(T[:3, :3]) - facing_yaw(T[:2, 3]))
 
     def success(self, world, memo=None):
         return bool(
