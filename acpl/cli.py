@@ -301,8 +301,8 @@ def _run_train(args) -> int:
             from acpl.policy import PLATEAU_LOSS
 
             print(f"warning: the loss stayed at {hist['final_loss']:.3f}, above {PLATEAU_LOSS} where converged runs "
-                  "end: this run is likely stuck on the loss plateau and will fail; train longer (--steps) or with "
-                  "another --seed", file=sys.stderr)
+                  "end: this run is likely stuck on the loss plateau and will fail; train again with --plateau-restarts 1 "
+                  "(a new initialisation if the loss is still high at 3/4 of the steps) or another --seed", file=sys.stderr)
     return 0
 
 

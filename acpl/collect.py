@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import json
 import os
+import shutil
 
 import numpy as np
 
 from acpl.data import write_store
 from acpl.errors import InputError
+from acpl.jsonio import write_json
 from acpl.interface import GRIPPER_CLOSED
 from acpl.progress import progress_bar
 from acpl.sim.demo import DEMONSTRATORS
@@ -89,10 +92,16 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
     quantiles = spread_quantiles(spread, episodes, seed)
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # an unusable path fails before the work
     env = TeaEnv(task, split, start=start, arm=arm)
+    cache = _EpisodeCache(out, {"task": task, "split": split, "start_mode": start, "arm": arm, "spread": spread,
+                                "episodes": episodes, "seed": seed})
     eps = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"collect {task}/{split}", enabled=progress)
     for s, q in zip(bar, quantiles):
-        eps.append(record_episode(env, s, q))
+        ep = cache.get(s)
+        if ep is None:
+            ep = record_episode(env, s, q)
+            cache.put(s, ep)
+        eps.append(ep)
         bar.set_postfix(success=f"{np.mean([e['attrs']['success'] for e in eps]):.0%}")
     summary = {
         "task": task,
@@ -105,4 +114,44 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
         "success_rate": float(np.mean([e["attrs"]["success"] for e in eps])),
     }
     write_store(out, eps, summary)
+    cache.clear()
     return summary
+
+
+class _EpisodeCache:
+    """Episodes of an unfinished ``collect`` kept one file each beside ``out``
+    (``OUT.recorded/``), so that an interrupted collect resumes where it stopped and
+    records the same episodes; the store itself is only ever written whole. A cache
+    made with other settings is discarded."""
+
+    def __init__(self, out: str, settings: dict):
+        self.root = out.rstrip("/") + ".recorded"
+        path = os.path.join(self.root, "settings.json")
+        if os.path.isfile(path):
+            with open(path) as f:
+                if json.load(f) != settings:
+                    self.clear()
+        os.makedirs(self.root, exist_ok=True)
+        write_json(path, settings)
+
+    def _path(self, seed: int) -> str:
+        return os.path.join(self.root, f"{seed}.npz")
+
+    def get(self, seed: int) -> dict | None:
+        """The recording of ``seed``, or None if it has not been recorded (or its file is damaged)."""
+        try:
+            with np.load(self._path(seed), allow_pickle=False) as z:
+                ep = {k: z[k] for k in z.files if k != "attrs"}
+                ep["attrs"] = json.loads(str(z["attrs"]))
+        except (OSError, ValueError, KeyError):
+            return None
+        return ep
+
+    def put(self, seed: int, ep: dict) -> None:
+        tmp = self._path(seed) + ".partial.npz"
+        arrays = {k: np.asarray(v) for k, v in ep.items() if k != "attrs"}
+        np.savez(tmp, attrs=np.array(json.dumps(ep["attrs"])), **arrays)
+        os.replace(tmp, self._path(seed))
+
+    def clear(self) -> None:
+        shutil.rmtree(self.root, ignore_errors=True)

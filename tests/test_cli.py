@@ -125,4 +125,4 @@ def test_train_warns_when_the_loss_stays_on_the_plateau(tmp_path, capsys):
         hist = json.load(f)
     assert hist["plateau"] is True and hist["final_loss"] > PLATEAU_LOSS
     assert f"warning: the loss stayed at {hist['final_loss']:.3f}, above {PLATEAU_LOSS}" in err
-    assert "train longer (--steps) or with another --seed" in err
+    assert "train again with --plateau-restarts 1" in err

@@ -118,7 +118,40 @@ def test_collect_writes_store_and_summary(tmp_path):
     assert eps[0].progress[0] == 0.0 and eps[0].progress[-1] == 1.0
     # the success predicate after every step: false at the start, true at the end of a successful demonstration
     assert eps[0].success.shape == (len(eps[0]),) and eps[0].success[0] == 0 and eps[0].success[-1] == 1
-    assert not os.path.exists(out + ".partial")
+    assert not os.path.exists(out + ".partial") and not os.path.exists(out + ".recorded")
+
+
+def test_an_interrupted_collect_writes_nothing_and_resumes_with_the_same_episodes(tmp_path, monkeypatch):
+    import acpl.collect as C
+
+    real, calls = C.record_episode, []
+
+    def interrupted(env, seed, quantile=None):
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+        calls.append(seed)
+        return real(env, seed, quantile)
+
+    out = str(tmp_path / "demos")
+    monkeypatch.setattr(C, "record_episode", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        collect("place-cup-on-saucer", 2, "train", 7, out, progress=False)
+    assert not os.path.exists(out) and calls == [7]  # no store, one episode kept aside
+    calls.clear()
+    monkeypatch.setattr(C, "record_episode", lambda env, seed, q=None: calls.append(seed) or real(env, seed, q))
+    collect("place-cup-on-saucer", 2, "train", 7, out, progress=False)
+    assert calls == [8] and not os.path.exists(out + ".recorded")  # only the missing one recorded
+    whole = str(tmp_path / "whole")
+    collect("place-cup-on-saucer", 2, "train", 7, whole, progress=False)
+    for a, b in zip(load_store(out), load_store(whole)):
+        assert a.attrs == b.attrs
+        np.testing.assert_array_equal(a.T_world_tool, b.T_world_tool)
+        np.testing.assert_array_equal(a.T_world_cmd, b.T_world_cmd)
+        assert a.extras.keys() == b.extras.keys()
+    calls.clear()  # a cache from other settings is not used
+    C._EpisodeCache(out, {"task": "other"}).put(7, {"attrs": {}})
+    collect("place-cup-on-saucer", 1, "train", 7, out, progress=False)
+    assert calls == [7]
 
 
 def test_missing_or_empty_store_errors(tmp_path):
