@@ -95,9 +95,12 @@ def write_store(path: str, episodes: list[dict], summary: dict) -> None:
     root.attrs["episodes"] = len(episodes)
     with open(os.path.join(tmp, "summary.json"), "w") as f:
         json.dump(summary, f, indent=2)
-    if os.path.exists(path):
-        shutil.rmtree(path)
+    old = path.rstrip("/") + ".replaced"
+    shutil.rmtree(old, ignore_errors=True)
+    if os.path.exists(path):  # moved aside, not deleted, until the new store is in place
+        os.replace(path, old)
     os.replace(tmp, path)
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def make_episode(arrays: dict[str, np.ndarray], attrs: dict, where: str) -> Episode:
