@@ -421,3 +421,17 @@ def test_ood_place_keeps_its_distance_and_the_free_test_and_gives_up_after_its_t
         (x0, x1), (y0, y1) = OOD_REGION
         assert np.linalg.norm(p - nominal) >= OOD_MIN_DISTANCE and p[1] > 0.0 and x0 <= p[0] <= x1 and y0 <= p[1] <= y1
     assert ood_place(nominal, rng, free=lambda p: False, tries=20) is None
+
+
+def test_the_pour_demonstrator_does_not_rest_on_a_cup_handle_under_the_teapot():
+    """Demonstration 2 of ten spread evenly has the cup's handle under the descending teapot:
+    the hand tilts after PourTeaDemo.SETTLE instead of resting there until the move times out
+    (it rested 9 s, 227 steps against 130-149 for the others, and policies learnt to hover;
+    docs/generalisation)."""
+    from acpl.collect import spread_quantiles
+    from acpl.sim.demo import PourTeaDemo
+    from acpl.sim.tasks import STEP_DT
+
+    ep = record_episode(TeaEnv("pour-tea", "train"), 2, spread_quantiles("even", 10, 0)[2])
+    assert ep["attrs"]["success"]
+    assert len(ep["progress"]) <= 150 + PourTeaDemo.SETTLE / STEP_DT

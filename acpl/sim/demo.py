@@ -39,16 +39,21 @@ class Demonstrator:
         self.cmd = world.robot.tool_pose()  # last commanded target
 
     def move(self, goal: Callable[[], np.ndarray] | np.ndarray, gripper: float, tol: float = 0.004,
-             timeout: float = 10.0) -> Iterator[Target]:
+             timeout: float = 10.0, settle: float | None = None) -> Iterator[Target]:
         """Go to ``goal`` (a pose, or a function giving it, re-read each step); done when
-        the command has reached it in position and rotation and the tool is within ``tol``."""
+        the command has reached it in position and rotation and the tool is within ``tol``,
+        or, with ``settle`` (s), that long after the command reached it whatever the tool's
+        error (a tool held off its goal by contact does not wait out ``timeout``)."""
+        arrived = 0
         for _ in range(int(timeout / STEP_DT)):
             T_goal = goal() if callable(goal) else goal
             self.cmd = step_towards(self.cmd, T_goal, self.speed * STEP_DT, self.turn * STEP_DT)
             yield self.cmd, gripper
             err = np.linalg.norm(self.world.robot.tool_pose()[:3, 3] - T_goal[:3, 3])
             turned = rotation_angle(self.cmd[:3, :3].T @ T_goal[:3, :3]) < 1e-3
-            if np.linalg.norm(self.cmd[:3, 3] - T_goal[:3, 3]) < 1e-6 and turned and err < tol:
+            there = np.linalg.norm(self.cmd[:3, 3] - T_goal[:3, 3]) < 1e-6 and turned
+            arrived = arrived + 1 if there else 0
+            if there and (err < tol or (settle is not None and arrived * STEP_DT >= settle)):
                 return
 
     def hold(self, gripper: float, seconds: float) -> Iterator[Target]:
@@ -209,6 +214,7 @@ class PourTeaDemo(Demonstrator):
     POUR_RISE = 0.03  # m, the tip rises this much while pouring (PourTea.TIP_HEIGHT is 8 cm)
     STOP_TILT = np.deg2rad(20.0)  # below it the pour has stopped; the hand draws back from here
     WITHDRAW = 0.10  # m, horizontal, away from the cup, covered while tilting upright from STOP_TILT
+    SETTLE = 1.0  # s the hand waits above the rim for the teapot to come down before it tilts
 
     def tool_for(self, tilt: float, height: float, back: float = 0.0) -> np.ndarray:
         """Tool pose that puts the spout tip ``height`` above the rim centre, ``back``
@@ -233,7 +239,9 @@ class PourTeaDemo(Demonstrator):
         self.turn *= 0.5  # a full teapot swings in the fingers if turned fast
         yield from self.move(lambda: self.tool_for(0.0, 0.1), 1.0, tol=0.008)
         h0, h1 = self.POUR_HEIGHT, self.POUR_HEIGHT + self.POUR_RISE
-        yield from self.move(lambda: self.tool_for(0.0, h0), 1.0, tol=0.005)
+        # With the cup's handle under the teapot the descent stops short on it: pour from there
+        # after SETTLE instead of resting on the handle until the move times out (docs/generalisation).
+        yield from self.move(lambda: self.tool_for(0.0, h0), 1.0, tol=0.005, settle=self.SETTLE)
         if self.POUR_END_TILT <= task.POUR_TILT:
             raise InputError("the pour must end tilted past the task's pouring tilt")
         rate = self.turn * 0.6  # the hand swings about the spout tip: turn slowly
