@@ -435,3 +435,13 @@ def test_the_pour_demonstrator_does_not_rest_on_a_cup_handle_under_the_teapot():
     ep = record_episode(TeaEnv("pour-tea", "train"), 2, spread_quantiles("even", 10, 0)[2])
     assert ep["attrs"]["success"]
     assert len(ep["progress"]) <= 150 + PourTeaDemo.SETTLE / STEP_DT
+
+
+def test_the_pick_demonstrator_reaches_the_handle_slowly():
+    """The last PickSpoonDemo.SLOW_HEIGHT is covered at a fraction of the speed, so the tool
+    moves a few mm a step where the gripper closes (3-8 mm at full speed)."""
+    ep = record_episode(TeaEnv("pick-spoon", "train"), 0)
+    assert ep["attrs"]["success"]
+    k = int(np.argmax(ep["gripper_cmd"] >= 0.5))  # the first closing command
+    steps = np.abs(np.diff(ep["T_world_tool"][k - 4: k + 1, 2, 3]))
+    assert steps.max() < 0.0035, steps
