@@ -445,3 +445,15 @@ def test_the_pick_demonstrator_reaches_the_handle_slowly():
     k = int(np.argmax(ep["gripper_cmd"] >= 0.5))  # the first closing command
     steps = np.abs(np.diff(ep["T_world_tool"][k - 4: k + 1, 2, 3]))
     assert steps.max() < 0.0035, steps
+
+
+def test_the_pick_demonstrator_never_rests_before_its_end():
+    """The fingers close while the hand creeps up (PickSpoonDemo.CREEP): no command repeats
+    until the final half-second hold, so no still pose leads on in two ways."""
+    from acpl.sim.tasks import STEP_DT
+
+    ep = record_episode(TeaEnv("pick-spoon", "train"), 1)
+    assert ep["attrs"]["success"]
+    c = ep["T_world_cmd"][: -int(round(0.5 / STEP_DT)) - 1]
+    same = np.all(np.isclose(c[1:], c[:-1], atol=1e-9), axis=(1, 2))
+    assert not same.any(), np.flatnonzero(same)

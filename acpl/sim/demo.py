@@ -265,8 +265,8 @@ class PourTeaDemo(Demonstrator):
 
 
 class PickSpoonDemo(Demonstrator):
-    """Open above the spoon's handle, go down, the last ``SLOW_HEIGHT`` slowly, close, lift
-    the spoon straight out, slowly.
+    """Open above the spoon's handle, go down, the last ``SLOW_HEIGHT`` slowly, close while
+    creeping up ``CREEP``, lift the spoon straight out, slowly.
 
     At full speed the tool covers 3-8 mm a step as it reaches the handle, so a policy that
     closes one or two steps early (its chunks run open loop) closes 1-2 cm above the grasp
@@ -275,16 +275,18 @@ class PickSpoonDemo(Demonstrator):
 
     SLOW_HEIGHT = 0.02  # m above the grasp
     SLOW = 0.35  # of the demonstration's speed over the last SLOW_HEIGHT
+    CREEP = 0.01  # m the hand rises at that speed while the fingers close
 
     def run(self):
         yield from self.move(lambda: self.grasp_pose("spoon", 0.08), 0.0, tol=0.006)
         yield from self.move(lambda: self.grasp_pose("spoon", self.SLOW_HEIGHT), 0.0, tol=self.SLOW_HEIGHT)
         speed, self.speed = self.speed, self.speed * self.SLOW
         yield from self.move(lambda: self.grasp_pose("spoon", 0.002), 0.0, tol=0.004)
-        self.speed = speed
-        yield from self.hold(1.0, 0.8 * self.rng.uniform(0.8, 1.2))
-        self.speed *= 0.7  # a spoon full of sugar comes out gently
-        yield from self.lift(0.13, 1.0)
+        # close while creeping up (no rest with the fingers closing: a still pose that leads
+        # on in two ways is one a policy may stop at), then lift
+        yield from self.lift(self.CREEP, 1.0, tol=0.004)
+        self.speed = speed * 0.7  # a spoon full of sugar comes out gently
+        yield from self.lift(0.13 - self.CREEP, 1.0)
         yield from self.hold(1.0, 0.5)
 
 
