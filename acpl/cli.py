@@ -10,6 +10,7 @@ import sys
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
 from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS, HANDOVER_RULES  # noqa: E402
+from acpl.collect import DEFAULT_SPREAD, SPREADS  # noqa: E402
 from acpl.errors import AcplError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
 from acpl.policy import PolicyConfig  # noqa: E402
@@ -48,7 +49,7 @@ def _add_collect(sub) -> None:
                    help="approach: the robot moves to the sub-task's pre-pose before the demonstration "
                         "(default); home: the demonstration starts at home (the paper's setting)")
     _add_arm(p, "the arm's joint gains")
-    p.add_argument("--spread", default="random", choices=["random", "even"],
+    p.add_argument("--spread", default=DEFAULT_SPREAD, choices=SPREADS,
                    help="start yaws: random draws (the paper's practice) or even, one in each equal part of the range")
     p.add_argument("--out", required=True)
 

@@ -23,6 +23,8 @@ from acpl.sim.scene import DEFAULT_ARM
 #: point of the ``i``-th of ``n`` equal parts (jittered stratification), so ten
 #: demonstrations leave no part of the range a test can produce without a neighbour.
 SPREADS = ("random", "even")
+#: acpl's default since session 14 (docs/generalisation: `even-all`); ``random`` is the paper's practice
+DEFAULT_SPREAD = "even"
 
 
 def spread_quantiles(spread: str, episodes: int, seed: int) -> list[float | None]:
@@ -81,7 +83,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None) -> dic
 
 
 def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True,
-            start: str = "approach", arm: str = DEFAULT_ARM, spread: str = "random") -> dict:
+            start: str = "approach", arm: str = DEFAULT_ARM, spread: str = DEFAULT_SPREAD) -> dict:
     """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``;
     ``start`` is the start mode (``acpl.sim.tasks.START_MODES``): with ``approach`` the
     scripted approach to the pre-pose runs before the recording begins. ``arm`` names the

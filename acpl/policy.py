@@ -44,7 +44,8 @@ STATE_NORMS = ("minmax", "bounded")
 
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
-LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False}
+LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False,
+                   "val_fraction": 0.2}
 #: A final smoothed loss above this marks a run that stayed on the loss plateau: converged runs of
 #: the default end at 0.006-0.03, plateaued ones at 0.05-0.12 and fail IND and OOD (docs/generalisation).
 PLATEAU_LOSS = 0.05
@@ -100,11 +101,13 @@ class PolicyConfig:
     round_afford: bool = False
     noise_copies: int = 5
     noise_sigma: float = 0.01
-    val_fraction: float = 0.2
+    #: demonstrations held out to choose the hand-over threshold; 0: all train and the threshold comes from
+    #: them (docs/generalisation: `even-all`, acpl's default since session 14)
+    val_fraction: float = 0.0
     seed: int = 0
     #: times a run still above ``PLATEAU_LOSS`` at ``PLATEAU_CHECK`` of its steps starts again from
     #: a new initialisation (seed ``seed + RESTART_SEED_STEP * k``); 0 never (docs/generalisation)
-    plateau_restarts: int = 0
+    plateau_restarts: int = 1
     save_every: int = 500
     extra: dict = field(default_factory=dict)
 

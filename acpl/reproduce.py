@@ -41,6 +41,10 @@ PAPER_TABLE2 = {
 #: Cells that are not a frame with the default start: name -> (frame, start mode).
 PAPER_SETTING = "paper"
 SETTINGS: dict[str, tuple[str, str]] = {PAPER_SETTING: ("oriented-alg1", "home")}
+#: The paper's own practice where acpl's defaults differ: demonstrations drawn at random, two of ten held
+#: out for the hand-over threshold, no restart from the loss plateau (its cells keep the start mode above).
+PAPER_DEMO_SPREAD = "random"
+PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0}
 DEFAULT_START = "approach"
 
 
@@ -177,7 +181,7 @@ def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = Tru
 
 
 def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
-    from acpl.collect import collect
+    from acpl.collect import DEFAULT_SPREAD, collect
     from acpl.evaluate import start_state_coverage
     from acpl.data import load_store
     from acpl.policy import PolicyConfig, load
@@ -189,7 +193,8 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
             data = data_dir(out, task, start)
             if not os.path.isfile(os.path.join(data, "summary.json")):
                 t = time.perf_counter()
-                collect(task, plan.demos, "train", 0, data, progress=progress, start=start)
+                spread = DEFAULT_SPREAD if start == DEFAULT_START else PAPER_DEMO_SPREAD
+                collect(task, plan.demos, "train", 0, data, progress=progress, start=start, spread=spread)
                 timings[f"collect {task}" + ("" if start == DEFAULT_START else f" ({start} start)")] = time.perf_counter() - t
     # Trainings side by side, one thread each (faster in all than one after another on every core,
     # and no collapse when the cores are shared: acpl.compute); one process: the plan's threads.
@@ -199,7 +204,8 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
             ck = os.path.join(out, "checkpoints", task, frame)
             if not os.path.isfile(os.path.join(ck, "history.json")):
                 cell_frame, start = cell_setting(frame)
-                train_jobs.append(("train", data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps)
+                paper = PAPER_TRAINING if frame == PAPER_SETTING else {}
+                train_jobs.append(("train", data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps, **paper)
                                    .to_json(), ck, plan.threads or (1 if plan.jobs > 1 or plan.ray else None)))
     run_jobs(train_jobs, plan.jobs, timings, progress, desc="train", ray=plan.ray)
     jobs = [("eval", os.path.join(out, "checkpoints", task, frame), task, split, plan.episodes, path, "truth")
@@ -299,7 +305,8 @@ def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> li
     data = os.path.join(out, "data_sweep", task)
     if not os.path.isfile(os.path.join(data, "summary.json")):
         t = time.perf_counter()
-        collect(task, n_max, "train", 0, data, progress=progress)
+        # drawn at random: every cell trains on the first n, which an even spread of n_max would not cover
+        collect(task, n_max, "train", 0, data, progress=progress, spread="random")
         timings[f"collect sweep {task}"] = time.perf_counter() - t
     episodes = [e for e in load_store(data) if e.attrs["success"]]
     rows = []
