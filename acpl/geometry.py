@@ -87,6 +87,14 @@ def invert_pose(T_a_b: np.ndarray) -> np.ndarray:
     return make_pose(R_t, -(R_t @ T_a_b[..., :3, 3, None])[..., 0])
 
 
+def transform_points(T_a_b: np.ndarray, p_b: np.ndarray) -> np.ndarray:
+    """Points ``p_b`` (3,) or (N, 3), given in frame b, expressed in frame a: ``R_a_b p + t_a_b``."""
+    p_b = np.asarray(p_b)
+    if p_b.ndim == 1:
+        return T_a_b[:3, :3] @ p_b + T_a_b[:3, 3]
+    return p_b @ T_a_b[:3, :3].T + T_a_b[:3, 3]
+
+
 def rebase(T_odom_base_then: np.ndarray, T_odom_base_now: np.ndarray, T_then_x: np.ndarray) -> np.ndarray:
     """``T_now_x``: a pose given in a moving base's frame as it stood then, in its frame now
     (both base poses in one fixed frame ``odom``), so the pose stays where it is in the room."""

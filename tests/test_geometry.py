@@ -69,3 +69,12 @@ def test_6d_degenerate_input_raises():
         g.rotation_from_6d(np.array([1.0, 0, 0, 2.0, 0, 0]))
     with pytest.raises(ValueError, match="zero first column"):
         g.rotation_from_6d(np.zeros(6))
+
+
+def test_transform_points_matches_the_homogeneous_product():
+    rng = np.random.default_rng(4)
+    T = g.make_pose(g.random_rotation(rng), rng.normal(size=3))
+    p = rng.normal(size=(5, 3))
+    homogeneous = (T @ np.c_[p, np.ones(5)].T).T[:, :3]
+    np.testing.assert_allclose(g.transform_points(T, p), homogeneous, atol=1e-12)
+    np.testing.assert_allclose(g.transform_points(T, p[0]), homogeneous[0], atol=1e-12)

@@ -13,8 +13,9 @@ from acpl.policy import PolicyConfig, load, train
 from acpl.unet import ConditionalUnet1D
 from safetensors.torch import load_file
 
+# plateau_restarts 0: a tiny run never leaves the plateau, and the restart tests ask for one themselves
 TINY = dict(down_dims=(16, 32), step_embed_dim=16, groups=4, batch_size=32, warmup_steps=10,
-            noise_copies=1, save_every=20)
+            noise_copies=1, save_every=20, plateau_restarts=0)
 
 
 def synthetic_episode(seed: int, T: int = 30) -> dict:
@@ -524,7 +525,7 @@ def test_a_run_on_the_plateau_at_half_its_steps_restarts_from_a_new_initialisati
     h0 = train(dataset, plain, str(tmp_path / "plain"), progress=False)
     assert h0["restarts"] == [] and h0["seed"] == 0
     monkeypatch.setattr(P, "PLATEAU_LOSS", -1.0)  # every run counts as stuck
-    cfg = PolicyConfig(frame="affordance", steps=20, plateau_restarts=1, **tiny)
+    cfg = PolicyConfig(frame="affordance", steps=20, **{**tiny, "plateau_restarts": 1})
     h1 = train(dataset, cfg, str(tmp_path / "a"), progress=False)
     assert [(r["seed"], r["step"]) for r in h1["restarts"]] == [(0, 15)]  # checked at 3/4 of the steps, once
     assert h1["seed"] == P.RESTART_SEED_STEP and h1["step"][-1] == 19 and h1["plateau"]

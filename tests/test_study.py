@@ -8,7 +8,7 @@ import pytest
 from acpl.study import StudyConfig, StudyConfigError, Variant, cell_path, report_study, run_study, study_markdown, summarise
 
 TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 4, "batch_size": 16,
-               "warmup_steps": 1, "noise_copies": 0}
+               "warmup_steps": 1, "noise_copies": 0, "plateau_restarts": 0}
 
 
 @pytest.mark.parametrize("d, match", [

@@ -21,6 +21,7 @@ import time
 
 import numpy as np
 
+from acpl.geometry import transform_points
 from acpl.jsonio import write_json
 from acpl.perception.tracking import ArucoTracker, pose_error
 from acpl.progress import progress_bar
@@ -117,7 +118,7 @@ def bench_vision(tasks: list[str], episodes: int, kind: str = "vision-oracle", s
                 p = vote_affordance(refs[site], sift, views, masks, tracker.T_world_obj[obj])
                 if p is not None:
                     f_found += 1
-                    p_world = tracker.T_world_obj[obj][:3, :3] @ p + tracker.T_world_obj[obj][:3, 3]
+                    p_world = transform_points(tracker.T_world_obj[obj], p)
                     f_pos.append(1000 * float(np.linalg.norm(p_world - env.world.site(site)[:3, 3])))
             demo = DEMONSTRATORS[task](env.task, env.world, np.random.default_rng([s, 1]))
             for T, g in demo.run():

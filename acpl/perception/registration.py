@@ -21,7 +21,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from acpl.errors import InputError
-from acpl.geometry import invert_pose, make_pose, rot_z, rotation_angle
+from acpl.geometry import invert_pose, make_pose, rot_z, rotation_angle, transform_points
 from acpl.perception.meshes import surface_points
 
 VOXEL = 0.003  # m, observed points are thinned to one per voxel
@@ -63,7 +63,7 @@ class MeshModel:
         T_obj_world = invert_pose(T_world_obj)
         keep = np.zeros(len(self.points), bool)
         for p in p_world_cams:
-            p_obj_cam = T_obj_world[:3, :3] @ p + T_obj_world[:3, 3]
+            p_obj_cam = transform_points(T_obj_world, p)
             keep |= np.einsum("ij,ij->i", p_obj_cam - self.points, self.normals) > 0
         prepared = small_gicp.preprocess_points(self.points[keep], downsampling_resolution=self.spacing, num_neighbors=10)
         self._facing = (T_world_obj.copy(), [np.array(p) for p in p_world_cams], prepared)
@@ -93,7 +93,7 @@ def sphere_roi(centre_world: np.ndarray, radius: float, K: np.ndarray, T_world_c
                shape: tuple[int, int]) -> tuple[int, int, int, int] | None:
     """Pixel box (u0, v0, u1, v1) that holds a sphere's image; None if it is behind the camera or outside."""
     T_cam_world = invert_pose(T_world_cam)
-    c = T_cam_world[:3, :3] @ centre_world + T_cam_world[:3, 3]
+    c = transform_points(T_cam_world, centre_world)
     if c[2] <= radius:
         return None
     u, v = K[0, 0] * c[0] / c[2] + K[0, 2], K[1, 1] * c[1] / c[2] + K[1, 2]

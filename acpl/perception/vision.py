@@ -34,7 +34,7 @@ import mujoco
 import numpy as np
 
 from acpl.errors import InputError
-from acpl.geometry import invert_pose, make_pose
+from acpl.geometry import invert_pose, make_pose, transform_points
 from acpl.perception.camera import Camera
 from acpl.perception.features import Features
 from acpl.perception.meshes import object_mesh
@@ -255,7 +255,7 @@ class VisionTracker(Tracker):
         """Depth points of all views (not robot, above the table) within the object's reach, thinned,
         less those another tracked object explains better."""
         model = self.models[body]
-        c = T_world_obj[:3, :3] @ model.centroid + T_world_obj[:3, 3]
+        c = transform_points(T_world_obj, model.centroid)
         reach = model.radius + GATE_MARGIN
         parts = []
         for view in views:
@@ -266,9 +266,9 @@ class VisionTracker(Tracker):
         p = thin(p[(p[:, 2] > TABLE_CLEARANCE) & (np.linalg.norm(p - c, axis=1) < reach)])
         if len(p):
             T_ow = invert_pose(T_world_obj)
-            d_self = model.distance(p @ T_ow[:3, :3].T + T_ow[:3, 3])
+            d_self = model.distance(transform_points(T_ow, p))
             for other, T_other in self.T_world_obj.items():
-                c_o = T_other[:3, :3] @ self.models[other].centroid + T_other[:3, 3]
+                c_o = transform_points(T_other, self.models[other].centroid)
                 if other == body or np.linalg.norm(c_o - c) > reach + self.models[other].radius:
                     continue
                 T_o = invert_pose(T_other)
