@@ -13,7 +13,7 @@ from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.interface import GRIPPER_CLOSED
 from acpl.progress import progress_bar
-from acpl.sim.demo import DEMONSTRATORS
+from acpl.sim.demo import make_demonstrator
 from acpl.sim.env import TeaEnv
 from acpl.sim.scene import DEFAULT_ARM
 
@@ -41,7 +41,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None) -> dic
     """Run the task's demonstrator from ``reset(seed)`` (its start yaw at ``quantile``
     of the range, if given); return the recording."""
     obs, _ = env.reset(seed=seed, options={"quantile": quantile})
-    demo = DEMONSTRATORS[env.task.name](env.task, env.world, np.random.default_rng([seed, 1]))
+    demo = make_demonstrator(env.task, env.world, seed)
     rec: dict[str, list] = {k: [] for k in ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd",
                                             "success")}
     affs: dict[str, list] = {}

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from acpl.errors import InputError
-from acpl.sim.demo import DEMONSTRATORS
+from acpl.sim.demo import make_demonstrator
 from acpl.sim.env import TeaEnv
 from acpl.sim.scene import DEFAULT_ARM
 
@@ -49,7 +49,7 @@ def render(task: str, split: str, seed: int, out: str | None, policy: str | None
     if policy is None:
         env.reset(seed=seed)
         snap()
-        for T, g in DEMONSTRATORS[task](env.task, env.world, np.random.default_rng([seed, 1])).run():
+        for T, g in make_demonstrator(env.task, env.world, seed).run():
             env.step_pose(T, g)
             snap()
     else:

@@ -221,10 +221,10 @@ class ScriptedPolicy:
         self.script = None
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
-        from acpl.sim.demo import DEMONSTRATORS
+        from acpl.sim.demo import make_demonstrator
 
         if self.script is None:  # the script reads the world as it is when its turn comes
-            demo = DEMONSTRATORS[self.task](self.env.task, self.env.world, np.random.default_rng([self.seed, 1]))
+            demo = make_demonstrator(self.env.task, self.env.world, self.seed)
             self.script, self.last = demo.run(), (self.env.world.robot.tool_pose(), 0.0)
         T, g, prog = [], [], []
         for _ in range(self.cfg.horizon):

@@ -27,7 +27,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import numpy as np  # noqa: E402
 
 from _results import write_results  # noqa: E402
-from acpl.sim.demo import DEMONSTRATORS  # noqa: E402
+from acpl.sim.demo import make_demonstrator  # noqa: E402
 from acpl.sim.env import TeaEnv  # noqa: E402
 from acpl.sim.scene import ARM_GAINS  # noqa: E402
 from acpl.sim.tasks import TASKS  # noqa: E402
@@ -39,7 +39,7 @@ def run_episode(env: TeaEnv, seed: int) -> dict:
     """One demonstration: success, largest tilt of a standing object in the first phase (rad -> deg),
     the median lag (m), steps."""
     env.reset(seed=seed)
-    demo = DEMONSTRATORS[env.task.name](env.task, env.world, np.random.default_rng([seed, 1]))
+    demo = make_demonstrator(env.task, env.world, seed)
     world = env.world
     standing = [name for name in env.task.objects if name != env.start.held]
     tilt, lags, steps, info, first_grip, first_phase = 0.0, [], 0, {}, None, True

@@ -7,7 +7,7 @@ from acpl.errors import InputError
 from acpl.geometry import make_pose
 from acpl.perception.sources import make_env
 from acpl.sim.base import BaseSway
-from acpl.sim.demo import DEMONSTRATORS
+from acpl.sim.demo import make_demonstrator
 from acpl.sim.env import TeaEnv
 from acpl.sim.tasks import get_task
 from acpl.sim.world import World
@@ -34,7 +34,7 @@ def test_bad_speeds_are_refused(bad):
 
 def _demonstrate(env, seed, steps):
     env.reset(seed=seed)
-    demo = DEMONSTRATORS[env.task.name](env.task, env.world, np.random.default_rng([seed, 1]))
+    demo = make_demonstrator(env.task, env.world, seed)
     for i, (T, g) in enumerate(demo.run()):
         if i == steps:
             break

@@ -12,7 +12,7 @@ from acpl.collect import collect  # noqa: E402
 from acpl.errors import InputError  # noqa: E402
 from acpl.policy import PolicyConfig, train  # noqa: E402
 from acpl.render import render  # noqa: E402
-from acpl.sim.demo import DEMONSTRATORS  # noqa: E402
+from acpl.sim.demo import make_demonstrator  # noqa: E402
 from acpl.sim.env import TeaEnv  # noqa: E402
 
 
@@ -43,7 +43,7 @@ def test_a_demonstration_is_logged_frame_by_frame(tmp_path):
     env = TeaEnv("pick-spoon", "train")  # the same demonstration again, deterministic
     env.reset(seed=0)
     want = [env.world.robot.tool_pose()[:3, 3]]
-    for T, g in DEMONSTRATORS["pick-spoon"](env.task, env.world, np.random.default_rng([0, 1])).run():
+    for T, g in make_demonstrator(env.task, env.world, 0).run():
         env.step_pose(T, g)
         want.append(env.world.robot.tool_pose()[:3, 3])
     np.testing.assert_allclose(logged, np.array(want), atol=1e-6)  # float32 in the file

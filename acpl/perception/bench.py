@@ -25,7 +25,7 @@ from acpl.geometry import transform_points
 from acpl.jsonio import write_json
 from acpl.perception.tracking import ArucoTracker, pose_error
 from acpl.progress import progress_bar
-from acpl.sim.demo import DEMONSTRATORS
+from acpl.sim.demo import make_demonstrator
 from acpl.perception.sources import make_env
 from acpl.sim.env import TeaEnv
 from acpl.sim.tasks import TASKS
@@ -40,7 +40,7 @@ def bench_aruco(tasks: list[str], episodes: int, split: str = "ood", seed: int =
         pos, rot, seen, n = [], [], 0, 0
         for s in progress_bar(range(seed, seed + episodes), desc=f"perception {task}", enabled=progress):
             env.reset(seed=s)
-            demo = DEMONSTRATORS[task](env.task, env.world, np.random.default_rng([s, 1]))
+            demo = make_demonstrator(env.task, env.world, s)
             for T, g in demo.run():
                 env.step_pose(T, g)  # updates the tracker once
                 t0 = time.perf_counter()
@@ -120,7 +120,7 @@ def bench_vision(tasks: list[str], episodes: int, kind: str = "vision-oracle", s
                     f_found += 1
                     p_world = transform_points(tracker.T_world_obj[obj], p)
                     f_pos.append(1000 * float(np.linalg.norm(p_world - env.world.site(site)[:3, 3])))
-            demo = DEMONSTRATORS[task](env.task, env.world, np.random.default_rng([s, 1]))
+            demo = make_demonstrator(env.task, env.world, s)
             for T, g in demo.run():
                 env.step_pose(T, g)  # includes one (timed) tracker update
                 n += 1

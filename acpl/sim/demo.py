@@ -359,3 +359,9 @@ DEMONSTRATORS: dict[str, type[Demonstrator]] = {
     "pick-spoon": PickSpoonDemo,
     "stir-spoon": StirSpoonDemo,
 }
+
+
+def make_demonstrator(task: SubTask, world: World, seed: int) -> Demonstrator:
+    """The scripted demonstrator of ``task`` in ``world`` for the episode started from ``seed``
+    (its own generator, seeded by (seed, 1): the same demonstration everywhere it is replayed)."""
+    return DEMONSTRATORS[task.name](task, world, np.random.default_rng([seed, 1]))
