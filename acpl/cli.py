@@ -109,7 +109,8 @@ def _add_train(sub) -> None:
                         "initialisation (0: never)")
     p.add_argument("--round-afford", action=argparse.BooleanOptionalAction, default=PolicyConfig.round_afford,
                    help="the affordance is round about its z-axis (the tea set's saucer, cup rim and coaster): "
-                        "the state shows its tilt, not its turn")
+                        "the state shows its tilt, not its turn (default: what the recording declares, "
+                        "written by acpl collect from the sub-task)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
@@ -370,7 +371,7 @@ def _run_bench(args) -> int:
 def _run_study(args) -> int:
     from dataclasses import replace
 
-    from acpl.study import StudyConfigError, load_config, report_study, run_study, study_markdown
+    from acpl.study import StudyConfigError, load_config, report_study, run_study, study_markdown, table1_variants
 
     cfg = load_config(args.config)
     if args.variants:
@@ -390,7 +391,8 @@ def _run_study(args) -> int:
                     for v in cfg.variants if v.name in keep or v.name in needs]
         keep |= set(needs)
         cfg = replace(cfg, variants=variants,
-                      table1={col: n for col, n in cfg.table1.items() if n in keep},
+                      table1={col: kept for col, names in cfg.table1.items()
+                              if (kept := [n for n in table1_variants(names) if n in keep])},
                       chains=replace(cfg.chains, runs=tuple(r for r in cfg.chains.runs if r.variant in args.variants)))
     if args.compositions is not None:
         cfg = replace(cfg, chains=replace(cfg.chains, compositions=tuple(c for c in args.compositions if c != "none")))

@@ -71,6 +71,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None) -> dic
         "seed": int(seed),
         "start_mode": env.start_mode,
         "yaw_quantile": quantile,  # None: the start yaw was drawn at random
+        "afford_round": env.task.afford_round,  # PolicyConfig.round_afford's default follows it
         "arm": env.arm,
         "success": bool(success),
         "failure": outcome.failure,

@@ -21,7 +21,7 @@ import math
 import os
 import time
 import warnings
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
 import torch
@@ -97,8 +97,11 @@ class PolicyConfig:
     #: predicate has held yet (the hand-over then waits for the task, not the time)
     progress_label: str = "linear"
     #: the affordance is round about its z-axis (a rim, a saucer, a coaster: ``SubTask.afford_round``):
-    #: the state shows its tilt and not its turn (:func:`acpl.frames.untwisted`)
-    round_afford: bool = False
+    #: the state shows its tilt and not its turn (:func:`acpl.frames.untwisted`). None (the default
+    #: since session 15, docs/generalisation): what the recording declares (its episodes'
+    #: ``afford_round``, which ``acpl collect`` writes from the sub-task), resolved when training
+    #: starts (:func:`resolve_config`), so a checkpoint always holds true or false
+    round_afford: bool | None = None
     noise_copies: int = 5
     noise_sigma: float = 0.01
     #: demonstrations held out to choose the hand-over threshold; 0: all train and the threshold comes from
@@ -141,8 +144,9 @@ class PolicyConfig:
             raise PolicyConfigError(f"lr must be positive, got {self.lr}")
         if not isinstance(self.clock, bool):
             raise PolicyConfigError(f"clock must be true or false, got {self.clock!r}")
-        if not isinstance(self.round_afford, bool):
-            raise PolicyConfigError(f"round_afford must be true or false, got {self.round_afford!r}")
+        if self.round_afford is not None and not isinstance(self.round_afford, bool):
+            raise PolicyConfigError(f"round_afford must be true, false or null (the recording's own), "
+                                    f"got {self.round_afford!r}")
         if self.progress_label not in PROGRESS_LABELS:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
@@ -213,11 +217,26 @@ def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarra
     return np.concatenate(s), np.concatenate(a)
 
 
+def resolve_config(cfg: PolicyConfig, episodes: list[Episode]) -> PolicyConfig:
+    """``cfg`` with the settings it leaves to the recording taken from ``episodes``: a
+    ``round_afford`` of None becomes their ``afford_round`` attribute (false where they carry
+    none: a store recorded before session 15, or a robot's own recording that does not say)."""
+    if cfg.round_afford is not None:
+        return cfg
+    declared = {bool(e.attrs.get("afford_round", False)) for e in episodes}
+    if len(declared) > 1:
+        raise DatasetError("the episodes disagree on whether their affordance is round (afford_round); "
+                           "record one sub-task per store, or choose with --round-afford / --no-round-afford")
+    return replace(cfg, round_afford=declared.pop() if declared else False)
+
+
 def training_data(dataset: str | list[Episode], cfg: PolicyConfig):
     """What a policy with ``cfg`` learns from: the successful episodes, their train /
-    validation split, and the training windows with the noisy copies (states, actions).
+    validation split, and the training windows with the noisy copies (states, actions),
+    encoded with :func:`resolve_config` of ``cfg``.
     Returns ``(episodes, train_eps, val_eps, states, actions)``."""
     episodes = load_episodes(dataset) if isinstance(dataset, str) else dataset
+    cfg = resolve_config(cfg, episodes)
     episodes = [e for e in episodes if e.attrs.get("success", True)]
     if not episodes:
         raise DatasetError("the dataset holds no successful episodes to learn from")
@@ -452,7 +471,9 @@ def train(dataset: str | list[Episode], cfg: PolicyConfig, out: str, progress: b
     """
     cfg.validate()
     use_threads(threads if threads is not None else train_threads())
-    data = training_data(dataset, cfg)
+    episodes = load_episodes(dataset) if isinstance(dataset, str) else dataset
+    cfg = resolve_config(cfg, episodes)
+    data = training_data(episodes, cfg)
     with exclusive(out):
         return _train(data, cfg, out, progress)
 

@@ -302,9 +302,11 @@ class StudyConfig:
     demos: int = 10
     splits: tuple[str, ...] = ("ind", "ood")
     jobs: int = 2
-    #: Table 1's columns: a frame (or ``paper``) -> the variant measured for it; the report
-    #: writes ``table1.md``, every sub-task x column with the paper's numbers beside
-    table1: dict[str, str] = field(default_factory=dict)
+    #: Table 1's columns: a frame (or ``paper``) -> the variant measured for it, or a list of
+    #: variants (each sub-task's row takes the first with cells for it, and names it: a default
+    #: whose settings two variants measured on different sub-tasks); the report writes
+    #: ``table1.md``, every sub-task x column with the paper's numbers beside
+    table1: dict[str, str | list[str]] = field(default_factory=dict)
     #: the chains stage (:class:`ChainStage`): compositions chained from the variants' checkpoints
     chains: ChainStage = field(default_factory=ChainStage)
 
@@ -349,11 +351,14 @@ class StudyConfig:
         from acpl.reproduce import PAPER_TABLE1
 
         columns = next(iter(PAPER_TABLE1.values()))
-        for col, name in self.table1.items():
+        for col, names_of_col in self.table1.items():
             if col not in columns:
                 raise StudyConfigError(f"table1 column {col!r} is not one of the paper's: {', '.join(columns)}")
-            if name not in by_name:
-                raise StudyConfigError(f"table1 column {col!r} names no variant of the config: {name!r}")
+            if not table1_variants(names_of_col):
+                raise StudyConfigError(f"table1 column {col!r} names no variant")
+            for name in table1_variants(names_of_col):
+                if name not in by_name:
+                    raise StudyConfigError(f"table1 column {col!r} names no variant of the config: {name!r}")
         self.chains.validate(names)
         return self
 
@@ -911,19 +916,25 @@ def study_markdown(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def table1_variants(column: str | list[str]) -> list[str]:
+    """The variants a ``table1`` column names, in the order a row looks for its cells."""
+    return [column] if isinstance(column, str) else list(column)
+
+
 def table1_markdown(summary: dict) -> str:
     """Table 1 from the study's cells: one row per sub-task, for each column of the
     config's ``table1`` (a frame -> its variant) the pooled IND and OOD success with the
     number of episodes and training seeds, and the paper's (real robot, 11 trials) beside."""
     from acpl.reproduce import PAPER_TABLE1
 
-    columns = summary["config"].get("table1") or {}
+    columns = {col: table1_variants(v) for col, v in (summary["config"].get("table1") or {}).items()}
     cells = {(r["variant"], r["task"], r["split"]): r for r in summary["rows"]}
-    head = " | ".join(f"{col} (`{name}`) IND / OOD | paper" for col, name in columns.items())
+    head = " | ".join(f"{col} ({' / '.join(f'`{n}`' for n in names)}) IND / OOD | paper" for col, names in columns.items())
     lines = [f"| sub-task | {head} |", "|---|" + "---|---|" * len(columns)]
     for task in summary["config"]["tasks"]:
         parts = []
-        for col, name in columns.items():
+        for col, names in columns.items():
+            name = next((n for n in names if any((n, task, sp) in cells for sp in ("ind", "ood"))), names[0])
             ind, ood = (cells.get((name, task, sp)) for sp in ("ind", "ood"))
             if ind is None and ood is None:
                 parts.append("—")
@@ -932,7 +943,8 @@ def table1_markdown(summary: dict) -> str:
                 shown = [f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}]" if r else "—"
                          for r in (ind, ood)]
                 n = "/".join(str(r["episodes"]) for r in (ind, ood) if r)
-                parts.append(f"{shown[0]} / {shown[1]} (n {n}, {seeds} seed{'s' if seeds > 1 else ''})")
+                which = f"`{name}`, " if len(names) > 1 else ""
+                parts.append(f"{shown[0]} / {shown[1]} ({which}n {n}, {seeds} seed{'s' if seeds > 1 else ''})")
             paper = PAPER_TABLE1.get(task, {}).get(col)
             parts.append("—" if paper is None else f"{_pct(paper[0])} / {_pct(paper[1])}")
         lines.append(f"| {task} | " + " | ".join(parts) + " |")

@@ -72,6 +72,32 @@ def test_save_load_gives_identical_actions(dataset, tmp_path):
     assert meta["task"] == "synthetic" and 0.8 <= meta["progress_threshold"] <= 0.94
 
 
+@pytest.mark.parametrize("declared, asked, stored", [(True, None, True), (False, None, False), (None, None, False),
+                                                     (True, False, False)])
+def test_checkpoint_stores_the_recordings_round_declaration(tmp_path, declared, asked, stored):
+    """round_afford None takes the episodes' afford_round (absent: false); an explicit choice wins."""
+    eps = [synthetic_episode(i) for i in range(2)]
+    for ep in eps:
+        if declared is not None:
+            ep["attrs"]["afford_round"] = declared
+    path = str(tmp_path / "data")
+    write_store(path, eps, {"task": "synthetic"})
+    out = str(tmp_path / "ck")
+    train(path, PolicyConfig(frame="oriented", steps=2, round_afford=asked, **TINY), out, progress=False)
+    assert load(out).cfg.round_afford is stored
+    with open(os.path.join(out, "config.json")) as f:
+        assert json.load(f)["policy"]["round_afford"] is stored
+
+
+def test_episodes_that_disagree_on_roundness_are_refused(tmp_path):
+    eps = [synthetic_episode(i) for i in range(2)]
+    eps[0]["attrs"]["afford_round"], eps[1]["attrs"]["afford_round"] = True, False
+    path = str(tmp_path / "data")
+    write_store(path, eps, {"task": "synthetic"})
+    with pytest.raises(DatasetError, match="disagree on whether their affordance is round"):
+        train(path, PolicyConfig(frame="oriented", steps=2, **TINY), str(tmp_path / "ck"), progress=False)
+
+
 def test_resumed_run_continues_from_saved_step(dataset, tmp_path):
     out = str(tmp_path / "ck")
     cfg = PolicyConfig(frame="affordance", steps=40, **TINY)

@@ -45,7 +45,7 @@ def test_safety_filter_limits_motion_and_workspace():
 def test_wilson_interval_known_values():
     lo, hi = wilson_interval(9, 11)
     assert lo == pytest.approx(0.5230, abs=1e-3) and hi == pytest.approx(0.9486, abs=1e-3)
-    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == pytest.approx(1.0)
+    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0  # exactly: a plot's error bar refuses a bound below the rate
     with pytest.raises(ValueError):
         wilson_interval(3, 2)
 

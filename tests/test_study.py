@@ -2,6 +2,7 @@
 
 import json
 import os
+from dataclasses import replace
 
 import pytest
 
@@ -33,7 +34,7 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a"}], "episodes": 0}, "episodes must be at least 1"),
     ({"variants": []}, "at least one variant"),
     ({"variants": [{"name": "a", "policy": {"sampler": "euler"}}]}, "variant 'a': sampler 'euler' is not one of"),
-    ({"variants": [{"name": "a", "policy": {"round_afford": "yes"}}]}, "round_afford must be true or false, got 'yes'"),
+    ({"variants": [{"name": "a", "policy": {"round_afford": "yes"}}]}, "round_afford must be true, false or null"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "c"}]}, "checkpoints 'c' must name a variant of the config"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "policy": {"steps": 9}}]},
      r"it may only change sampler, inference_steps, n_action_steps, not \['steps'\]"),
@@ -104,6 +105,23 @@ def test_table1_puts_each_frames_variant_in_its_column_beside_the_paper(tmp_path
         row = f.read().splitlines()[2]
     assert row == ("| place-cup-on-saucer | 100% [84%, 100%] / 90% [70%, 97%] (n 20/20, 2 seeds) | 100% / 100% | "
                    "— / 0% [0%, 28%] (n 10, 1 seed) | 9% / 0% |")
+
+
+def test_a_table1_column_of_several_variants_takes_each_rows_first_measured_one(tmp_path):
+    """A default measured by two variants on different sub-tasks: each row names the one it shows."""
+    tasks = ("place-cup-on-saucer", "rotate-grasp-cup")
+    cfg = StudyConfig([Variant("round", "oriented", tasks=tasks[:1]), Variant("plain", "oriented")], tasks=tasks,
+                      seeds=(0,), table1={"oriented": ["round", "plain"]}).validate()
+    _cell(cell_path(str(tmp_path), "round", tasks[0], 0, "ind"), 0, [True] * 10)
+    _cell(cell_path(str(tmp_path), "plain", tasks[0], 0, "ind"), 0, [False] * 10)
+    _cell(cell_path(str(tmp_path), "plain", tasks[1], 0, "ind"), 0, [True] * 5 + [False] * 5)
+    report_study(cfg, str(tmp_path))
+    rows = (tmp_path / "table1.md").read_text().splitlines()
+    assert "oriented (`round` / `plain`)" in rows[0]
+    assert "| place-cup-on-saucer | 100% [72%, 100%] / — (`round`, n 10, 1 seed) |" in rows[2]
+    assert "| rotate-grasp-cup | 50% [24%, 76%] / — (`plain`, n 10, 1 seed) |" in rows[3]
+    with pytest.raises(StudyConfigError, match="names no variant of the config: 'gone'"):
+        replace(cfg, table1={"oriented": ["round", "gone"]}).validate()
 
 
 def test_each_seeds_final_training_loss_is_reported_beside_its_success(tmp_path):
