@@ -92,11 +92,6 @@ class RotateGraspDemo(Demonstrator):
 
     DONE_TOL = np.deg2rad(6.0)
     GOOD_ENOUGH = np.deg2rad(12.0)  # stop a push that has stalled this close (success allows 20)
-    #: below this handle error (rad) the push slows in proportion, to ``SLOW_FLOOR`` of its speed at
-    #: the least (None: full speed up to the stop, where the handle crosses its last 20 deg in fewer
-    #: steps than a chunk executes; docs/generalisation, `slow-push`)
-    SLOW_BELOW: float | None = None
-    SLOW_FLOOR = 0.15
     RETREAT = 0.25  # rad along the arc, away from the handle, before the hand rises (docs/generalisation)
     flip = 0.0
 
@@ -143,8 +138,7 @@ class RotateGraspDemo(Demonstrator):
                     break
                 lead = min(0.25, abs(e)) * 0.6
                 goal = self.tool_at(self.handle_angle() + s * (beta - lead), r_push, push_z)
-                slow = 1.0 if self.SLOW_BELOW is None else float(np.clip(abs(e) / self.SLOW_BELOW, self.SLOW_FLOOR, 1.0))
-                self.cmd = step_towards(self.cmd, goal, slow * self.speed * STEP_DT, slow * self.turn * STEP_DT)
+                self.cmd = step_towards(self.cmd, goal, self.speed * STEP_DT, self.turn * STEP_DT)
                 yield self.cmd, 1.0
             # Back away from the handle along the arc and outwards while rising, so that no
             # blend of the push's end with what follows sweeps the tool through the handle.
