@@ -28,11 +28,9 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     denom = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / denom
     half = z * np.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
-    # at 0 or n successes one end is exactly 0 or 1 (rounding left 10/10's at 0.9999999999999999,
-    # below the rate itself, which a plot's error bar refuses)
-    low = 0.0 if successes == 0 else max(0.0, centre - half)
-    high = 1.0 if successes == n else min(1.0, centre + half)
-    return float(min(low, p)), float(max(high, p))
+    # never past the rate itself (rounding left 10/10's upper end at 0.9999999999999999, which a
+    # plot's error bar refuses): at 0 or n successes one end is then exactly 0 or 1
+    return float(max(0.0, min(centre - half, p))), float(min(1.0, max(centre + half, p)))
 
 
 def summarise(episodes: list[dict]) -> dict:

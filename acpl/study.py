@@ -351,12 +351,12 @@ class StudyConfig:
         from acpl.reproduce import PAPER_TABLE1
 
         columns = next(iter(PAPER_TABLE1.values()))
-        for col, names_of_col in self.table1.items():
+        for col, column in self.table1.items():
             if col not in columns:
                 raise StudyConfigError(f"table1 column {col!r} is not one of the paper's: {', '.join(columns)}")
-            if not table1_variants(names_of_col):
+            if not table1_variants(column):
                 raise StudyConfigError(f"table1 column {col!r} names no variant")
-            for name in table1_variants(names_of_col):
+            for name in table1_variants(column):
                 if name not in by_name:
                     raise StudyConfigError(f"table1 column {col!r} names no variant of the config: {name!r}")
         self.chains.validate(names)
