@@ -111,6 +111,9 @@ def _add_train(sub) -> None:
                    help="the affordance is round about its z-axis (the tea set's saucer, cup rim and coaster): "
                         "the state shows its tilt, not its turn (default: what the recording declares, "
                         "written by acpl collect from the sub-task)")
+    p.add_argument("--hold-frame", action=argparse.BooleanOptionalAction, default=PolicyConfig.hold_frame,
+                   help="the frame stays where the affordance stood when the sub-task began (for an affordance "
+                        "that rides in the hand, such as the spoon's handle; default: what the recording declares)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
@@ -286,7 +289,8 @@ def _run_train(args) -> int:
     from acpl.policy import PolicyConfig, train
 
     cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr,
-                       plateau_restarts=args.plateau_restarts, round_afford=args.round_afford)
+                       plateau_restarts=args.plateau_restarts, round_afford=args.round_afford,
+                       hold_frame=args.hold_frame)
     if args.steps is not None:
         cfg.steps = args.steps
     if args.inference_steps is not None:

@@ -8,7 +8,7 @@ import shutil
 
 import numpy as np
 
-from acpl.data import write_store
+from acpl.data import DECLARATIONS, write_store
 from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.interface import GRIPPER_CLOSED
@@ -71,7 +71,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None) -> dic
         "seed": int(seed),
         "start_mode": env.start_mode,
         "yaw_quantile": quantile,  # None: the start yaw was drawn at random
-        "afford_round": env.task.afford_round,  # PolicyConfig.round_afford's default follows it
+        **{k: bool(getattr(env.task, k)) for k in DECLARATIONS},  # the defaults of PolicyConfig.round_afford, hold_frame
         "arm": env.arm,
         "success": bool(success),
         "failure": outcome.failure,

@@ -10,7 +10,8 @@ An episode is stored once, in the world (robot-base) frame, at 10 Hz:
 ``progress``       (T,)       linear 0 -> 1 over the sub-task
 ``success``        (T,)       optional: the sub-task's success predicate after each step's command
 ``afford/<site>``  (T, 4, 4)  every affordance frame in the scene
-attributes: task, split, seed, success, p_world_tool_start, p_world_reference.
+attributes: task, split, seed, success, p_world_tool_start, p_world_reference, and
+the sub-task's declarations (``DECLARATIONS``).
 
 A store is written to ``DIR.partial`` and renamed when complete, so a reader
 never sees a half-written store.
@@ -199,18 +200,27 @@ def progress_labels(ep: Episode, kind: str = "linear") -> np.ndarray:
     return np.maximum.accumulate(ep.success)
 
 
+#: What a recording declares about its sub-task (episode attributes, ``acpl collect`` writes them
+#: from the :class:`acpl.sim.tasks.SubTask` fields of the same names; absent: false). ``afford_round``:
+#: the affordance is round about its z-axis; ``afford_grasped``: it rides in the gripper once grasped.
+DECLARATIONS = ("afford_round", "afford_grasped")
+
+
 def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,
                     clock: bool = False, progress_label: str = "linear",
-                    round_afford: bool = False) -> tuple[np.ndarray, np.ndarray]:
+                    round_afford: bool = False, hold_frame: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """States (T, n_obs, D) and actions (T, horizon, 11) of every window in ``frame``;
     with ``clock`` the states end with each observation's time (:func:`clocked`); the
     actions' progress is :func:`progress_labels` of ``progress_label``; ``round_afford``:
-    :func:`acpl.frames.encode_state`'s."""
+    :func:`acpl.frames.encode_state`'s; ``hold_frame``: every window's frame is built on
+    the affordance's first pose (:func:`acpl.frames.frame_pose`'s ``T_world_afford_start``)."""
     oi, ai = window_indices(len(ep), n_obs, horizon)
     anchor = ep.anchor(frame)
     if anchor is not None:
         anchor = np.broadcast_to(anchor, (len(ep), 3))
-    T_frame = F.frame_pose(frame, ep.T_world_tool[oi], ep.T_world_afford[oi], anchor, check=False)
+    start = np.broadcast_to(ep.T_world_afford[0], (len(ep), 4, 4)) if hold_frame else None
+    T_frame = F.frame_pose(frame, ep.T_world_tool[oi], ep.T_world_afford[oi], anchor, check=False,
+                           T_world_afford_start=start)
     states = F.encode_state(frame, T_frame, ep.T_world_tool[oi], ep.T_world_afford[oi], ep.gripper[oi], check=False,
                             round_afford=round_afford)
     actions = F.encode_action(T_frame, ep.T_world_cmd[ai], ep.gripper_cmd[ai],

@@ -16,6 +16,10 @@ recording serves every frame. Five frames exist:
 ``oriented-yaw``  the variant in the authors' code: the affordance frame made
                   z-up, then turned about z to face a per-sub-task reference point.
 
+An affordance frame is built on the affordance's pose at the history's oldest
+observation, or (``frame_pose``'s ``T_world_afford_start``) where it stood when
+the sub-task began.
+
 ``oriented`` and ``oriented-alg1`` face the same anchor; they differ only in
 the rotation that turns x towards it. ``oriented`` and ``oriented-yaw`` share
 the rotation and differ only in the anchor.
@@ -192,6 +196,7 @@ def frame_pose(
     T_world_afford: np.ndarray,
     p_world_anchor: np.ndarray | None = None,
     check: bool = True,
+    T_world_afford_start: np.ndarray | None = None,
 ) -> np.ndarray:
     """The task frame ``T_world_frame`` of an observation history.
 
@@ -199,8 +204,12 @@ def frame_pose(
     first. ``p_world_anchor`` ``(..., 3)`` is the world point the oriented
     frames face (the tool's start position for ``oriented`` and
     ``oriented-alg1``, the sub-task's reference for ``oriented-yaw``; see
-    ``ANCHORED_FRAMES``); other frames ignore it. Returns
-    ``(..., 4, 4)``. ``check=False`` skips pose validation for inputs already
+    ``ANCHORED_FRAMES``); other frames ignore it. ``T_world_afford_start``
+    ``(..., 4, 4)``: the affordance's pose when the sub-task began; given, the
+    affordance frames are built on it instead of on the oldest observation, so
+    they stay where the affordance stood (``PolicyConfig.hold_frame``: a spoon's
+    handle rides up in the hand, and a frame riding with it cannot see the lift).
+    Returns ``(..., 4, 4)``. ``check=False`` skips pose validation for inputs already
     validated (the data pipeline checks each episode once).
     """
     check_frame(frame)
@@ -216,7 +225,13 @@ def frame_pose(
         return np.broadcast_to(np.eye(4), T_world_tool.shape[:-3] + (4, 4)).copy()
     if frame == "end-effector":
         return T_world_tool[..., -1, :, :].copy()
-    T_world_afford0 = T_world_afford[..., 0, :, :]
+    if T_world_afford_start is None:
+        T_world_afford0 = T_world_afford[..., 0, :, :]
+    else:
+        T_world_afford0 = check_pose(T_world_afford_start, "T_world_afford_start") if check else T_world_afford_start
+        if T_world_afford0.shape != T_world_afford.shape[:-3] + (4, 4):
+            raise InputError(f"T_world_afford_start must be {T_world_afford.shape[:-3] + (4, 4)} (one pose per history), "
+                             f"got {T_world_afford0.shape}")
     if frame == "affordance":
         return T_world_afford0.copy()
     if p_world_anchor is None:

@@ -45,7 +45,10 @@ STATE_NORMS = ("minmax", "bounded")
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
 LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False,
-                   "val_fraction": 0.2}
+                   "val_fraction": 0.2, "hold_frame": False}
+#: Settings that None leaves to the recording, and the episode attribute (``acpl.data.DECLARATIONS``,
+#: the :class:`acpl.sim.tasks.SubTask` field of the same name) each then follows.
+DECLARED_BY = {"round_afford": "afford_round", "hold_frame": "afford_grasped"}
 #: A final smoothed loss above this marks a run that stayed on the loss plateau: converged runs of
 #: the default end at 0.006-0.03, plateaued ones at 0.05-0.12 and fail IND and OOD (docs/generalisation).
 PLATEAU_LOSS = 0.05
@@ -102,6 +105,12 @@ class PolicyConfig:
     #: ``afford_round``, which ``acpl collect`` writes from the sub-task), resolved when training
     #: starts (:func:`resolve_config`), so a checkpoint always holds true or false
     round_afford: bool | None = None
+    #: the affordance frames stay where the affordance stood when the sub-task began instead of
+    #: following it (:func:`acpl.frames.frame_pose`'s ``T_world_afford_start``): for an affordance
+    #: that rides in the hand (``SubTask.afford_grasped``: the spoon's handle) the tool's height in a
+    #: following frame never changes during the lift (docs/generalisation, session 16). None (the
+    #: default): what the recording declares (``afford_grasped``), resolved when training starts
+    hold_frame: bool | None = None
     noise_copies: int = 5
     noise_sigma: float = 0.01
     #: demonstrations held out to choose the hand-over threshold; 0: all train and the threshold comes from
@@ -144,9 +153,10 @@ class PolicyConfig:
             raise PolicyConfigError(f"lr must be positive, got {self.lr}")
         if not isinstance(self.clock, bool):
             raise PolicyConfigError(f"clock must be true or false, got {self.clock!r}")
-        if self.round_afford is not None and not isinstance(self.round_afford, bool):
-            raise PolicyConfigError(f"round_afford must be true, false or null (the recording's own), "
-                                    f"got {self.round_afford!r}")
+        for key in DECLARED_BY:
+            if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
+                raise PolicyConfigError(f"{key} must be true, false or null (the recording's own), "
+                                        f"got {getattr(self, key)!r}")
         if self.progress_label not in PROGRESS_LABELS:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
@@ -211,23 +221,33 @@ def state_dim(cfg: PolicyConfig) -> int:
     return F.state_dim(cfg.frame) + int(cfg.clock)
 
 
+def windows_of(ep: Episode, cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
+    """One episode's states and actions as a policy with ``cfg`` (resolved) sees them."""
+    return episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, clock=cfg.clock, progress_label=cfg.progress_label,
+                           round_afford=bool(cfg.round_afford), hold_frame=bool(cfg.hold_frame))
+
+
 def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
-    s, a = zip(*(episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock, cfg.progress_label, cfg.round_afford)
-                 for ep in episodes))
+    s, a = zip(*(windows_of(ep, cfg) for ep in episodes))
     return np.concatenate(s), np.concatenate(a)
 
 
 def resolve_config(cfg: PolicyConfig, episodes: list[Episode]) -> PolicyConfig:
-    """``cfg`` with the settings it leaves to the recording taken from ``episodes``: a
-    ``round_afford`` of None becomes their ``afford_round`` attribute (false where they carry
-    none: a store recorded before session 15, or a robot's own recording that does not say)."""
-    if cfg.round_afford is not None:
-        return cfg
-    declared = {bool(e.attrs.get("afford_round", False)) for e in episodes}
-    if len(declared) > 1:
-        raise DatasetError("the episodes disagree on whether their affordance is round (afford_round); "
-                           "record one sub-task per store, or choose with --round-afford / --no-round-afford")
-    return replace(cfg, round_afford=declared.pop() if declared else False)
+    """``cfg`` with the settings it leaves to the recording (``DECLARED_BY``) taken from
+    ``episodes``: a ``round_afford`` of None becomes their ``afford_round`` attribute, a
+    ``hold_frame`` of None their ``afford_grasped`` (false where they carry none: a store
+    recorded before the attribute existed, or a robot's own recording that does not say)."""
+    chosen = {}
+    for key, attr in DECLARED_BY.items():
+        if getattr(cfg, key) is not None:
+            continue
+        declared = {bool(e.attrs.get(attr, False)) for e in episodes}
+        if len(declared) > 1:
+            flag = key.replace("_", "-")
+            raise DatasetError(f"the episodes disagree on {attr} (what PolicyConfig.{key} follows); "
+                               f"record one sub-task per store, or choose with --{flag} / --no-{flag}")
+        chosen[key] = declared.pop() if declared else False
+    return replace(cfg, **chosen) if chosen else cfg
 
 
 def training_data(dataset: str | list[Episode], cfg: PolicyConfig):
@@ -602,7 +622,7 @@ def progress_threshold(policy: DiffusionPolicy, episodes: list[Episode]) -> floa
     finals = []
     for ep in episodes:
         cfg = policy.cfg
-        s, _ = episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, cfg.clock, round_afford=cfg.round_afford)
+        s, _ = windows_of(ep, cfg)
         finals.append(policy.predict(s[-1], seed=0)[:, F.ActionLayout.PROGRESS].max())
     return float(np.clip(np.min(finals) - 0.05, 0.8, 0.94))
 

@@ -95,6 +95,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     safety = safety or SafetyFilter()
     anchor = F.frame_anchor(cfg.frame, p_world_tool_start, p_world_reference)
     hist: deque = deque(maxlen=cfg.n_obs)
+    T_world_afford_start = None  # the affordance when first seen, for a policy that holds its frame there
     queue: deque = deque()
     path, progress, chunks = [robot.tool_pose()[:3, 3]], [], 0
     outcome = judge() if judge is not None else Outcome.running(0)
@@ -120,12 +121,13 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             else:
                 if not hist:
                     hist.extend([obs] * cfg.n_obs)
+                    T_world_afford_start = obs[1] if cfg.hold_frame else None
                 if not queue:
                     T_tool = np.stack([h[0] for h in hist])
                     T_aff = np.stack([h[1] for h in hist])
                     grips = np.array([h[2] for h in hist])
-                    T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
-                    states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips, round_afford=cfg.round_afford)
+                    T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor, T_world_afford_start=T_world_afford_start)
+                    states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips, round_afford=bool(cfg.round_afford))
                     if cfg.clock:
                         states = clocked(states, np.array([h[3] for h in hist]) * CONTROL_PERIOD)
                     chunk = policy.predict(states, seed=seed * 7919 + chunks)

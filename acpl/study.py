@@ -75,8 +75,9 @@ CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "
 CHAIN_KEYS = ("compositions", "episodes", "runs")
 CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name")
 #: policy settings that change how a trained policy is run, not how it is trained
-#: ``"round_afford": "task"`` in a variant's policy: each sub-task's own ``afford_round``
-ROUND_FROM_TASK = "task"
+#: ``"round_afford": "task"`` (or ``"hold_frame"``, any key of ``acpl.policy.DECLARED_BY``) in a
+#: variant's policy: each sub-task's own declaration (``afford_round``, ``afford_grasped``)
+FROM_TASK = "task"
 INFERENCE_SETTINGS = ("sampler", "inference_steps", "n_action_steps")
 
 
@@ -210,15 +211,17 @@ class Variant:
         return [(t, s) for t in tasks for s in seeds]
 
     def policy_config(self, seed: int, task: str | None = None):
-        """Its policy settings for training ``seed`` on ``task``: ``"round_afford": "task"``
-        takes the sub-task's own ``afford_round`` (false where no task is named)."""
-        from acpl.policy import PolicyConfig
+        """Its policy settings for training ``seed`` on ``task``: a declared setting given as
+        ``"task"`` (``"round_afford": "task"``) takes the sub-task's own declaration (false
+        where no task is named)."""
+        from acpl.policy import DECLARED_BY, PolicyConfig
 
         kw = dict(self.policy)
         if "down_dims" in kw:
             kw["down_dims"] = tuple(kw["down_dims"])
-        if kw.get("round_afford") == ROUND_FROM_TASK:
-            kw["round_afford"] = task is not None and TASKS[task].afford_round
+        for key, attr in DECLARED_BY.items():
+            if kw.get(key) == FROM_TASK:
+                kw[key] = task is not None and bool(getattr(TASKS[task], attr))
         return PolicyConfig(frame=self.frame, seed=seed, **kw)
 
 

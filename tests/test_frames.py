@@ -222,6 +222,32 @@ def test_round_affordance_state_ignores_its_turn_and_keeps_its_tilt(frame):
     np.testing.assert_allclose(state(T_aff, True)[..., F.S.TOOL_POSITION], state(T_aff, False)[..., F.S.TOOL_POSITION])
 
 
+@pytest.mark.parametrize("frame", ["oriented", "affordance"])
+def test_held_frame_sees_a_lift_that_a_following_frame_cannot(frame):
+    """A handle that rides up in the hand (the spoon's): in a frame that follows it the tool's
+    state is the same before and after the lift; a frame held where the handle stood at the
+    start sees the tool rise by the lift, and is the following frame at the start."""
+    T_tool, T_aff, *rest = random_episode(np.random.default_rng(6))
+    anchor, grip = rest[-1], rest[1][:3]
+    T_aff = np.repeat(T_aff[:1], 3, axis=0)  # an affordance that stands still over the history
+    T_tool = T_aff @ g.make_pose(np.eye(3), np.array([0.0, 0.0, 0.015]))  # the tool holds it 1.5 cm above
+    lift = g.make_pose(np.eye(3), np.array([0.0, 0.0, 0.07]))
+    start = T_aff[0]
+
+    def state(T_t, T_a, T_start):
+        T_frame = F.frame_pose(frame, T_t, T_a, anchor, T_world_afford_start=T_start)
+        return F.encode_state(frame, T_frame, T_t, T_a, grip)
+
+    np.testing.assert_allclose(state(T_tool, T_aff, start), state(T_tool, T_aff, None), atol=1e-12)
+    np.testing.assert_allclose(state(lift @ T_tool, lift @ T_aff, None), state(T_tool, T_aff, None), atol=1e-9)
+    rise = (state(lift @ T_tool, lift @ T_aff, start) - state(T_tool, T_aff, start))[..., F.S.TOOL_POSITION]
+    if frame == "oriented":  # z up: the lift is the state's own z
+        np.testing.assert_allclose(rise, np.broadcast_to([0.0, 0.0, 0.07], rise.shape), atol=1e-9)
+    assert np.allclose(np.linalg.norm(rise, axis=-1), 0.07)
+    with pytest.raises(ValueError, match=r"T_world_afford_start must be \(4, 4\)"):
+        F.frame_pose(frame, T_tool, T_aff, anchor, T_world_afford_start=T_aff)
+
+
 @given(seeds)
 def test_untwisted_keeps_the_z_axis_and_is_upright_identity(seed):
     rng = np.random.default_rng(seed)

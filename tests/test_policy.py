@@ -72,21 +72,22 @@ def test_save_load_gives_identical_actions(dataset, tmp_path):
     assert meta["task"] == "synthetic" and 0.8 <= meta["progress_threshold"] <= 0.94
 
 
+@pytest.mark.parametrize("key, attr", [("round_afford", "afford_round"), ("hold_frame", "afford_grasped")])
 @pytest.mark.parametrize("declared, asked, stored", [(True, None, True), (False, None, False), (None, None, False),
                                                      (True, False, False)])
-def test_checkpoint_stores_the_recordings_round_declaration(tmp_path, declared, asked, stored):
-    """round_afford None takes the episodes' afford_round (absent: false); an explicit choice wins."""
+def test_checkpoint_stores_the_recordings_declaration(tmp_path, key, attr, declared, asked, stored):
+    """A declared setting of None takes the episodes' attribute (absent: false); an explicit choice wins."""
     eps = [synthetic_episode(i) for i in range(2)]
     for ep in eps:
         if declared is not None:
-            ep["attrs"]["afford_round"] = declared
+            ep["attrs"][attr] = declared
     path = str(tmp_path / "data")
     write_store(path, eps, {"task": "synthetic"})
     out = str(tmp_path / "ck")
-    train(path, PolicyConfig(frame="oriented", steps=2, round_afford=asked, **TINY), out, progress=False)
-    assert load(out).cfg.round_afford is stored
+    train(path, PolicyConfig(frame="oriented", steps=2, **{key: asked}, **TINY), out, progress=False)
+    assert getattr(load(out).cfg, key) is stored
     with open(os.path.join(out, "config.json")) as f:
-        assert json.load(f)["policy"]["round_afford"] is stored
+        assert json.load(f)["policy"][key] is stored
 
 
 def test_episodes_that_disagree_on_roundness_are_refused(tmp_path):
@@ -94,7 +95,7 @@ def test_episodes_that_disagree_on_roundness_are_refused(tmp_path):
     eps[0]["attrs"]["afford_round"], eps[1]["attrs"]["afford_round"] = True, False
     path = str(tmp_path / "data")
     write_store(path, eps, {"task": "synthetic"})
-    with pytest.raises(DatasetError, match="disagree on whether their affordance is round"):
+    with pytest.raises(DatasetError, match="disagree on afford_round"):
         train(path, PolicyConfig(frame="oriented", steps=2, **TINY), str(tmp_path / "ck"), progress=False)
 
 

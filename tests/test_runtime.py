@@ -161,3 +161,60 @@ def test_progress_into_a_log_writes_a_few_whole_lines():
     for _ in progress_bar(range(5), file=quiet, enabled=False):
         pass
     assert quiet.getvalue() == ""
+
+
+class _LiftingHand:
+    """A robot and its perception in one: whatever it is told, the tool and the affordance it
+    holds (a spoon's handle, 1.5 cm below the tool) rise 1 cm each step."""
+
+    def __init__(self):
+        self.T_aff = make_pose(rot_z(0.3), np.array([0.4, -0.2, 0.05]))
+        self.T_cmd = self.tool_pose()
+
+    def tool_pose(self):
+        return make_pose(np.eye(3), self.T_aff[:3, 3] + np.array([0.0, 0.0, 0.015]))
+
+    def gripper(self):
+        return 1.0
+
+    def last_command(self):
+        return self.T_cmd
+
+    def command(self, T_world_target, gripper):
+        self.T_cmd = T_world_target
+        self.T_aff = make_pose(self.T_aff[:3, :3], self.T_aff[:3, 3] + np.array([0.0, 0.0, 0.01]))
+        return True
+
+    def stop(self):
+        pass
+
+    def affordance(self):
+        return self.T_aff.copy()
+
+    def age(self):
+        return 0.0
+
+
+@pytest.mark.parametrize("hold", [True, False])
+def test_a_held_frame_stays_where_the_affordance_stood_at_the_start(hold):
+    """drive() builds a hold_frame policy's frame on the affordance's first observation, as
+    acpl.data.episode_windows does in training; otherwise the frame follows the affordance."""
+    from acpl.policy import PolicyConfig
+    from acpl.runtime import drive
+
+    class StandStill:
+        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, hold_frame=hold)
+
+        def predict(self, states, seed=None):
+            return np.tile(np.r_[states[-1, :9], 1.0, 0.0], (4, 1))  # stay at the tool, closed, no progress
+
+    hand, frames = _LiftingHand(), []
+    start = hand.affordance()[:3, 3]
+    drive(hand, hand, StandStill(), np.array([0.35, 0.0, 0.25]), np.zeros(3), max_steps=6,
+          on_chunk=lambda T_ee, T_frame: frames.append(T_frame))
+    origins = np.array([T[:3, 3] for T in frames])
+    assert len(frames) == 3
+    if hold:
+        np.testing.assert_allclose(origins, np.broadcast_to(start, origins.shape), atol=1e-12)
+    else:  # the oldest observation of each history: 0, 1 and 3 cm up
+        np.testing.assert_allclose(origins[:, 2] - start[2], [0.0, 0.01, 0.03], atol=1e-9)

@@ -177,6 +177,9 @@ class SubTask:
     #: the affordance is round about its z-axis (a rim, a saucer, a coaster), so its turn
     #: carries nothing a policy needs (``PolicyConfig.round_afford``, :func:`acpl.frames.untwisted`)
     afford_round: bool = False
+    #: the affordance rides in the gripper once grasped (a spoon's handle), so a frame built on its
+    #: current pose rises with the hand and hides the lift (``PolicyConfig.hold_frame``)
+    afford_grasped: bool = False
 
     def sample_start(self, split: str, rng: np.random.Generator, quantile: float | None = None) -> StartState:
         """Default for a task that starts holding something: ``obj`` on the table at
@@ -443,7 +446,7 @@ TASKS: dict[str, SubTask] = {
         PlaceHeld("place-teapot", "coaster/centre", "teapot", 20.0, TABLE_LAYOUT["coaster"], "coaster", ("teapot", "coaster"),
                   held="teapot", afford_round=True),
         PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, TABLE_LAYOUT["basin"], "basin", ("basin", "spoon"),
-                  upright=("basin",), afford_moves=True),
+                  upright=("basin",), afford_moves=True, afford_grasped=True),
         StirSpoon("stir-spoon", "cup/rim", "spoon", 25.0, TABLE_LAYOUT["saucer"], "cup", ("cup", "spoon"), held="spoon",
                   upright=("cup",), afford_round=True),
     )
