@@ -43,9 +43,9 @@ PAPER_SETTING = "paper"
 SETTINGS: dict[str, tuple[str, str]] = {PAPER_SETTING: ("oriented-alg1", "home")}
 #: The paper's own practice where acpl's defaults differ: demonstrations drawn at random, two of ten held
 #: out for the hand-over threshold, no restart from the loss plateau, a round affordance's turn kept in the
-#: state (its cells keep the start mode above).
+#: state, a frame that follows a grasped affordance (its cells keep the start mode above).
 PAPER_DEMO_SPREAD = "random"
-PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False}
+PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False, "hold_frame": False}
 DEFAULT_START = "approach"
 
 
