@@ -37,7 +37,8 @@ def render(task: str, split: str, seed: int, out: str | None, policy: str | None
     if rerun is not None:
         from acpl.view import RerunLog
 
-        log = RerunLog(rerun, env, frame=policy_obj.cfg.frame if policy is not None else "oriented")
+        log = RerunLog(rerun, env, frame=policy_obj.cfg.frame if policy is not None else "oriented",
+                       hold_frame=bool(policy_obj.cfg.hold_frame) if policy is not None else env.task.afford_grasped)
 
     def snap():
         drawn[0] += 1

@@ -29,9 +29,11 @@ def _rerun():
 
 
 class RerunLog:
-    """Writes one episode of ``env`` (a :class:`acpl.sim.env.TeaEnv`) to ``path`` (.rrd)."""
+    """Writes one episode of ``env`` (a :class:`acpl.sim.env.TeaEnv`) to ``path`` (.rrd).
+    ``hold_frame``: the frame drawn stays where the affordance was first seen
+    (``PolicyConfig.hold_frame``), as the policy's does."""
 
-    def __init__(self, path: str, env, frame: str = "oriented", images: bool = True):
+    def __init__(self, path: str, env, frame: str = "oriented", images: bool = True, hold_frame: bool = False):
         if not str(path).endswith(".rrd"):
             raise InputError(f"a rerun recording's file must end in .rrd, got {path!r}")
         F.check_frame(frame)
@@ -40,6 +42,7 @@ class RerunLog:
         self.rec = self.rr.RecordingStream("acpl", recording_id=f"{env.task.name}")
         self.rec.save(path)
         self._renderer = None
+        self.hold_frame, self._T_world_afford_start = hold_frame, None
         rr = self.rr
         self.rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         for name, axes in (("tool", 0.05), ("affordance", 0.04), ("frame", 0.06)):
@@ -56,8 +59,11 @@ class RerunLog:
         self._pose("world/tool", obs["T_world_tool"])
         if obs["T_world_afford"] is not None:
             self._pose("world/affordance", obs["T_world_afford"])
+            if self.hold_frame and self._T_world_afford_start is None:
+                self._T_world_afford_start = obs["T_world_afford"]
             anchor = F.frame_anchor(self.frame, env.p_world_tool_start, env.p_world_reference)
-            T_frame = F.frame_pose(self.frame, obs["T_world_tool"][None], obs["T_world_afford"][None], anchor)
+            T_frame = F.frame_pose(self.frame, obs["T_world_tool"][None], obs["T_world_afford"][None], anchor,
+                                   T_world_afford_start=self._T_world_afford_start)
             self._pose("world/frame", T_frame)
         for name in env.world.objects:
             T = env.world.object_pose(name)

@@ -47,6 +47,11 @@ def test_a_demonstration_is_logged_frame_by_frame(tmp_path):
         env.step_pose(T, g)
         want.append(env.world.robot.tool_pose()[:3, 3])
     np.testing.assert_allclose(logged, np.array(want), atol=1e-6)  # float32 in the file
+    # the spoon's handle rides up in the hand, the frame drawn stays where it lay (SubTask.afford_grasped)
+    handle = column(data["/world/affordance"], "Transform3D:translation")
+    frame = column(data["/world/frame"], "Transform3D:translation")
+    assert np.ptp(handle[:, 2]) > 0.05
+    np.testing.assert_allclose(frame, np.broadcast_to(handle[0], frame.shape), atol=1e-6)
 
 
 def test_a_rollout_logs_its_predicted_chunks(tmp_path):
