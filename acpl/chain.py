@@ -291,7 +291,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     for s in bar:
         r = run_chain(env, name, policies, s, handover=handover)
         rows.append({"seed": s, "success": r.success, "failure": r.failure, "reason": r.reason, "reached": r.reached,
-                     "done": r.done, "steps": r.steps})
+                     "done": r.done, "steps": r.steps, "segment_steps": [len(p) for _, p in r.progress]})
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     k = sum(x["success"] for x in rows)
     lo, hi = wilson_interval(k, episodes)

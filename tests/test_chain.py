@@ -85,6 +85,8 @@ def test_evaluate_chain_reports_reach_rates():
     assert out["reach_rate"] == {"rotate-grasp-cup": 1.0, "place-cup-on-saucer": 1.0}
     assert out["done_rate"]["rotate-grasp-cup"] == 1.0
     assert out["failures"] == {"out_of_distribution@place-cup-on-saucer": 1}
+    ep = out["per_episode"][0]
+    assert len(ep["segment_steps"]) == len(ep["reached"]) == 2 and min(ep["segment_steps"]) > 0
 
 
 def _tiny_policy(task, arm="kitchen", start_mode="approach"):
