@@ -60,6 +60,21 @@ def _add_arm(p, what: str) -> None:
                         "(twice its kp on joints 1-4)")
 
 
+def _add_handover(p) -> None:
+    p.add_argument("--handover", default="progress", choices=HANDOVER_RULES,
+                   help="progress: the sub-policy's predicted progress passes its threshold (the method); oracle: "
+                        "the simulator's success check holds (a diagnostic: the sub-policies as chained)")
+    p.add_argument("--hold", type=_count, default=1,
+                   help="with --handover progress: executed actions in a row past the threshold (1: the paper's rule)")
+
+
+def _handover(args):
+    """The hand-over rule of ``--handover`` and ``--hold``."""
+    from acpl.chain import Handover
+
+    return Handover(args.handover, args.hold if args.handover == "progress" else 1)
+
+
 def _add_render(sub) -> None:
     p = sub.add_parser("render", help="draw a demonstration, a rollout or a chained composition to MP4/GIF, "
                                       "or to a 3-D rerun recording")
@@ -69,6 +84,7 @@ def _add_render(sub) -> None:
     p.add_argument("--checkpoints", help="with --composition: DIR/TASK/FRAME/ (reproduce's layout) or a pattern "
                                          "holding {task}, e.g. 'STUDY/checkpoints/VARIANT/{task}/s0'")
     p.add_argument("--frame", default="oriented", choices=FRAMES, help="with --composition and DIR: the frame's checkpoints")
+    _add_handover(p)  # with --composition
     p.add_argument("--split", default="train", choices=SPLITS)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", help="checkpoint folder: render a rollout instead of a demonstration")
@@ -153,11 +169,7 @@ def _add_eval_task(sub) -> None:
     p.add_argument("--split", default="ind", choices=COMPOSITION_SPLITS)
     p.add_argument("--episodes", type=_count, default=10)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
-    p.add_argument("--handover", default="progress", choices=HANDOVER_RULES,
-                   help="progress: the sub-policy's predicted progress passes its threshold (the method); oracle: "
-                        "the simulator's success check holds (a diagnostic: the sub-policies as chained)")
-    p.add_argument("--hold", type=_count, default=1,
-                   help="with --handover progress: executed actions in a row past the threshold (1: the paper's rule)")
+    _add_handover(p)
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
@@ -265,9 +277,12 @@ def _run_render(args) -> int:
     if args.composition is not None:
         if args.task is not None or args.policy is not None or args.checkpoints is None or args.out is None:
             raise InputError("--composition draws a chain: give --checkpoints and --out, and no task or --policy")
-        r = render_chain(args.composition, args.split, args.seed, args.checkpoints, args.out, args.frame, args.camera)
+        r = render_chain(args.composition, args.split, args.seed, args.checkpoints, args.out, args.frame, args.camera,
+                         handover=_handover(args))
         print(f"wrote {args.out}: {'success' if r['success'] else r['reason']} after {r['steps']} steps")
         return 0
+    if args.handover != "progress" or args.hold != 1:
+        raise InputError("--handover and --hold choose how a chain hands over: give them with --composition")
     if args.task is None:
         raise InputError("give a sub-task to draw, or --composition NAME --checkpoints DIR")
     render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,
@@ -329,7 +344,7 @@ def _run_eval(args) -> int:
 
 
 def _run_eval_task(args) -> int:
-    from acpl.chain import Handover, evaluate_chain, get_composition, load_chain
+    from acpl.chain import evaluate_chain, get_composition, load_chain
     from acpl.compute import inference_threads, use_threads
     from acpl.frames import check_frame
     from acpl.jsonio import write_json
@@ -337,8 +352,7 @@ def _run_eval_task(args) -> int:
     use_threads(args.threads or inference_threads())
     get_composition(args.composition)
     policies = load_chain(args.checkpoints, args.composition, check_frame(args.frame))
-    handover = Handover(args.handover, args.hold if args.handover == "progress" else 1)
-    res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed, handover=handover)
+    res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed, handover=_handover(args))
     res["frame"] = args.frame
     path = os.path.join(args.out, "results.json")
     write_json(path, res)

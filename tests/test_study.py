@@ -391,10 +391,12 @@ def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study
     assert executed >= 1 and len(frames) == executed + 10  # and a second (10 frames) on the result
     assert frames[0][:30].mean() < 0.6 * frames[0][40:].mean()  # the caption's band
     assert main(["render", "--composition", "cup-rearrangement", "--checkpoints", pattern, "--out",
-                 str(tmp_path / "c.gif"), "--split", "ood", "--seed", "1000"]) == 0
+                 str(tmp_path / "c.gif"), "--split", "ood", "--seed", "1000", "--hold", "8"]) == 0
     assert os.path.getsize(tmp_path / "c.gif") > 0
     assert main(["render", "pick-spoon", "--composition", "cup-rearrangement", "--checkpoints", pattern]) == 2
     assert "give --checkpoints and --out, and no task" in capsys.readouterr().err
+    assert main(["render", "pick-spoon", "--hold", "8", "--out", str(tmp_path / "d.gif")]) == 2
+    assert "give them with --composition" in capsys.readouterr().err
     with pytest.raises(InputError, match="must end in .mp4 or .gif"):
         render_chain("cup-rearrangement", "ood", 1000, pattern, str(tmp_path / "c.avi"))
 
