@@ -9,9 +9,10 @@ pause. The simulator only *judges*: a sub-task counts as done if its success
 predicate held at some step of its segment; it never decides a hand-over (but
 under the ``oracle`` rule below).
 
-The hand-over rule (:class:`Handover`) is the paper's by default: the first executed
-action whose predicted progress passes the threshold. ``hold`` asks for that many
-actions in a row; ``oracle`` hands over when the simulator's success check holds, a
+The hand-over rule (:class:`Handover`): the progress must pass the threshold on
+``hold`` executed actions in a row, by default :data:`DEFAULT_HOLD` (one executed
+chunk); ``hold=PAPER_HOLD`` is the paper's rule, the first such action. ``oracle``
+hands over when the simulator's success check holds, a
 diagnostic that measures the sub-policies as chained without the progress head (no
 robot has that check, so it is never a result of the method).
 
@@ -143,20 +144,30 @@ def make_env(name: str, split: str, start: str = "approach", arm: str = DEFAULT_
 #: Hand-over rules: ``progress`` (the policy's own predicted progress) or ``oracle``
 #: (the simulator's success check: a diagnostic upper bound, not the method).
 HANDOVER_RULES = ("progress", "oracle")
+#: The paper's hand-over: the first executed action whose progress passes the threshold.
+PAPER_HOLD = 1
+#: The default hand-over waits for one executed chunk (8 actions) past the threshold. Measured on
+#: the ``default`` sub-policies, 2 seeds x 25 chains, paired with the paper's rule (docs/chains, session 17):
+#: cup-rearrangement IND 80% / 80%, OOD 70% -> 82%; utilise-teapot IND 44% -> 58%, OOD 16% -> 28%.
+DEFAULT_HOLD = 8
 
 
 @dataclass(frozen=True)
 class Handover:
     """When a chain moves on from a sub-task. ``rule`` is one of :data:`HANDOVER_RULES`;
     with ``progress``, ``hold`` executed actions in a row must pass the sub-policy's
-    threshold (1: the first one, the paper's rule; 8: a whole executed chunk)."""
+    threshold (:data:`PAPER_HOLD`, 1: the first one, the paper's rule; :data:`DEFAULT_HOLD`,
+    8: a whole executed chunk, when ``hold`` is not given). The ``oracle`` rule takes no hold
+    (it is stored as 1)."""
 
     rule: str = "progress"
-    hold: int = 1
+    hold: int | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in HANDOVER_RULES:
             raise InputError(f"hand-over rule {self.rule!r} is not one of {', '.join(HANDOVER_RULES)}")
+        if self.hold is None:
+            object.__setattr__(self, "hold", DEFAULT_HOLD if self.rule == "progress" else 1)
         if isinstance(self.hold, bool) or not isinstance(self.hold, int) or self.hold < 1:
             raise InputError(f"hand-over hold must be a whole number of actions, at least 1, got {self.hold!r}")
         if self.rule == "oracle" and self.hold != 1:

@@ -9,7 +9,7 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
-from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS, HANDOVER_RULES  # noqa: E402
+from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS, DEFAULT_HOLD, HANDOVER_RULES, PAPER_HOLD  # noqa: E402
 from acpl.collect import DEFAULT_SPREAD, SPREADS  # noqa: E402
 from acpl.errors import AcplError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
@@ -64,15 +64,16 @@ def _add_handover(p) -> None:
     p.add_argument("--handover", default="progress", choices=HANDOVER_RULES,
                    help="progress: the sub-policy's predicted progress passes its threshold (the method); oracle: "
                         "the simulator's success check holds (a diagnostic: the sub-policies as chained)")
-    p.add_argument("--hold", type=_count, default=1,
-                   help="with --handover progress: executed actions in a row past the threshold (1: the paper's rule)")
+    p.add_argument("--hold", type=_count, default=None,
+                   help=f"with --handover progress: executed actions in a row past the threshold (default "
+                        f"{DEFAULT_HOLD}, one executed chunk; {PAPER_HOLD}: the paper's rule)")
 
 
 def _handover(args):
     """The hand-over rule of ``--handover`` and ``--hold``."""
     from acpl.chain import Handover
 
-    return Handover(args.handover, args.hold if args.handover == "progress" else 1)
+    return Handover(args.handover, args.hold)
 
 
 def _add_render(sub) -> None:
@@ -281,7 +282,7 @@ def _run_render(args) -> int:
                          handover=_handover(args))
         print(f"wrote {args.out}: {'success' if r['success'] else r['reason']} after {r['steps']} steps")
         return 0
-    if args.handover != "progress" or args.hold != 1:
+    if args.handover != "progress" or args.hold is not None:
         raise InputError("--handover and --hold choose how a chain hands over: give them with --composition")
     if args.task is None:
         raise InputError("give a sub-task to draw, or --composition NAME --checkpoints DIR")

@@ -38,7 +38,9 @@ config's compositions whose sub-tasks the study has, once its cells are trained:
                         {"variant": "default", "handover": "oracle"}]}
 
 A run is a variant and a hand-over rule (:class:`acpl.chain.Handover`); its name is
-the variant's, with ``+hold8`` or ``+oracle`` unless it gives its own ``name``.
+the variant's, with ``+hold8`` or ``+oracle`` unless it gives its own ``name``. A run
+that gives no ``hold`` is the paper's rule (``PAPER_HOLD``, as every run measured before
+the library's default became ``DEFAULT_HOLD``), so a config's cells keep their meaning.
 
 Every cell that exists is reused, so a stopped study resumes and a study grows by
 adding variants. Cells run in parallel processes (one thread each).
@@ -55,6 +57,7 @@ from dataclasses import asdict, dataclass, field, fields, replace
 import numpy as np
 
 from acpl import frames as F
+from acpl.chain import PAPER_HOLD
 from acpl.collect import spread_quantiles
 from acpl.sim.base import BaseSway
 from acpl.sim.instances import check_instance_count
@@ -232,7 +235,7 @@ class ChainRun:
     name: str
     variant: str
     handover: str = "progress"
-    hold: int = 1
+    hold: int = PAPER_HOLD  # not the library's DEFAULT_HOLD: the module docstring says why
 
     @classmethod
     def from_json(cls, d: dict) -> "ChainRun":
@@ -241,7 +244,7 @@ class ChainRun:
         extra = sorted(set(d) - set(CHAIN_RUN_KEYS))
         if extra:
             raise StudyConfigError(f"chains run {d!r}: unknown keys {extra}; choose from {', '.join(CHAIN_RUN_KEYS)}")
-        run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", 1))
+        run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", cls.hold))
         return replace(run, name=d.get("name") or run.default_name())
 
     def rule(self):
@@ -255,7 +258,7 @@ class ChainRun:
     def default_name(self) -> str:
         if self.handover == "oracle":
             return f"{self.variant}+oracle"
-        return self.variant if self.hold == 1 else f"{self.variant}+hold{self.hold}"
+        return self.variant if self.hold == PAPER_HOLD else f"{self.variant}+hold{self.hold}"
 
 
 @dataclass(frozen=True)

@@ -163,6 +163,14 @@ def test_oracle_hand_over_chains_sub_policies_whose_progress_never_passes():
     assert not r.success and r.reason == "no_hand_over@rotate-grasp-cup"  # done, never said so
 
 
+def test_the_default_hand_over_holds_one_chunk_and_the_papers_rule_stays_available():
+    from acpl.chain import DEFAULT_HOLD, PAPER_HOLD, Handover
+
+    assert Handover().hold == DEFAULT_HOLD == 8 and Handover().describe() == "progress x8"
+    assert Handover(hold=PAPER_HOLD).describe() == "progress" and PAPER_HOLD == 1
+    assert Handover("oracle").hold == 1  # the oracle takes no hold, so it is not given the default's
+
+
 @pytest.mark.parametrize("kw, match", [
     (dict(rule="clock"), "hand-over rule 'clock' is not one of progress, oracle"),
     (dict(hold=0), "at least 1, got 0"),

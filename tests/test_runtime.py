@@ -94,18 +94,53 @@ def test_report_draws_fig6b_from_demo_sweep_rows(tmp_path):
 def test_report_has_table2_beside_the_paper(tmp_path):
     from acpl.reproduce import PAPER_TABLE2
 
-    chain_rows = [{"composition": "cup-rearrangement", "frame": f, "split": s, "state_dim": d, "episodes": 10,
+    chain_rows = [{"composition": "cup-rearrangement", "frame": f, "split": s, "state_dim": d, "hold": h, "episodes": 10,
                    "success_rate": k / 10, **dict(zip(("ci_low", "ci_high"), wilson_interval(k, 10))),
                    "failures": {}, "reach_rate": {}, "done_rate": {"rotate-grasp-cup": k / 10, "place-cup-on-saucer": 0.0}}
-                  for f, d, ks in (("oriented", 16, (8, 7)), ("global", 19, (4, 0))) for s, k in zip(("ind", "ood"), ks)]
+                  for f, d, h, ks in (("oriented", 16, 8, (8, 7)), ("global", 19, 1, (4, 0)))
+                  for s, k in zip(("ind", "ood"), ks)]
     summary = summarise([{"seed": 0, "success": True, "failure": None, "steps": 1}])
     table = [{"task": "rotate-grasp-cup", "frame": "global", "split": "ind", **summary}]
     plan = Plan(("rotate-grasp-cup",), ("global",), 1, 1, 1)
     write_report(str(tmp_path), table, plan, PAPER_TABLE1, 1.0, {}, chain_rows=chain_rows, paper2=PAPER_TABLE2)
     md = (tmp_path / "report.md").read_text()
     assert "## Table 2" in md
-    assert "| cup-rearrangement | oriented | 16 | 80% [49%, 94%] (n=10) | 70%" in md
-    assert "| cup-rearrangement | global | 19 | 40%" in md and "| 36% | 0% |" in md
+    assert "| cup-rearrangement | oriented | 16 | 8 | 80% [49%, 94%] (n=10) | 70%" in md
+    assert "| cup-rearrangement | global | 19 | 1 | 40%" in md and "| 36% | 0% |" in md
+
+
+def test_table2_hands_over_by_the_default_hold_and_the_paper_setting_by_the_papers_rule(tmp_path, monkeypatch):
+    """Table 2 chains every frame with the default hold and the paper's setting with the paper's
+    rule; a stored cell measured with another hold is measured again, not reused."""
+    import json
+
+    import acpl.reproduce as R
+    from acpl.chain import DEFAULT_HOLD, PAPER_HOLD
+    from acpl.jsonio import write_json
+
+    def cell(hold):
+        return {"handover": {"rule": "progress", "hold": hold}, "episodes": 1, "success_rate": 1.0, "ci_low": 0.2,
+                "ci_high": 1.0, "failures": {}, "reach_rate": {}, "done_rate": {}}
+
+    comp = tmp_path / "results/compositions/cup-rearrangement"
+    write_json(str(comp / "oriented/ind.json"), cell(PAPER_HOLD))  # an older default's cell
+    write_json(str(comp / "oriented/ood.json"), cell(DEFAULT_HOLD))
+    write_json(str(comp / "paper/ind.json"), cell(PAPER_HOLD))
+    ran = []
+
+    def fake_run_jobs(jobs, *a, **kw):
+        for job in jobs:
+            ran.append((job[3], job[4], job[-1]))
+            write_json(job[6], cell(job[-1]))
+
+    monkeypatch.setattr(R, "run_jobs", fake_run_jobs)
+    plan = Plan(("rotate-grasp-cup", "place-cup-on-saucer"), ("oriented", "paper"), 1, 1, 1,
+                compositions=("cup-rearrangement",))
+    rows = R.table2(plan, str(tmp_path), {}, progress=False)
+    assert sorted(ran) == [("oriented", "ind", DEFAULT_HOLD), ("paper", "ood", PAPER_HOLD)]
+    assert {(r["frame"], r["hold"]) for r in rows} == {("oriented", DEFAULT_HOLD), ("paper", PAPER_HOLD)}
+    with open(comp / "oriented/ind.json") as f:
+        assert json.load(f)["handover"]["hold"] == DEFAULT_HOLD
 
 
 def test_report_has_the_perception_ablation(tmp_path):
