@@ -141,9 +141,11 @@ def make_env(name: str, split: str, start: str = "approach", arm: str = DEFAULT_
     return TeaEnv(tasks[0], split, world=World(composition_objects(name), arm=arm), start=start)
 
 
-#: Hand-over rules: ``progress`` (the policy's own predicted progress) or ``oracle``
-#: (the simulator's success check: a diagnostic upper bound, not the method).
-HANDOVER_RULES = ("progress", "oracle")
+#: Hand-over rules: ``progress`` (the policy's own predicted progress), ``done`` (the
+#: policy's done detector, :mod:`acpl.done`: P(done) from the state history without the
+#: clock, against its threshold) or ``oracle`` (the simulator's success check: a diagnostic
+#: upper bound, not the method).
+HANDOVER_RULES = ("progress", "done", "oracle")
 #: The paper's hand-over: the first executed action whose progress passes the threshold.
 PAPER_HOLD = 1
 #: The default hand-over waits for one executed chunk (8 actions) past the threshold. Measured on
@@ -155,8 +157,8 @@ DEFAULT_HOLD = 8
 @dataclass(frozen=True)
 class Handover:
     """When a chain moves on from a sub-task. ``rule`` is one of :data:`HANDOVER_RULES`;
-    with ``progress``, ``hold`` executed actions in a row must pass the sub-policy's
-    threshold (:data:`PAPER_HOLD`, 1: the first one, the paper's rule; :data:`DEFAULT_HOLD`,
+    with ``progress`` (or ``done``), ``hold`` executed actions in a row must pass the sub-policy's
+    threshold (or its detector's) (:data:`PAPER_HOLD`, 1: the first one, the paper's rule; :data:`DEFAULT_HOLD`,
     8: a whole executed chunk, when ``hold`` is not given). The ``oracle`` rule takes no hold
     (it is stored as 1)."""
 
@@ -167,7 +169,7 @@ class Handover:
         if self.rule not in HANDOVER_RULES:
             raise InputError(f"hand-over rule {self.rule!r} is not one of {', '.join(HANDOVER_RULES)}")
         if self.hold is None:
-            object.__setattr__(self, "hold", DEFAULT_HOLD if self.rule == "progress" else 1)
+            object.__setattr__(self, "hold", 1 if self.rule == "oracle" else DEFAULT_HOLD)
         if isinstance(self.hold, bool) or not isinstance(self.hold, int) or self.hold < 1:
             raise InputError(f"hand-over hold must be a whole number of actions, at least 1, got {self.hold!r}")
         if self.rule == "oracle" and self.hold != 1:
@@ -176,7 +178,7 @@ class Handover:
     def describe(self) -> str:
         if self.rule == "oracle":
             return "oracle"
-        return "progress" if self.hold == 1 else f"progress x{self.hold}"
+        return self.rule if self.hold == 1 else f"{self.rule} x{self.hold}"
 
 
 @dataclass
@@ -215,6 +217,15 @@ def check_chain(name: str, policies: Sequence[Policy], env: TeaEnv | None = None
     return tasks
 
 
+def done_detector_of(policy: Policy, task: str):
+    """``policy``'s done detector (:mod:`acpl.done`), or an :class:`InputError` saying how to fit one."""
+    detector = getattr(policy, "done_detector", None)
+    if detector is None:
+        raise InputError(f"the sub-policy for {task} has no done detector, which the 'done' hand-over needs: "
+                         "fit one with `acpl fit-done CHECKPOINT DATA` (policies trained since session 18 have one)")
+    return detector
+
+
 def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
               safety: SafetyFilter | None = None, handover: Handover = Handover(),
               on_step: Callable[[TeaEnv, str], None] | None = None) -> ChainResult:
@@ -226,6 +237,9 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
     sub-task's evaluation does. ``on_step(env, sub_task)`` runs after every executed
     step (rendering). :func:`check_chain` refuses policies that do not fit the chain or ``env``."""
     tasks = check_chain(name, policies, env)
+    if handover.rule == "done":  # refused before the chain starts, not when its turn comes
+        for task_name, policy in zip(tasks, policies):
+            done_detector_of(policy, task_name)
     rng = np.random.default_rng([seed, 17])
     env.task = get_task(tasks[0])
     env.reset(seed=seed, options={"start": sample_start(name, env.split, rng)})
@@ -245,9 +259,10 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
 
         # The last segment is judged like a single sub-task: it ends on success.
         oracle = handover.rule == "oracle"
-        r = run_policy(env, policy, seed, safety=safety, reset=False, on_step=watch,
-                       progress_stop=None if oracle else float(policy.progress_threshold),
-                       stop_on_success=last or oracle, progress_hold=handover.hold)
+        detector = done_detector_of(policy, task_name) if handover.rule == "done" else None
+        stop = None if oracle else float(detector.threshold if detector is not None else policy.progress_threshold)
+        r = run_policy(env, policy, seed, safety=safety, reset=False, on_step=watch, progress_stop=stop,
+                       stop_on_success=last or oracle, progress_hold=handover.hold, done_detector=detector)
         steps += r.outcome.steps
         progress.append((task_name, list(r.progress)))
         if seen["success"]:

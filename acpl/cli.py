@@ -62,10 +62,11 @@ def _add_arm(p, what: str) -> None:
 
 def _add_handover(p) -> None:
     p.add_argument("--handover", default="progress", choices=HANDOVER_RULES,
-                   help="progress: the sub-policy's predicted progress passes its threshold (the method); oracle: "
-                        "the simulator's success check holds (a diagnostic: the sub-policies as chained)")
+                   help="progress: the sub-policy's predicted progress passes its threshold (the method); done: its "
+                        "done detector says the sub-task is done (acpl fit-done); oracle: the simulator's success "
+                        "check holds (a diagnostic: the sub-policies as chained)")
     p.add_argument("--hold", type=_count, default=None,
-                   help=f"with --handover progress: executed actions in a row past the threshold (default "
+                   help=f"with --handover progress or done: executed actions in a row past the threshold (default "
                         f"{DEFAULT_HOLD}, one executed chunk; {PAPER_HOLD}: the paper's rule)")
 
 
@@ -105,6 +106,13 @@ def _add_export(sub) -> None:
     p.add_argument("--format", default="lerobot", choices=["lerobot", "zarr"])
     p.add_argument("--robot-type", default="panda", help="LeRobot's robot_type in meta/info.json")
     p.add_argument("--out", required=True)
+
+
+def _add_fit_done(sub) -> None:
+    p = sub.add_parser("fit-done", help="fit a checkpoint's done detector (the 'done' hand-over's signal: whether "
+                                        "its sub-task is done, from the state history without the clock)")
+    p.add_argument("checkpoint", help="a checkpoint folder (acpl train's --out)")
+    p.add_argument("dataset", help="the demonstrations it was trained on (a zarr store or a LeRobot v3 folder)")
 
 
 def _add_train(sub) -> None:
@@ -240,7 +248,7 @@ def _add_study(sub) -> None:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="acpl", description=__doc__, formatter_class=_HelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    for add in (_add_collect, _add_render, _add_export, _add_train, _add_eval, _add_eval_task, _add_meshes, _add_bench, _add_reproduce,
+    for add in (_add_collect, _add_render, _add_export, _add_train, _add_fit_done, _add_eval, _add_eval_task, _add_meshes, _add_bench, _add_reproduce,
                 _add_study):
         add(sub)
     for p in sub.choices.values():
@@ -297,6 +305,14 @@ def _run_export(args) -> int:
 
     n = export(args.dataset, args.out, args.format, robot_type=args.robot_type)
     print(f"wrote {n} episodes to {args.out} ({args.format})")
+    return 0
+
+
+def _run_fit_done(args) -> int:
+    from acpl.policy import fit_done
+
+    det = fit_done(args.checkpoint, args.dataset)
+    print(f"fitted the done detector ({det.cfg.steps} steps, final loss {det.final_loss:.4f}); in {args.checkpoint}")
     return 0
 
 
@@ -439,6 +455,7 @@ _COMMANDS = {
     "render": _run_render,
     "export": _run_export,
     "train": _run_train,
+    "fit-done": _run_fit_done,
     "eval": _run_eval,
     "eval-task": _run_eval_task,
     "meshes": _run_meshes,

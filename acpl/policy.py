@@ -34,6 +34,7 @@ from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
 from acpl.data import PROGRESS_LABELS, DatasetError, Episode, Normaliser, augment, episode_windows
 from acpl.datasets import load_episodes
+from acpl.done import SETTINGS as DONE_SETTINGS, DoneConfig, DoneDetector, fit as fit_detector, load_detector
 from acpl.progress import progress_bar
 from acpl.unet import ConditionalUnet1D
 
@@ -288,6 +289,8 @@ class DiffusionPolicy:
         self.task: str | None = None
         self.start_mode = "home"  # how the demonstrations started (acpl.sim.tasks.START_MODES)
         self.arm = LEGACY_ARM  # the arm's joint gains they were recorded with (acpl.sim.scene.ARM_GAINS)
+        #: whether its sub-task is done, from the state history without the clock (acpl.done); None: not fitted
+        self.done_detector: DoneDetector | None = None
         self._schedulers: dict = {}  # sampler -> diffusers scheduler, built once
         #: predict through a TorchScript trace of the network (same numbers, less Python per step)
         self.jit = True
@@ -422,6 +425,7 @@ def load(path: str) -> DiffusionPolicy:
     policy.task = meta.get("task")
     policy.start_mode = meta.get("start_mode", "home")
     policy.arm = meta.get("arm", LEGACY_ARM)
+    policy.done_detector = load_detector(path) if os.path.isfile(os.path.join(path, DONE_SETTINGS)) else None
     policy.model.eval()
     return policy
 
@@ -533,10 +537,12 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
                torch.as_tensor(action_norm.normalise(a_va), dtype=torch.float32))
     restarts: list[dict] = []
     while True:  # once, or again from a new initialisation while a plateau restart is due
-        done = _train_attempt(episodes, val_eps or train_eps, cfg, out, progress, state_norm, action_norm, S, A, val,
-                              restarts)
-        if done is not None:
-            return done
+        history = _train_attempt(episodes, val_eps or train_eps, cfg, out, progress, state_norm, action_norm, S, A, val,
+                                 restarts)
+        if history is not None:
+            _fit_done(out, train_eps, history)
+            write_json(os.path.join(out, "history.json"), history)
+            return history
 
 
 def _train_attempt(episodes, threshold_eps, cfg: PolicyConfig, out: str, progress: bool, state_norm, action_norm,
@@ -610,6 +616,35 @@ def _train_attempt(episodes, threshold_eps, cfg: PolicyConfig, out: str, progres
     policy.save(out)
     write_json(os.path.join(out, "history.json"), history)
     return history
+
+
+def _fit_done(out: str, episodes: list[Episode], history: dict) -> DoneDetector | None:
+    """Fit the done detector of the checkpoint at ``out`` on its training episodes and save it
+    there, for as many steps as the policy trained (at most ``DoneConfig.steps``), and note it in
+    ``history``; skipped (None, and said so) on demonstrations that do not record their success
+    at every step (stores written before that)."""
+    if any(e.success is None for e in episodes):
+        history["done_detector"] = "not fitted: the demonstrations record no per-step success"
+        return None
+    with open(os.path.join(out, "config.json")) as f:
+        pcfg = PolicyConfig.from_json(json.load(f)["policy"])
+    cfg = DoneConfig(frame=pcfg.frame, steps=min(DoneConfig.steps, pcfg.steps), seed=pcfg.seed)
+    det = fit_detector(episodes, cfg)
+    det.save(out)
+    history["done_detector"] = {"steps": cfg.steps, "final_loss": det.final_loss}
+    return det
+
+
+def fit_done(checkpoint: str, dataset: str | list[Episode]) -> DoneDetector:
+    """Fit the done detector of an existing checkpoint on the episodes it trained on (the
+    same split of ``dataset`` as :func:`train` made) and save it beside the checkpoint."""
+    policy = load(checkpoint)
+    _, train_eps, _, _, _ = training_data(dataset, policy.cfg)
+    history: dict = {}
+    det = _fit_done(checkpoint, train_eps, history)
+    if det is None:
+        raise DatasetError(f"{dataset!r}: {history['done_detector']}; collect the demonstrations again")
+    return det
 
 
 def progress_threshold(policy: DiffusionPolicy, episodes: list[Episode]) -> float:

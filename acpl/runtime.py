@@ -61,7 +61,8 @@ class Rollout:
     tool_path: np.ndarray  # (T, 3) world positions
     progress: list[float] = field(default_factory=list)
     chunks: int = 0
-    handed_over: bool = False  # ended because the predicted progress passed progress_stop
+    handed_over: bool = False  # ended because the hand-over signal passed progress_stop
+    done: list[float] = field(default_factory=list)  # the done detector's P(done) after every executed step
 
 
 def observe(env: TeaEnv) -> tuple[np.ndarray, np.ndarray, float]:
@@ -74,7 +75,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
           judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
           on_step: Callable[[], None] | None = None, stop_on_success: bool = True,
           on_chunk: Callable[[np.ndarray, np.ndarray], None] | None = None, progress_hold: int = 1,
-          base_compensation: bool = True) -> Rollout:
+          base_compensation: bool = True, done_detector=None) -> Rollout:
     """Run ``policy`` on ``robot`` for at most ``max_steps`` control periods.
 
     ``p_world_tool_start`` is where the tool stood when the sub-task began and
@@ -90,6 +91,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     :mod:`acpl.interface`) and with ``base_compensation``, each queued target is moved by
     the base's own motion since its chunk was predicted, so a chunk keeps its place in the
     world while the base drives under it; without, the targets ride along with the base.
+    With ``done_detector`` (:class:`acpl.done.DoneDetector`) the hand-over reads its P(done)
+    after each executed step, against ``progress_stop``, instead of the policy's progress.
     """
     cfg = policy.cfg
     safety = safety or SafetyFilter()
@@ -108,6 +111,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
         return robot.tool_pose(), perception.affordance(), robot.gripper(), steps
 
     obs = observe_now()
+    tracker = done_detector.tracker(anchor) if done_detector is not None else None
+    p_done, dones = None, []
     try:
         for _ in range(max_steps):
             age = perception.age()
@@ -122,6 +127,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                 if not hist:
                     hist.extend([obs] * cfg.n_obs)
                     T_world_afford_start = obs[1] if cfg.hold_frame else None
+                    if tracker is not None:  # the detector's frame holds where the sub-task began
+                        tracker.update(obs[0], obs[1], obs[2])
                 if not queue:
                     T_tool = np.stack([h[0] for h in hist])
                     T_aff = np.stack([h[1] for h in hist])
@@ -150,17 +157,21 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             obs = observe_now()
             if not holding:
                 hist.append(obs)
+                if tracker is not None and obs[1] is not None:
+                    p_done = tracker.update(obs[0], obs[1], obs[2])
+                    dones.append(p_done)
             if on_step is not None:
                 on_step()
             path.append(obs[0][:3, 3])
             if outcome.failure is not None or (outcome.success and stop_on_success):
                 break
-            above = above + 1 if prog is not None and progress_stop is not None and prog >= progress_stop else 0
+            signal = prog if tracker is None else (p_done if not holding else None)
+            above = above + 1 if signal is not None and progress_stop is not None and signal >= progress_stop else 0
             if above >= progress_hold:
-                return Rollout(outcome, np.array(path), progress, chunks, handed_over=True)
+                return Rollout(outcome, np.array(path), progress, chunks, handed_over=True, done=dones)
         if not outcome.success and outcome.failure is None:  # the step budget ran out
             outcome = Outcome.failed(Reason.TIMED_OUT, outcome.steps)
-        return Rollout(outcome, np.array(path), progress, chunks)
+        return Rollout(outcome, np.array(path), progress, chunks, done=dones)
     finally:
         robot.stop()
 
@@ -168,7 +179,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
 def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | None = None,
                max_steps: int | None = None, progress_stop: float | None = None,
                reset: bool = True, on_step=None, stop_on_success: bool = True, on_chunk=None,
-               progress_hold: int = 1, base_compensation: bool = True) -> Rollout:
+               progress_hold: int = 1, base_compensation: bool = True, done_detector=None) -> Rollout:
     """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out:
     :func:`drive` on the simulated robot, judged by the simulator.
 
@@ -178,7 +189,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     simulator's success check never ends the loop (a chain must hand over on the
     policy's own progress, not on the oracle's).
     ``on_step(env)`` is called after every executed step (rendering, logging);
-    ``on_chunk`` and ``base_compensation`` as in :func:`drive`.
+    ``on_chunk``, ``base_compensation`` and ``done_detector`` as in :func:`drive`.
     """
     if reset:
         env.reset(seed=seed)
@@ -187,7 +198,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
                  max_steps or int(env.task.time_limit / CONTROL_PERIOD), safety=safety, judge=lambda: robot.outcome,
                  seed=seed, progress_stop=progress_stop, on_step=None if on_step is None else (lambda: on_step(env)),
                  stop_on_success=stop_on_success, on_chunk=on_chunk, progress_hold=progress_hold,
-                 base_compensation=base_compensation)
+                 base_compensation=base_compensation, done_detector=done_detector)
 
 
 class ReplayPolicy:

@@ -258,7 +258,8 @@ class ChainRun:
     def default_name(self) -> str:
         if self.handover == "oracle":
             return f"{self.variant}+oracle"
-        return self.variant if self.hold == PAPER_HOLD else f"{self.variant}+hold{self.hold}"
+        rule = "" if self.handover == "progress" else f"+{self.handover}"
+        return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}")
 
 
 @dataclass(frozen=True)
@@ -567,6 +568,25 @@ def _chain_job(job: tuple) -> dict:
     return {"run": run.name, "composition": composition, "seed": seed, "split": split, "success": res["success_rate"]}
 
 
+def _fit_done_detectors(cfg: StudyConfig, out: str, jobs: list[tuple]) -> None:
+    """Fit the done detector (:mod:`acpl.done`) of every checkpoint a ``done`` hand-over will
+    chain that has none (trained before detectors existed), on its own demonstrations, here
+    and once, before the chain jobs run side by side."""
+    from acpl.chain import get_composition
+    from acpl.done import SETTINGS
+    from acpl.policy import fit_done
+
+    by_name = {v.name: v for v in cfg.variants}
+    for _, run_d, _, comp, seed, *_ in jobs:
+        if run_d["handover"] != "done":
+            continue
+        v = by_name[run_d["variant"]]
+        for task in get_composition(comp):
+            ck = checkpoint_dir(out, v, task, seed)
+            if not os.path.isfile(os.path.join(ck, SETTINGS)):
+                fit_done(ck, v.data_dir(out, task, cfg))
+
+
 def _chain_jobs(cfg: StudyConfig, out: str) -> tuple[list[tuple], list[str]]:
     """The chains stage's missing cells as jobs, and what cannot run yet (a checkpoint missing)."""
     from acpl.chain import get_composition
@@ -640,6 +660,7 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     chain_jobs, blocked = _chain_jobs(cfg, out)
     for line in blocked:
         print(f"chains: not run, {line}")
+    _fit_done_detectors(cfg, out, chain_jobs)
     _run_jobs(_chain_job, chain_jobs, cfg.jobs, progress, ray, "chains",
               lambda r: f"{r['run']} {r['composition']} s{r['seed']} {r['split']}: {r['success']:.0%}")
     return report_study(cfg, out)

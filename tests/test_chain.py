@@ -172,7 +172,7 @@ def test_the_default_hand_over_holds_one_chunk_and_the_papers_rule_stays_availab
 
 
 @pytest.mark.parametrize("kw, match", [
-    (dict(rule="clock"), "hand-over rule 'clock' is not one of progress, oracle"),
+    (dict(rule="clock"), "hand-over rule 'clock' is not one of progress, done, oracle"),
     (dict(hold=0), "at least 1, got 0"),
     (dict(hold=2.5), "whole number"),
     (dict(rule="oracle", hold=3), "oracle hand-over takes no hold"),

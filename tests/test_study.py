@@ -52,7 +52,7 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "b"}]}}, "chains run 'b' names no variant of the config"),
     ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "a", "hold": 0}]}}, "chains run 'a\\+hold0': .*at least 1"),
     ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "a", "handover": "clock"}]}},
-     "hand-over rule 'clock' is not one of progress, oracle"),
+     "hand-over rule 'clock' is not one of progress, done, oracle"),
     ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "a"}, {"variant": "a", "hold": 1}]}},
      r"run names must be unique; repeated: \['a'\]"),
     ({"variants": [{"name": "a"}], "chains": {"runs": [{"variant": "a", "colour": 1}]}}, r"unknown keys \['colour'\]"),
@@ -441,3 +441,13 @@ def test_choosing_a_variant_that_reuses_checkpoints_trains_its_source_without_ev
     assert not os.path.exists(os.path.join(out, "cells", "base"))  # the source was trained, not evaluated
     with open(cell_path(out, "moving", "place-cup-on-saucer", 0, "ood")) as f:
         assert json.load(f)["base_speed"] == 0.05
+
+
+def test_a_chains_run_is_named_by_its_hand_over():
+    from acpl.study import ChainRun
+
+    names = [ChainRun.from_json(d).name for d in ({"variant": "a"}, {"variant": "a", "hold": 8},
+                                                  {"variant": "a", "handover": "oracle"},
+                                                  {"variant": "a", "handover": "done", "hold": 8})]
+    assert names == ["a", "a+hold8", "a+oracle", "a+done+hold8"]
+    assert ChainRun.from_json({"variant": "a"}).rule().hold == 1  # a run that names no hold is the paper's rule
