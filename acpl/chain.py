@@ -191,6 +191,8 @@ class ChainResult:
     reason: str | None = None  # None or "REASON@SUB-TASK" (acpl.outcome.Reason)
     #: per segment: (sub-task, the predicted progress of every executed action)
     progress: list[tuple[str, list[float]]] = field(default_factory=list)
+    #: per segment: (sub-task, its done detector's P(done) after every executed step); only under the ``done`` rule
+    done_signal: list[tuple[str, list[float]]] = field(default_factory=list)
 
 
 def check_chain(name: str, policies: Sequence[Policy], env: TeaEnv | None = None) -> tuple[str, ...]:
@@ -243,7 +245,7 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
     rng = np.random.default_rng([seed, 17])
     env.task = get_task(tasks[0])
     env.reset(seed=seed, options={"start": sample_start(name, env.split, rng)})
-    reached, done, steps, progress = [], [], 0, []
+    reached, done, steps, progress, done_signal = [], [], 0, [], []
     for i, (task_name, policy) in enumerate(zip(tasks, policies)):
         last = i == len(tasks) - 1
         task = get_task(task_name)
@@ -265,6 +267,8 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
                        stop_on_success=last or oracle, progress_hold=handover.hold, done_detector=detector)
         steps += r.outcome.steps
         progress.append((task_name, list(r.progress)))
+        if detector is not None:
+            done_signal.append((task_name, list(r.done)))
         if seen["success"]:
             done.append(task_name)
         if last and seen["success"]:
@@ -279,8 +283,8 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
             else:
                 outcome = r.outcome
             return ChainResult(False, f"{outcome.failure}@{task_name}", reached, done, steps,
-                               reason=f"{outcome.reason}@{task_name}", progress=progress)
-    return ChainResult(True, None, reached, done, steps, progress=progress)
+                               reason=f"{outcome.reason}@{task_name}", progress=progress, done_signal=done_signal)
+    return ChainResult(True, None, reached, done, steps, progress=progress, done_signal=done_signal)
 
 
 def load_chain(checkpoints: str, name: str, frame: str = "oriented") -> list:

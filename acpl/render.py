@@ -90,8 +90,9 @@ def write_video(out: str, frames: list[np.ndarray]) -> None:
 def render_chain(composition: str, split: str, seed: int, checkpoints: str, out: str, frame: str = "oriented",
                  camera: str = "scene", handover=None) -> dict:
     """Draw one chained episode of ``composition`` (``acpl.chain.run_chain``) to ``out``
-    (.mp4 or .gif), each frame captioned with the sub-task running, its predicted
-    progress and the threshold it hands over at. ``checkpoints`` as
+    (.mp4 or .gif), each frame captioned with the sub-task running, its hand-over signal
+    (its predicted progress, or under the ``done`` rule its done detector's P(done)) and
+    the threshold it hands over at. ``checkpoints`` as
     :func:`acpl.chain.load_chain` reads it. The scripted approach before each
     sub-task is not drawn. Returns the chain's result as a dict."""
     from dataclasses import asdict
@@ -105,11 +106,14 @@ def render_chain(composition: str, split: str, seed: int, checkpoints: str, out:
                    arm=getattr(policies[0], "arm", DEFAULT_ARM))
     renderer = mujoco.Renderer(env.world.model, 480, 640)
     shots: list[tuple[np.ndarray, str]] = []
-    r = run_chain(env, composition, policies, seed, handover=handover or Handover(),
+    handover = handover or Handover()
+    r = run_chain(env, composition, policies, seed, handover=handover,
                   on_step=lambda e, task: shots.append((e.world.render(renderer, camera).copy(), task)))
     renderer.close()
-    thresholds = dict(zip(tasks, (float(p.progress_threshold) for p in policies)))
-    progress = [p for _, seg in r.progress for p in seg]
+    by_done = handover.rule == "done"
+    thresholds = dict(zip(tasks, (float(p.done_detector.threshold if by_done else p.progress_threshold)
+                                  for p in policies)))
+    progress = [p for _, seg in (r.done_signal if by_done else r.progress) for p in seg]
     frames = [caption(img, f"{tasks.index(task) + 1}/{len(tasks)} {task}",
                       progress[k] if k < len(progress) else None, thresholds[task])
               for k, (img, task) in enumerate(shots)]

@@ -335,7 +335,8 @@ def test_the_default_path_does_not_import_ray():
 CHAINED = {"variants": [{"name": "tiny", "policy": TINY_POLICY}], "tasks": ["rotate-grasp-cup", "place-cup-on-saucer"],
            "seeds": [0], "episodes": 1, "demos": 2, "splits": ["ood"], "jobs": 1,
            "chains": {"compositions": ["cup-rearrangement", "add-sugar"], "episodes": 1,
-                      "runs": [{"variant": "tiny"}, {"variant": "tiny", "handover": "oracle"}]}}
+                      "runs": [{"variant": "tiny"}, {"variant": "tiny", "handover": "oracle"},
+                               {"variant": "tiny", "handover": "done", "hold": 8}]}}
 
 
 @pytest.fixture(scope="module")
@@ -354,13 +355,14 @@ def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(chained_st
     out, cfg, summary = chained_study
     assert cfg.chained() == ["cup-rearrangement"]  # add-sugar's sub-tasks are not in the study
     runs = {r["run"]: r for r in summary["chains"]}
-    assert sorted(runs) == ["tiny", "tiny+oracle"]
+    assert sorted(runs) == ["tiny", "tiny+done+hold8", "tiny+oracle"]
     assert runs["tiny+oracle"]["handover"] == "oracle" and runs["tiny"]["handover"] == "progress"
+    assert runs["tiny+done+hold8"]["handover"] == "done x8"
     for name, r in runs.items():
         assert r["episodes"] == 1 and r["reached"]["rotate-grasp-cup"] == 1
         with open(chain_cell_path(out, name, "cup-rearrangement", 0, "ood")) as f:
             cell = json.load(f)
-        assert cell["per_episode"][0]["seed"] == 1000 and cell["handover"]["rule"] == r["handover"]
+        assert cell["per_episode"][0]["seed"] == 1000 and r["handover"].startswith(cell["handover"]["rule"])
         assert cell["checkpoints"][0].endswith(os.path.join("checkpoints", "tiny", "rotate-grasp-cup", "s0"))
     with open(os.path.join(out, "chains.md")) as f:
         md = f.read()
@@ -369,6 +371,15 @@ def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(chained_st
     mtime = os.path.getmtime(path)
     run_study(cfg, out, progress=False)
     assert os.path.getmtime(path) == mtime  # resumed: nothing chained again
+    # a checkpoint without a done detector (trained before they existed) gets one before a done chain runs
+    from acpl.done import SETTINGS
+
+    ck = os.path.join(out, "checkpoints", "tiny", "place-cup-on-saucer", "s0")
+    os.remove(os.path.join(ck, SETTINGS))
+    os.remove(chain_cell_path(out, "tiny+done+hold8", "cup-rearrangement", 0, "ood"))
+    run_study(cfg, out, progress=False)
+    assert os.path.isfile(os.path.join(ck, SETTINGS))
+    assert os.path.isfile(chain_cell_path(out, "tiny+done+hold8", "cup-rearrangement", 0, "ood"))
     one = StudyConfig.from_json({**CHAINED, "tasks": ["rotate-grasp-cup"]})
     assert one.chained() == [] and report_study(one, out)["chains"] == []
 
@@ -378,6 +389,7 @@ def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study
     last), each captioned on a dark band; the study's checkpoints by a {task} pattern."""
     import imageio.v3 as iio
 
+    from acpl.chain import Handover
     from acpl.cli import main
     from acpl.errors import InputError
     from acpl.render import render_chain
@@ -393,6 +405,8 @@ def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study
     assert main(["render", "--composition", "cup-rearrangement", "--checkpoints", pattern, "--out",
                  str(tmp_path / "c.gif"), "--split", "ood", "--seed", "1000", "--hold", "8"]) == 0
     assert os.path.getsize(tmp_path / "c.gif") > 0
+    r = render_chain("cup-rearrangement", "ood", 1000, pattern, str(tmp_path / "done.gif"), handover=Handover("done"))
+    assert r["done_signal"] and all(0.0 <= p <= 1.0 for _, seg in r["done_signal"] for p in seg)
     assert main(["render", "pick-spoon", "--composition", "cup-rearrangement", "--checkpoints", pattern]) == 2
     assert "give --checkpoints and --out, and no task" in capsys.readouterr().err
     assert main(["render", "pick-spoon", "--hold", "8", "--out", str(tmp_path / "d.gif")]) == 2
