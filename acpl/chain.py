@@ -29,8 +29,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from acpl.errors import InputError, MissingError
+from acpl.geometry import invert_pose
 from acpl.outcome import Outcome, Reason
 from acpl.progress import progress_bar
 from acpl.runtime import Policy, SafetyFilter, run_policy
@@ -48,6 +50,7 @@ from acpl.sim.tasks import (
     ood_place,
     spoon_in_basin,
 )
+from acpl.sim.objects import GRASP_SITES
 from acpl.sim.world import StartState, World
 
 COMPOSITIONS: dict[str, tuple[str, ...]] = {
@@ -193,6 +196,14 @@ class ChainResult:
     progress: list[tuple[str, list[float]]] = field(default_factory=list)
     #: per segment: (sub-task, its done detector's P(done) after every executed step); only under the ``done`` rule
     done_signal: list[tuple[str, list[float]]] = field(default_factory=list)
+    #: per segment of a sub-task that starts holding an object: (sub-task, ``T_tool_grasp``, where the object's
+    #: grasp site sits in the tool frame as the sub-policy takes over; compare with its training starts)
+    in_hand: list[tuple[str, np.ndarray]] = field(default_factory=list)
+
+
+def in_hand_pose(env: TeaEnv, obj: str) -> np.ndarray:
+    """``T_tool_grasp``: the grasp site of ``obj`` (``GRASP_SITES``) in the tool frame, as it is now."""
+    return invert_pose(env.world.robot.tool_pose()) @ env.world.site(GRASP_SITES[obj])
 
 
 def check_chain(name: str, policies: Sequence[Policy], env: TeaEnv | None = None) -> tuple[str, ...]:
@@ -245,13 +256,15 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
     rng = np.random.default_rng([seed, 17])
     env.task = get_task(tasks[0])
     env.reset(seed=seed, options={"start": sample_start(name, env.split, rng)})
-    reached, done, steps, progress, done_signal = [], [], 0, [], []
+    reached, done, steps, progress, done_signal, in_hand = [], [], 0, [], [], []
     for i, (task_name, policy) in enumerate(zip(tasks, policies)):
         last = i == len(tasks) - 1
         task = get_task(task_name)
         if i:  # the reset began the first one
             env.begin(task)
         reached.append(task_name)
+        if i and task.held is not None:
+            in_hand.append((task_name, in_hand_pose(env, task.held)))
         seen = {"success": False}
 
         def watch(e: TeaEnv, seen=seen, task_name=task_name) -> None:
@@ -283,8 +296,15 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
             else:
                 outcome = r.outcome
             return ChainResult(False, f"{outcome.failure}@{task_name}", reached, done, steps,
-                               reason=f"{outcome.reason}@{task_name}", progress=progress, done_signal=done_signal)
-    return ChainResult(True, None, reached, done, steps, progress=progress, done_signal=done_signal)
+                               reason=f"{outcome.reason}@{task_name}", progress=progress, done_signal=done_signal, in_hand=in_hand)
+    return ChainResult(True, None, reached, done, steps, progress=progress, done_signal=done_signal, in_hand=in_hand)
+
+
+def in_hand_summary(T_tool_grasp: np.ndarray) -> dict:
+    """A held object's grasp as a chain cell stores it: ``p_mm`` (position in the tool frame, mm)
+    and ``rotvec_deg`` (rotation vector, degrees)."""
+    return {"p_mm": np.round(T_tool_grasp[:3, 3] * 1000, 2).tolist(),
+            "rotvec_deg": np.round(np.degrees(Rotation.from_matrix(T_tool_grasp[:3, :3]).as_rotvec()), 2).tolist()}
 
 
 def load_chain(checkpoints: str, name: str, frame: str = "oriented") -> list:
@@ -321,7 +341,8 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     for s in bar:
         r = run_chain(env, name, policies, s, handover=handover)
         rows.append({"seed": s, "success": r.success, "failure": r.failure, "reason": r.reason, "reached": r.reached,
-                     "done": r.done, "steps": r.steps, "segment_steps": [len(p) for _, p in r.progress]})
+                     "done": r.done, "steps": r.steps, "segment_steps": [len(p) for _, p in r.progress],
+                     "in_hand": {t: in_hand_summary(T) for t, T in r.in_hand}})
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     k = sum(x["success"] for x in rows)
     lo, hi = wilson_interval(k, episodes)

@@ -49,6 +49,9 @@ def test_scripted_chain_completes_by_itself():
     r = run_chain(env, "cup-rearrangement", policies, seed=2)
     assert r.success, r.failure
     assert r.reached == r.done == list(COMPOSITIONS["cup-rearrangement"])
+    # the cup's grasp as the placing sub-policy takes over: its handle in the hand, within a finger's width
+    assert [t for t, _ in r.in_hand] == ["place-cup-on-saucer"]
+    assert np.linalg.norm(r.in_hand[0][1][:3, 3]) < 0.02
 
 
 def test_stuck_sub_policy_ends_the_episode_naming_it():
@@ -87,6 +90,9 @@ def test_evaluate_chain_reports_reach_rates():
     assert out["failures"] == {"out_of_distribution@place-cup-on-saucer": 1}
     ep = out["per_episode"][0]
     assert len(ep["segment_steps"]) == len(ep["reached"]) == 2 and min(ep["segment_steps"]) > 0
+    grasp = ep["in_hand"]["place-cup-on-saucer"]  # where the pushed and grasped cup sits in the hand, stored plainly
+    assert list(ep["in_hand"]) == ["place-cup-on-saucer"] and len(grasp["p_mm"]) == len(grasp["rotvec_deg"]) == 3
+    assert np.linalg.norm(grasp["p_mm"]) < 20.0
 
 
 def _tiny_policy(task, arm="kitchen", start_mode="approach"):
