@@ -540,7 +540,7 @@ def _train(data: tuple, cfg: PolicyConfig, out: str, progress: bool) -> dict:
         history = _train_attempt(episodes, val_eps or train_eps, cfg, out, progress, state_norm, action_norm, S, A, val,
                                  restarts)
         if history is not None:
-            _fit_done(out, train_eps, history)
+            _fit_done(cfg, out, train_eps, history)
             write_json(os.path.join(out, "history.json"), history)
             return history
 
@@ -618,16 +618,14 @@ def _train_attempt(episodes, threshold_eps, cfg: PolicyConfig, out: str, progres
     return history
 
 
-def _fit_done(out: str, episodes: list[Episode], history: dict) -> DoneDetector | None:
-    """Fit the done detector of the checkpoint at ``out`` on its training episodes and save it
+def _fit_done(pcfg: PolicyConfig, out: str, episodes: list[Episode], history: dict) -> DoneDetector | None:
+    """Fit the done detector of the checkpoint at ``out`` (trained with ``pcfg``) on its training episodes and save it
     there, for as many steps as the policy trained (at most ``DoneConfig.steps``), and note it in
     ``history``; skipped (None, and said so) on demonstrations that do not record their success
     at every step (stores written before that)."""
     if any(e.success is None for e in episodes):
         history["done_detector"] = "not fitted: the demonstrations record no per-step success"
         return None
-    with open(os.path.join(out, "config.json")) as f:
-        pcfg = PolicyConfig.from_json(json.load(f)["policy"])
     cfg = DoneConfig(frame=pcfg.frame, steps=min(DoneConfig.steps, pcfg.steps), seed=pcfg.seed)
     det = fit_detector(episodes, cfg)
     det.save(out)
@@ -641,7 +639,7 @@ def fit_done(checkpoint: str, dataset: str | list[Episode]) -> DoneDetector:
     policy = load(checkpoint)
     _, train_eps, _, _, _ = training_data(dataset, policy.cfg)
     history: dict = {}
-    det = _fit_done(checkpoint, train_eps, history)
+    det = _fit_done(policy.cfg, checkpoint, train_eps, history)
     if det is None:
         raise DatasetError(f"{dataset!r}: {history['done_detector']}; collect the demonstrations again")
     return det
