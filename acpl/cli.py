@@ -139,6 +139,9 @@ def _add_train(sub) -> None:
     p.add_argument("--hold-frame", action=argparse.BooleanOptionalAction, default=PolicyConfig.hold_frame,
                    help="the frame stays where the affordance stood when the sub-task began (for an affordance "
                         "that rides in the hand, such as the spoon's handle; default: what the recording declares)")
+    p.add_argument("--tool-site", default=PolicyConfig.tool_site, metavar="OBJECT/SITE",
+                   help="a site on the held object that the state shows and the actions target in place of the "
+                        "grasp point, such as teapot/spout (default: the grasp point, the paper's)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
@@ -322,7 +325,7 @@ def _run_train(args) -> int:
 
     cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr,
                        plateau_restarts=args.plateau_restarts, round_afford=args.round_afford,
-                       hold_frame=args.hold_frame)
+                       hold_frame=args.hold_frame, tool_site=args.tool_site)
     if args.steps is not None:
         cfg.steps = args.steps
     if args.inference_steps is not None:
@@ -421,6 +424,12 @@ def _run_study(args) -> int:
         for v in chosen:
             if v.trained_as not in keep:
                 needs.setdefault(v.trained_as, set()).update(v.cells(cfg))
+        # a chains run that swaps in a chosen variant's policy runs, and the variants it chains come along
+        runs = tuple(r for r in cfg.chains.runs if keep & {r.variant, *r.swap.values()})
+        by_name = {v.name: v for v in cfg.variants}
+        for r in runs:
+            for name in {r.variant, *r.swap.values()} - keep:
+                needs.setdefault(name, set()).update(by_name[name].cells(cfg))
         variants = [v if v.name in keep else replace(v, tasks=tuple(sorted({t for t, _ in needs[v.name]})),
                                                      seeds=tuple(sorted({s for _, s in needs[v.name]})), splits=())
                     for v in cfg.variants if v.name in keep or v.name in needs]
@@ -428,7 +437,7 @@ def _run_study(args) -> int:
         cfg = replace(cfg, variants=variants,
                       table1={col: kept for col, names in cfg.table1.items()
                               if (kept := [n for n in table1_variants(names) if n in keep])},
-                      chains=replace(cfg.chains, runs=tuple(r for r in cfg.chains.runs if r.variant in args.variants)))
+                      chains=replace(cfg.chains, runs=runs))
     if args.compositions is not None:
         cfg = replace(cfg, chains=replace(cfg.chains, compositions=tuple(c for c in args.compositions if c != "none")))
     if args.seeds is not None:

@@ -174,7 +174,9 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_
         T_tool = np.repeat(obs["T_world_tool"][None], cfg.n_obs, 0)
         T_aff = np.repeat(obs["T_world_afford"][None], cfg.n_obs, 0)
         T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
-        states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, np.full(cfg.n_obs, obs["gripper"]),
+        site = getattr(cfg, "tool_site", None)  # the state shows the held object's site as the tool
+        T_shown = T_tool if site is None else np.repeat(env.site_pose(site)[None], cfg.n_obs, 0)
+        states = F.encode_state(cfg.frame, T_frame, T_shown, T_aff, np.full(cfg.n_obs, obs["gripper"]),
                                  round_afford=bool(cfg.round_afford))
         x = policy.state_norm.normalise(clocked(states, 0.0) if cfg.clock else states)
         worst.append(float(np.abs(x).max()))

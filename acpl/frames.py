@@ -29,6 +29,14 @@ rotation 6-D (6; of a round affordance only its tilt, :func:`untwisted`), grippe
 (1) = 16-D; ``global`` and ``end-effector`` add the affordance position (3) = 19-D. Actions: end-effector position (3), rotation
 6-D (6), gripper command (1), self-progress (1) = 11-D. Actions are absolute
 poses in the frame, not deltas.
+
+The "tool" of a state and an action is the grasp point between the fingers by
+default (the paper's). A policy may instead take a site on the object it holds (a
+teapot's spout: ``PolicyConfig.tool_site``): the state then shows that site's pose
+and the actions are targets for it, turned into end-effector targets through the
+object's pose in the hand as last measured (:func:`site_targets`,
+:func:`ee_targets`), so a grasp that turned in the fingers moves the hand, not the
+spout.
 """
 
 from __future__ import annotations
@@ -301,6 +309,19 @@ def encode_action(
     out[..., A.GRIPPER] = gripper[..., 0]
     out[..., A.PROGRESS] = progress[..., 0]
     return out
+
+
+def site_targets(T_world_ee: np.ndarray, T_tool_site: np.ndarray) -> np.ndarray:
+    """Where a held object's site goes when the end effector goes to ``T_world_ee``
+    ``(..., n, 4, 4)``, the object sitting in the hand at ``T_tool_site`` ``(..., 4, 4)``
+    (one grasp per chunk): ``T_world_site = T_world_ee @ T_tool_site``."""
+    return T_world_ee @ T_tool_site[..., None, :, :]
+
+
+def ee_targets(T_world_site: np.ndarray, T_tool_site: np.ndarray) -> np.ndarray:
+    """Invert :func:`site_targets`: the end-effector targets ``(..., n, 4, 4)`` that put the
+    held object's site at ``T_world_site`` with the object at ``T_tool_site`` in the hand."""
+    return T_world_site @ invert_pose(T_tool_site)[..., None, :, :]
 
 
 def decode_action(

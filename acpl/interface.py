@@ -62,3 +62,8 @@ class Perception(Protocol):
     def age(self) -> float:
         """Seconds since the affordance was last seen (0 for one seen every step)."""
         ...
+
+    # Optional: a source that also sees the object in the hand has
+    #     def site(self, name: str) -> np.ndarray | None
+    # ``T_world_site`` of the named site (``"teapot/spout"``) as last seen. A policy whose tool is
+    # a site on the held object (``PolicyConfig.tool_site``) needs it.

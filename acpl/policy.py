@@ -46,7 +46,7 @@ STATE_NORMS = ("minmax", "bounded")
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
 LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False,
-                   "val_fraction": 0.2, "hold_frame": False}
+                   "val_fraction": 0.2, "hold_frame": False, "tool_site": None}
 #: Settings that None leaves to the recording, and the episode attribute (``acpl.data.DECLARATIONS``,
 #: the :class:`acpl.sim.tasks.SubTask` field of the same name) each then follows.
 DECLARED_BY = {"round_afford": "afford_round", "hold_frame": "afford_grasped"}
@@ -112,6 +112,11 @@ class PolicyConfig:
     #: following frame never changes during the lift (docs/generalisation, session 16). None (the
     #: default): what the recording declares (``afford_grasped``), resolved when training starts
     hold_frame: bool | None = None
+    #: a site on the held object (``"teapot/spout"``) that the state shows and the actions target in
+    #: place of the grasp point (:mod:`acpl.frames`): a grasp that turned in the fingers then moves
+    #: the hand and not the site. None: the grasp point, the paper's. The recording must hold the
+    #: site's track (``afford/<site>``) and the loop must see it (``Perception.site``)
+    tool_site: str | None = None
     noise_copies: int = 5
     noise_sigma: float = 0.01
     #: demonstrations held out to choose the hand-over threshold; 0: all train and the threshold comes from
@@ -158,6 +163,9 @@ class PolicyConfig:
             if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
                 raise PolicyConfigError(f"{key} must be true, false or null (the recording's own), "
                                         f"got {getattr(self, key)!r}")
+        if self.tool_site is not None and (not isinstance(self.tool_site, str) or "/" not in self.tool_site):
+            raise PolicyConfigError(f"tool_site must be null (the grasp point) or a site named object/site "
+                                    f"such as 'teapot/spout', got {self.tool_site!r}")
         if self.progress_label not in PROGRESS_LABELS:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
@@ -225,7 +233,8 @@ def state_dim(cfg: PolicyConfig) -> int:
 def windows_of(ep: Episode, cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
     """One episode's states and actions as a policy with ``cfg`` (resolved) sees them."""
     return episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, clock=cfg.clock, progress_label=cfg.progress_label,
-                           round_afford=bool(cfg.round_afford), hold_frame=bool(cfg.hold_frame))
+                           round_afford=bool(cfg.round_afford), hold_frame=bool(cfg.hold_frame),
+                           tool_site=cfg.tool_site)
 
 
 def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:

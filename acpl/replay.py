@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from acpl.data import Episode
+from acpl.data import Episode, site_track
 from acpl.geometry import invert_pose, rotation_angle
 from acpl.interface import GRIPPER_CLOSED
 from acpl.runtime import Policy, Rollout, SafetyFilter, drive
@@ -59,6 +59,9 @@ class ReplayPerception:
 
     def age(self) -> float:
         return 0.0
+
+    def site(self, name: str) -> np.ndarray | None:
+        return site_track(self.robot.ep, name)[self.robot.k]
 
 
 @dataclass

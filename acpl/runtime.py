@@ -17,7 +17,8 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.data import clocked
-from acpl.geometry import rebase, step_towards
+from acpl.errors import InputError
+from acpl.geometry import invert_pose, rebase, step_towards
 from acpl.interface import CONTROL_PERIOD, GRIPPER_CLOSED, Perception, Robot
 from acpl.outcome import Outcome, Reason
 from acpl.sim.env import SimPerception, SimRobot, TeaEnv
@@ -70,6 +71,13 @@ def observe(env: TeaEnv) -> tuple[np.ndarray, np.ndarray, float]:
     return obs["T_world_tool"], obs["T_world_afford"], obs["gripper"]
 
 
+def _hand_targets(T_world_target: np.ndarray, T_tool_site: np.ndarray | None) -> np.ndarray:
+    """A chunk's decoded targets ``(n, 4, 4)`` as end-effector targets: themselves for a policy
+    whose tool is the grasp point, :func:`acpl.frames.ee_targets` for one whose tool is a site
+    on the held object (``T_tool_site``, the object's place in the hand)."""
+    return T_world_target if T_tool_site is None else F.ee_targets(T_world_target, T_tool_site)
+
+
 def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_start: np.ndarray,
           p_world_reference: np.ndarray, max_steps: int, safety: SafetyFilter | None = None,
           judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
@@ -93,6 +101,9 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     world while the base drives under it; without, the targets ride along with the base.
     With ``done_detector`` (:class:`acpl.done.DoneDetector`) the hand-over reads its P(done)
     after each executed step, against ``progress_stop``, instead of the policy's progress.
+    A policy whose tool is a site on the held object (``PolicyConfig.tool_site``) sees it through
+    ``perception.site`` and its targets reach the hand through the grasp at the chunk's last
+    observation; the loop holds still while that site is not seen.
     """
     cfg = policy.cfg
     safety = safety or SafetyFilter()
@@ -107,8 +118,14 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     odometry = getattr(robot, "base_odometry", None) if base_compensation else None
     T_odom_base_chunk = None  # where the base stood when the queued chunk was predicted
 
-    def observe_now():  # (T_world_tool, T_world_afford, gripper, steps since the start)
-        return robot.tool_pose(), perception.affordance(), robot.gripper(), steps
+    site = getattr(cfg, "tool_site", None)
+    if site is not None and not callable(getattr(perception, "site", None)):
+        raise InputError(f"the policy's tool is the held object's site {site!r} (PolicyConfig.tool_site), and "
+                         f"{type(perception).__name__} cannot see it: give the perception source a site(name) method")
+
+    def observe_now():  # (T_world_tool, T_world_afford, gripper, steps since the start, T_world_site or None)
+        return robot.tool_pose(), perception.affordance(), robot.gripper(), steps, \
+            (perception.site(site) if site is not None else None)
 
     obs = observe_now()
     tracker = done_detector.tracker(anchor) if done_detector is not None else None
@@ -119,7 +136,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             if age > LOST_TIMEOUT:
                 outcome = Outcome.failed(Reason.TRACKING_LOST, outcome.steps)
                 break
-            holding = age > HOLD_AFTER or obs[1] is None
+            holding = age > HOLD_AFTER or obs[1] is None or (site is not None and obs[4] is None)
             if holding:  # tracking lost: hold still on the last command and wait for the object
                 queue.clear()
                 T_safe, prog = robot.last_command(), None
@@ -134,14 +151,17 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_aff = np.stack([h[1] for h in hist])
                     grips = np.array([h[2] for h in hist])
                     T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor, T_world_afford_start=T_world_afford_start)
-                    states = F.encode_state(cfg.frame, T_frame, T_tool, T_aff, grips, round_afford=bool(cfg.round_afford))
+                    T_shown = T_tool if site is None else np.stack([h[4] for h in hist])
+                    states = F.encode_state(cfg.frame, T_frame, T_shown, T_aff, grips, round_afford=bool(cfg.round_afford))
                     if cfg.clock:
                         states = clocked(states, np.array([h[3] for h in hist]) * CONTROL_PERIOD)
                     chunk = policy.predict(states, seed=seed * 7919 + chunks)
+                    # A held site's targets become the hand's through the grasp as last seen.
+                    T_tool_site = None if site is None else invert_pose(T_tool[-1]) @ T_shown[-1]
                     if on_chunk is not None:
-                        on_chunk(F.decode_action(T_frame, chunk)[0], T_frame)
+                        on_chunk(_hand_targets(F.decode_action(T_frame, chunk)[0], T_tool_site), T_frame)
                     T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
-                    queue.extend(zip(T_world_ee, g, p))
+                    queue.extend(zip(_hand_targets(T_world_ee, T_tool_site), g, p))
                     chunks += 1
                     T_odom_base_chunk = odometry() if odometry is not None else None
                 T_target, g, prog = queue.popleft()

@@ -76,7 +76,7 @@ DEMO_SPLITS = ("train", "spread-fixed", "spread-any")
 WHERE_KEYS = ("tasks", "seeds", "splits")
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
 CHAIN_KEYS = ("compositions", "episodes", "runs")
-CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name")
+CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name", "swap")
 #: policy settings that change how a trained policy is run, not how it is trained
 #: ``"round_afford": "task"`` (or ``"hold_frame"``, any key of ``acpl.policy.DECLARED_BY``) in a
 #: variant's policy: each sub-task's own declaration (``afford_round``, ``afford_grasped``)
@@ -236,6 +236,12 @@ class ChainRun:
     variant: str
     handover: str = "progress"
     hold: int = PAPER_HOLD  # not the library's DEFAULT_HOLD: the module docstring says why
+    #: sub-task -> the variant whose policy it chains instead of ``variant``'s (one sub-policy changed)
+    swap: dict = field(default_factory=dict)
+
+    def variant_of(self, task: str) -> str:
+        """The variant whose policy of ``task`` this run chains."""
+        return self.swap.get(task, self.variant)
 
     @classmethod
     def from_json(cls, d: dict) -> "ChainRun":
@@ -244,7 +250,11 @@ class ChainRun:
         extra = sorted(set(d) - set(CHAIN_RUN_KEYS))
         if extra:
             raise StudyConfigError(f"chains run {d!r}: unknown keys {extra}; choose from {', '.join(CHAIN_RUN_KEYS)}")
-        run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", cls.hold))
+        swap = d.get("swap") or {}
+        if not isinstance(swap, dict) or not all(isinstance(k, str) and isinstance(x, str) for k, x in swap.items()):
+            raise StudyConfigError(f"chains run {d!r}: swap must map sub-task names to variant names")
+        run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", cls.hold),
+                  swap=dict(swap))
         return replace(run, name=d.get("name") or run.default_name())
 
     def rule(self):
@@ -259,7 +269,8 @@ class ChainRun:
         if self.handover == "oracle":
             return f"{self.variant}+oracle"
         rule = "" if self.handover == "progress" else f"+{self.handover}"
-        return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}")
+        swapped = "".join(f"+{task}={v}" for task, v in sorted(self.swap.items()))
+        return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + swapped
 
 
 @dataclass(frozen=True)
@@ -292,8 +303,12 @@ class ChainStage:
             raise StudyConfigError(f"chains: episodes must be at least 1, got {self.episodes}")
         _check_unique("chains: run names", [r.name for r in self.runs])
         for r in self.runs:
-            if r.variant not in variants:
-                raise StudyConfigError(f"chains run {r.name!r} names no variant of the config: {r.variant!r}")
+            for v in (r.variant, *r.swap.values()):
+                if v not in variants:
+                    raise StudyConfigError(f"chains run {r.name!r} names no variant of the config: {v!r}")
+            if any(t not in TASKS for t in r.swap):
+                raise StudyConfigError(f"chains run {r.name!r} swaps unknown sub-tasks "
+                                       f"{sorted(t for t in r.swap if t not in TASKS)}; available: {', '.join(TASKS)}")
             _check_folder_name("chains run name", r.name)
             r.rule()
         return self
@@ -554,11 +569,12 @@ def _chain_job(job: tuple) -> dict:
     from acpl.policy import load
 
     use_threads(1)
-    out, run_d, variant_d, composition, seed, split, episodes, eval_seed = job
+    out, run_d, variant_d, composition, seed, split, episodes, eval_seed, chained_d = job
     run = ChainRun(**run_d)
     v = Variant(**{k: x for k, x in variant_d.items() if k not in WHERE_KEYS})
-    cks = [checkpoint_dir(out, v, t, seed) for t in get_composition(composition)]
-    policies = [_sampled_as(load(ck), v) for ck in cks]
+    chained = [Variant(**{k: x for k, x in d.items() if k not in WHERE_KEYS}) for d in chained_d]
+    cks = [checkpoint_dir(out, c, t, seed) for c, t in zip(chained, get_composition(composition))]
+    policies = [_sampled_as(load(ck), c) for ck, c in zip(cks, chained)]
     t = time.perf_counter()
     res = evaluate_chain(composition, policies, split, episodes, eval_seed, progress=False,
                          handover=Handover(run.handover, run.hold))
@@ -580,8 +596,9 @@ def _fit_done_detectors(cfg: StudyConfig, out: str, jobs: list[tuple]) -> None:
     for _, run_d, _, comp, seed, *_ in jobs:
         if run_d["handover"] != "done":
             continue
-        v = by_name[run_d["variant"]]
+        run = ChainRun(**run_d)
         for task in get_composition(comp):
+            v = by_name[run.variant_of(task)]
             ck = checkpoint_dir(out, v, task, seed)
             if not os.path.isfile(os.path.join(ck, SETTINGS)):
                 fit_done(ck, v.data_dir(out, task, cfg))
@@ -597,16 +614,17 @@ def _chain_jobs(cfg: StudyConfig, out: str) -> tuple[list[tuple], list[str]]:
         v = by_name[run.variant]
         seeds = [s for s in cfg.seeds if v.seeds is None or s in v.seeds]
         for comp in cfg.chained():
+            chained = [by_name[run.variant_of(t)] for t in get_composition(comp)]
             for seed in seeds:
-                missing = [t for t in get_composition(comp)
-                           if not os.path.isfile(os.path.join(checkpoint_dir(out, v, t, seed), "config.json"))]
+                missing = [t for c, t in zip(chained, get_composition(comp))
+                           if not os.path.isfile(os.path.join(checkpoint_dir(out, c, t, seed), "config.json"))]
                 if missing:
                     blocked.append(f"{run.name} {comp} s{seed}: no checkpoint for {', '.join(missing)}")
                     continue
                 for split in cfg.splits:
                     if not os.path.isfile(chain_cell_path(out, run.name, comp, seed, split)):
                         jobs.append((out, asdict(run), _variant_json(v), comp, seed, split, cfg.chains.episodes,
-                                     cfg.eval_seed))
+                                     cfg.eval_seed, [_variant_json(c) for c in chained]))
     return jobs, blocked
 
 

@@ -320,3 +320,16 @@ def test_state_and_action_layouts_tile_their_vectors():
     assert s[S.GRIPPER] == 1.0
     a = F.encode_action(np.eye(4), T_tool, np.array([1.0]), np.array([0.25]))[0]
     assert (a[A.GRIPPER], a[A.PROGRESS]) == (1.0, 0.25)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seeds)
+def test_a_held_sites_targets_turn_back_into_the_hands(seed):
+    """ee_targets inverts site_targets for one grasp per chunk, and the site lands where the
+    hand's target puts it: T_world_ee @ T_tool_site."""
+    rng = np.random.default_rng(seed)
+    T_world_ee = np.stack([g.make_pose(g.rotation_from_6d(rng.normal(size=6)), rng.normal(size=3)) for _ in range(4)])
+    T_tool_site = g.make_pose(g.rotation_from_6d(rng.normal(size=6)), rng.normal(size=3) * 0.2)
+    T_world_site = F.site_targets(T_world_ee[None], T_tool_site[None])[0]
+    np.testing.assert_allclose(T_world_site[2], T_world_ee[2] @ T_tool_site, atol=1e-12)
+    np.testing.assert_allclose(F.ee_targets(T_world_site[None], T_tool_site[None])[0], T_world_ee, atol=1e-9)

@@ -318,6 +318,7 @@ def test_diffusion_checkpoint_samples_with_ddim_as_well(dataset, tmp_path):
     (dict(n_action_steps=20), r"n_action_steps \(20\) exceeds the horizon \(16\)"),
     (dict(sampler="ddim", inference_steps=80), "ddim takes at most train_timesteps=50 steps"),
     (dict(down_dims=(30, 64)), r"down_dims \(30, 64\) must be non-empty multiples of groups=8"),
+    (dict(tool_site="spout"), "tool_site must be null .* or a site named object/site such as 'teapot/spout', got 'spout'"),
 ])
 def test_policy_config_names_the_bad_setting(bad, match):
     with pytest.raises(ValueError, match=match):
@@ -563,3 +564,43 @@ def test_a_run_on_the_plateau_at_half_its_steps_restarts_from_a_new_initialisati
     assert h2["restarts"] == h1["restarts"]
     with pytest.raises(ValueError, match="plateau_restarts must be a whole number"):
         PolicyConfig(plateau_restarts=-1)
+
+
+def _holding(seed: int, T: int = 30) -> tuple:
+    """synthetic_episode with a spout-like site 20 cm ahead of the tool on a held object that
+    turns in the fingers by up to 10 degrees over the episode (recorded as afford/pot/spout)."""
+    from acpl.data import make_episode
+
+    d = synthetic_episode(seed, T)
+    T_tool_site = np.stack([make_pose(rot_z(a), [0.2, 0.0, 0.03]) for a in np.deg2rad(np.linspace(0, 10, T))])
+    d["afford/pot/spout"] = d["T_world_tool"] @ T_tool_site
+    arrays = {k: v for k, v in d.items() if k != "attrs"}
+    return make_episode(arrays, d["attrs"], "synthetic"), T_tool_site
+
+
+def test_a_held_sites_windows_show_the_site_and_target_it():
+    """tool_site: the state's tool entries are the site's pose in the frame, and each action,
+    decoded and taken back through the grasp at its window's last observation, is the
+    recorded hand command; a site the recording lacks is named with the ones it has."""
+    from dataclasses import replace
+
+    from acpl import frames as F
+    from acpl.data import episode_windows, window_indices
+    from acpl.geometry import invert_pose
+
+    ep, T_tool_site = _holding(0)
+    plain_s, plain_a = episode_windows(ep, "oriented", 2, 4)
+    s, a = episode_windows(ep, "oriented", 2, 4, tool_site="pot/spout")
+    oi, ai = window_indices(len(ep), 2, 4)
+    anchor = np.broadcast_to(ep.anchor("oriented"), (len(ep), 3))
+    T_frame = F.frame_pose("oriented", ep.T_world_tool[oi], ep.T_world_afford[oi], anchor)
+    T_frame_site = invert_pose(T_frame)[:, None] @ ep.extras["afford/pot/spout"][oi]
+    np.testing.assert_allclose(s[..., F.StateLayout.TOOL_POSITION], T_frame_site[..., :3, 3], atol=1e-9)
+    np.testing.assert_allclose(s[..., 9:], plain_s[..., 9:], atol=1e-12)  # the affordance and gripper as before
+    T_world_site, _, _ = F.decode_action(T_frame, a)
+    np.testing.assert_allclose(F.ee_targets(T_world_site, T_tool_site[oi[:, -1]]), ep.T_world_cmd[ai], atol=1e-9)
+    assert np.abs(a[..., :3] - plain_a[..., :3]).max() > 0.1  # the targets are the site's, 20 cm ahead
+    with pytest.raises(DatasetError, match=r"no recorded site 'pot/lid' \(tool_site\); its recorded sites: pot/spout"):
+        episode_windows(ep, "oriented", 2, 4, tool_site="pot/lid")
+    with pytest.raises(DatasetError, match="no recorded site 'pot/spout' .* its recorded sites: none"):
+        episode_windows(replace(ep, extras={}), "oriented", 2, 4, tool_site="pot/spout")

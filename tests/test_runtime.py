@@ -253,3 +253,60 @@ def test_a_held_frame_stays_where_the_affordance_stood_at_the_start(hold):
         np.testing.assert_allclose(origins, np.broadcast_to(start, origins.shape), atol=1e-12)
     else:  # the oldest observation of each history: 0, 1 and 3 cm up
         np.testing.assert_allclose(origins[:, 2] - start[2], [0.0, 0.01, 0.03], atol=1e-9)
+
+
+class _TurningGrip(_LiftingHand):
+    """A hand holding a pot whose spout sits 20 cm ahead of the tool; the pot turns a further
+    3 degrees in the fingers with every command (a grasp that slips)."""
+
+    def __init__(self):
+        super().__init__()
+        self.turn = 0.0
+
+    def T_tool_site(self):
+        return make_pose(rot_z(self.turn), np.array([0.2, 0.0, 0.03]))
+
+    def command(self, T_world_target, gripper):
+        self.turn += np.deg2rad(3.0)
+        return super().command(T_world_target, gripper)
+
+    def site(self, name):
+        assert name == "pot/spout"
+        return self.tool_pose() @ self.T_tool_site()
+
+
+def test_a_held_sites_targets_reach_the_hand_through_the_grasp_as_last_seen():
+    """drive() with PolicyConfig.tool_site: the state's tool is the site as perception.site sees
+    it, and each chunk's site targets become hand targets through the grasp at the chunk's
+    last observation, so the commanded hand puts the site on its target as the grasp turns."""
+    from acpl import frames as F
+    from acpl.errors import InputError
+    from acpl.geometry import invert_pose
+    from acpl.policy import PolicyConfig
+    from acpl.runtime import SafetyFilter, drive
+
+    T_frame_target = make_pose(np.diag([1.0, -1.0, -1.0]), np.array([0.05, 0.0, 0.1]))
+
+    class SpoutTo:
+        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, tool_site="pot/spout")
+
+        def __init__(self):
+            self.states = []
+
+        def predict(self, states, seed=None):
+            self.states.append(states)
+            return F.encode_action(np.eye(4), np.repeat(T_frame_target[None], 4, 0), np.ones(4), np.zeros(4))
+
+    hand, policy, chunks = _TurningGrip(), SpoutTo(), []
+    T_world_site_start = hand.site("pot/spout")
+    drive(hand, hand, policy, np.array([0.35, 0.0, 0.25]), np.zeros(3), max_steps=4,
+          safety=SafetyFilter(max_step=10.0, max_turn=np.pi),
+          on_chunk=lambda T_ee, T_frame: chunks.append((T_ee, T_frame, hand.T_tool_site())))
+    assert len(chunks) == 2 and hand.turn > np.deg2rad(10)
+    for T_ee, T_frame, T_tool_site in chunks:  # through the grasp as it was when the chunk was predicted
+        np.testing.assert_allclose(T_ee[0] @ T_tool_site, T_frame @ T_frame_target, atol=1e-9)
+    np.testing.assert_allclose(hand.last_command(), chunks[1][0][1], atol=1e-9)  # what was sent
+    T_frame_site = invert_pose(chunks[0][1]) @ T_world_site_start
+    np.testing.assert_allclose(policy.states[0][-1][F.StateLayout.TOOL_POSITION], T_frame_site[:3, 3], atol=1e-9)
+    with pytest.raises(InputError, match="cannot see it: give the perception source a site"):
+        drive(hand, _LiftingHand(), policy, np.array([0.35, 0.0, 0.25]), np.zeros(3), max_steps=1)

@@ -332,11 +332,15 @@ def test_the_default_path_does_not_import_ray():
     assert subprocess.run([sys.executable, "-c", code]).returncode == 0
 
 
-CHAINED = {"variants": [{"name": "tiny", "policy": TINY_POLICY}], "tasks": ["rotate-grasp-cup", "place-cup-on-saucer"],
+CHAINED = {"variants": [{"name": "tiny", "policy": TINY_POLICY},
+                        {"name": "tiny-rim", "policy": {**TINY_POLICY, "tool_site": "cup/rim"},
+                         "tasks": ["place-cup-on-saucer"]}],
+           "tasks": ["rotate-grasp-cup", "place-cup-on-saucer"],
            "seeds": [0], "episodes": 1, "demos": 2, "splits": ["ood"], "jobs": 1,
            "chains": {"compositions": ["cup-rearrangement", "add-sugar"], "episodes": 1,
                       "runs": [{"variant": "tiny"}, {"variant": "tiny", "handover": "oracle"},
-                               {"variant": "tiny", "handover": "done", "hold": 8}]}}
+                               {"variant": "tiny", "handover": "done", "hold": 8},
+                               {"variant": "tiny", "swap": {"place-cup-on-saucer": "tiny-rim"}}]}}
 
 
 @pytest.fixture(scope="module")
@@ -355,7 +359,7 @@ def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(chained_st
     out, cfg, summary = chained_study
     assert cfg.chained() == ["cup-rearrangement"]  # add-sugar's sub-tasks are not in the study
     runs = {r["run"]: r for r in summary["chains"]}
-    assert sorted(runs) == ["tiny", "tiny+done+hold8", "tiny+oracle"]
+    assert sorted(runs) == ["tiny", "tiny+done+hold8", "tiny+oracle", "tiny+place-cup-on-saucer=tiny-rim"]
     assert runs["tiny+oracle"]["handover"] == "oracle" and runs["tiny"]["handover"] == "progress"
     assert runs["tiny+done+hold8"]["handover"] == "done x8"
     for name, r in runs.items():
@@ -364,6 +368,8 @@ def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(chained_st
             cell = json.load(f)
         assert cell["per_episode"][0]["seed"] == 1000 and r["handover"].startswith(cell["handover"]["rule"])
         assert cell["checkpoints"][0].endswith(os.path.join("checkpoints", "tiny", "rotate-grasp-cup", "s0"))
+        placer = "tiny-rim" if "=" in name else "tiny"  # a swap chains one sub-task's policy from another variant
+        assert cell["checkpoints"][1].endswith(os.path.join("checkpoints", placer, "place-cup-on-saucer", "s0"))
     with open(os.path.join(out, "chains.md")) as f:
         md = f.read()
     assert "| tiny+oracle | oracle | cup-rearrangement | OOD |" in md
@@ -382,6 +388,21 @@ def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(chained_st
     assert os.path.isfile(chain_cell_path(out, "tiny+done+hold8", "cup-rearrangement", 0, "ood"))
     one = StudyConfig.from_json({**CHAINED, "tasks": ["rotate-grasp-cup"]})
     assert one.chained() == [] and report_study(one, out)["chains"] == []
+
+
+def test_choosing_a_swapped_in_variant_chooses_its_chains_run(chained_study, tmp_path):
+    """acpl study --variants V also runs the chains runs that swap V's policy in, and the
+    variant they chain around it comes along for its checkpoints, not to be evaluated."""
+    from acpl.cli import main
+
+    out, _, _ = chained_study
+    path = tmp_path / "chained.json"
+    path.write_text(json.dumps(CHAINED))
+    assert main(["study", str(path), "--variants", "tiny-rim", "--report-only", "--out", out]) == 0
+    with open(os.path.join(out, "study.json")) as f:
+        summary = json.load(f)
+    assert [r["run"] for r in summary["chains"]] == ["tiny+place-cup-on-saucer=tiny-rim"]
+    assert {r["variant"] for r in summary["rows"]} == {"tiny-rim"}
 
 
 def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study, tmp_path, capsys):
@@ -464,4 +485,10 @@ def test_a_chains_run_is_named_by_its_hand_over():
                                                   {"variant": "a", "handover": "oracle"},
                                                   {"variant": "a", "handover": "done", "hold": 8})]
     assert names == ["a", "a+hold8", "a+oracle", "a+done+hold8"]
+    assert ChainRun.from_json({"variant": "a", "hold": 8, "swap": {"pour-tea": "b"}}).name == "a+hold8+pour-tea=b"
+    for swap, match in (({"pour-tea": "c"}, "names no variant of the config: 'c'"),
+                        ({"pour": "b"}, r"swaps unknown sub-tasks \['pour'\]"), (["b"], "swap must map")):
+        cfg = {"variants": [{"name": "a"}, {"name": "b"}], "chains": {"runs": [{"variant": "a", "swap": swap}]}}
+        with pytest.raises(StudyConfigError, match=match):
+            StudyConfig.from_json(cfg).validate()
     assert ChainRun.from_json({"variant": "a"}).rule().hold == 1  # a run that names no hold is the paper's rule

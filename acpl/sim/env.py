@@ -227,6 +227,13 @@ class TeaEnv(gym.Env):
             "gripper": self.world.robot.gripper_state(),
         }
 
+    def site_pose(self, name: str) -> np.ndarray | None:
+        """``T_world_site`` of any site of the scene from the perception source (the
+        simulator's truth, or the tracker's estimate: None until first seen)."""
+        if self.tracker is None:
+            return self.world.site(name)
+        return self.tracker.affordance(name)
+
     def tracking_age(self) -> float:
         """Seconds since the task's affordance was last seen (0 with the truth source,
         and for a static target once it has been seen: see ``SubTask.afford_moves``);
@@ -301,3 +308,6 @@ class SimPerception:
 
     def age(self) -> float:
         return self.env.tracking_age()
+
+    def site(self, name: str) -> np.ndarray | None:
+        return self.env.site_pose(name)
