@@ -251,14 +251,22 @@ def site_track(ep: Episode, site: str) -> np.ndarray:
     return ep.extras[key]
 
 
-def augment(states: np.ndarray, copies: int, sigma: float, rng: np.random.Generator) -> np.ndarray:
+def augment(states: np.ndarray, copies: int, sigma: float, rng: np.random.Generator,
+            clock_warp: float = 0.0) -> np.ndarray:
     """Noisy copies of states (the authors' augmentation): Gaussian noise of ``sigma``
     on the tool position and both 6-D rotations; gripper and object position clean.
-    Returns ``(copies + 1) * N`` states, the clean ones first."""
+    ``clock_warp`` > 0 (states that end with the clock, :func:`clocked`): each noisy copy of
+    a window also has its clock scaled by a factor drawn log-uniformly from
+    [1 / (1 + clock_warp), 1 + clock_warp], one factor for the window's whole history, as if
+    that demonstration had run slower or faster. Returns ``(copies + 1) * N`` states, the
+    clean ones first."""
     if copies <= 0:
         return states
     noisy = np.repeat(states[None], copies, axis=0)
     noisy[..., S.POSES] += rng.normal(scale=sigma, size=noisy[..., S.POSES].shape)
+    if clock_warp > 0:
+        span = np.log1p(clock_warp)
+        noisy[..., S.CLOCK] *= np.exp(rng.uniform(-span, span, size=noisy.shape[:2]))[..., None]
     return np.concatenate([states[None], noisy]).reshape(-1, *states.shape[1:])
 
 

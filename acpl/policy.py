@@ -46,7 +46,8 @@ STATE_NORMS = ("minmax", "bounded")
 #: Settings added (or whose default changed) after checkpoints and study records were
 #: first written, and the value a record that does not name them was made with.
 LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False,
-                   "val_fraction": 0.2, "hold_frame": False, "tool_site": None}
+                   "val_fraction": 0.2, "hold_frame": False, "tool_site": None,
+                   "clock_warp": 0.0}
 #: Settings that None leaves to the recording, and the episode attribute (``acpl.data.DECLARATIONS``,
 #: the :class:`acpl.sim.tasks.SubTask` field of the same name) each then follows.
 DECLARED_BY = {"round_afford": "afford_round", "hold_frame": "afford_grasped"}
@@ -96,6 +97,11 @@ class PolicyConfig:
     #: held at the longest training episode's length: which phase of a sub-task a pose belongs to
     #: (docs/generalisation: without it the pour and the stir skip to their demonstrations' end)
     clock: bool = True
+    #: the noisy copies' clocks run up to this much slower or faster (:func:`acpl.data.augment`), so
+    #: the network reads a sub-task's phase from the poses as well as from the time: a policy that falls
+    #: behind its demonstrations (a long push) otherwise acts as if the sub-task were further on
+    #: (docs/generalisation, session 19). 0: none
+    clock_warp: float = 0.0
     #: what the action's self-progress entry learns (``acpl.data.PROGRESS_LABELS``): ``linear``,
     #: the paper's elapsed fraction of the demonstration, or ``done``, whether its success
     #: predicate has held yet (the hand-over then waits for the task, not the time)
@@ -159,6 +165,11 @@ class PolicyConfig:
             raise PolicyConfigError(f"lr must be positive, got {self.lr}")
         if not isinstance(self.clock, bool):
             raise PolicyConfigError(f"clock must be true or false, got {self.clock!r}")
+        if isinstance(self.clock_warp, bool) or not isinstance(self.clock_warp, (int, float)) or self.clock_warp < 0:
+            raise PolicyConfigError(f"clock_warp must be a number >= 0, got {self.clock_warp!r}")
+        if self.clock_warp > 0 and not (self.clock and self.noise_copies > 0):
+            raise PolicyConfigError(f"clock_warp={self.clock_warp} warps the noisy copies' clocks: it needs clock true "
+                                    f"and noise_copies >= 1 (got clock={self.clock}, noise_copies={self.noise_copies})")
         for key in DECLARED_BY:
             if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
                 raise PolicyConfigError(f"{key} must be true, false or null (the recording's own), "
@@ -272,7 +283,7 @@ def training_data(dataset: str | list[Episode], cfg: PolicyConfig):
         raise DatasetError("the dataset holds no successful episodes to learn from")
     train_eps, val_eps = split_episodes(episodes, cfg.val_fraction, cfg.seed)
     s_tr, a_tr = build_windows(train_eps, cfg)
-    s_aug = augment(s_tr, cfg.noise_copies, cfg.noise_sigma, np.random.default_rng(cfg.seed))
+    s_aug = augment(s_tr, cfg.noise_copies, cfg.noise_sigma, np.random.default_rng(cfg.seed), clock_warp=cfg.clock_warp)
     a_aug = np.concatenate([a_tr] * (cfg.noise_copies + 1))
     return episodes, train_eps, val_eps, s_aug, a_aug
 

@@ -318,6 +318,8 @@ def test_diffusion_checkpoint_samples_with_ddim_as_well(dataset, tmp_path):
     (dict(n_action_steps=20), r"n_action_steps \(20\) exceeds the horizon \(16\)"),
     (dict(sampler="ddim", inference_steps=80), "ddim takes at most train_timesteps=50 steps"),
     (dict(down_dims=(30, 64)), r"down_dims \(30, 64\) must be non-empty multiples of groups=8"),
+    (dict(clock_warp=-0.1), "clock_warp must be a number >= 0, got -0.1"),
+    (dict(clock_warp=0.5, clock=False), "clock_warp=0.5 warps the noisy copies' clocks: it needs clock true"),
     (dict(tool_site="spout"), "tool_site must be null .* or a site named object/site such as 'teapot/spout', got 'spout'"),
 ])
 def test_policy_config_names_the_bad_setting(bad, match):
@@ -604,3 +606,22 @@ def test_a_held_sites_windows_show_the_site_and_target_it():
         episode_windows(ep, "oriented", 2, 4, tool_site="pot/lid")
     with pytest.raises(DatasetError, match="no recorded site 'pot/spout' .* its recorded sites: none"):
         episode_windows(replace(ep, extras={}), "oriented", 2, 4, tool_site="pot/spout")
+
+
+def test_a_warped_clock_scales_each_noisy_windows_history_by_one_factor():
+    """augment's clock_warp: the clean states stay as they are, every noisy copy's clock is
+    its window's clock times one factor in [1 / (1 + w), 1 + w], the factors spread over that
+    range, and the poses are noised as without it."""
+    from acpl.data import augment
+
+    rng = np.random.default_rng(0)
+    states = np.concatenate([rng.normal(size=(200, 3, 16)), np.arange(1.0, 4.0)[None, :, None] * np.ones((200, 3, 1))],
+                            axis=-1)
+    plain = augment(states, 3, 0.01, np.random.default_rng(1))
+    warped = augment(states, 3, 0.01, np.random.default_rng(1), clock_warp=0.5)
+    np.testing.assert_array_equal(warped[:200], states)
+    np.testing.assert_array_equal(warped[..., :15], plain[..., :15])  # the same pose noise
+    factors = warped[200:, :, -1] / states[None, :, :, -1].repeat(3, 0).reshape(-1, 3)
+    np.testing.assert_allclose(factors, factors[:, :1].repeat(3, 1), rtol=1e-12)  # one factor a history
+    assert factors.min() >= 1 / 1.5 - 1e-12 and factors.max() <= 1.5 + 1e-12
+    assert factors.min() < 0.75 and factors.max() > 1.35
