@@ -427,8 +427,10 @@ def _run_study(args) -> int:
         for v in chosen:
             if v.trained_as not in keep:
                 needs.setdefault(v.trained_as, set()).update(v.cells(cfg))
-        # a chains run that swaps in a chosen variant's policy runs, and the variants it chains come along
-        runs = tuple(r for r in cfg.chains.runs if keep & {r.variant, *r.swap.values()})
+        # a chains run that swaps in a chosen variant's policy runs, and (when chains run at all) the
+        # variants it chains come along for their checkpoints
+        chaining = args.compositions is None or any(c != "none" for c in args.compositions)
+        runs = tuple(r for r in cfg.chains.runs if chaining and keep & {r.variant, *r.swap.values()})
         by_name = {v.name: v for v in cfg.variants}
         for r in runs:
             for name in {r.variant, *r.swap.values()} - keep:

@@ -403,6 +403,12 @@ def test_choosing_a_swapped_in_variant_chooses_its_chains_run(chained_study, tmp
         summary = json.load(f)
     assert [r["run"] for r in summary["chains"]] == ["tiny+place-cup-on-saucer=tiny-rim"]
     assert {r["variant"] for r in summary["rows"]} == {"tiny-rim"}
+    # without chains, nothing comes along for them
+    assert main(["study", str(path), "--variants", "tiny-rim", "--compositions", "none", "--report-only",
+                 "--out", out]) == 0
+    with open(os.path.join(out, "study.json")) as f:
+        summary = json.load(f)
+    assert summary["chains"] == [] and {r["variant"] for r in summary["rows"]} == {"tiny-rim"}
 
 
 def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study, tmp_path, capsys):
