@@ -51,6 +51,9 @@ def _add_collect(sub) -> None:
     _add_arm(p, "the arm's joint gains")
     p.add_argument("--spread", default=DEFAULT_SPREAD, choices=SPREADS,
                    help="start yaws: random draws (the paper's practice) or even, one in each equal part of the range")
+    p.add_argument("--held-turn", type=float, nargs=2, metavar=("LOW", "HIGH"),
+                   help="a sub-task that starts holding an object: its grasp turned in the fingers by LOW..HIGH "
+                        "degrees about the fingers' axis, spread over the episodes (default: the one canonical grasp)")
     p.add_argument("--out", required=True)
 
 
@@ -145,6 +148,9 @@ def _add_train(sub) -> None:
     p.add_argument("--tool-site", default=PolicyConfig.tool_site, metavar="OBJECT/SITE",
                    help="a site on the held object that the state shows and the actions target in place of the "
                         "grasp point, such as teapot/spout (default: the grasp point, the paper's)")
+    p.add_argument("--held-site", default=PolicyConfig.held_site, metavar="OBJECT/SITE",
+                   help="a site on the held object whose pose the state shows beside the hand's, such as "
+                        "teapot/spout: how the object sits in the hand (default: none, the paper's)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
@@ -281,7 +287,7 @@ def _run_collect(args) -> int:
     from acpl.collect import collect
 
     print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start,
-                             arm=args.arm, spread=args.spread)))
+                             arm=args.arm, spread=args.spread, held_turn=args.held_turn)))
     return 0
 
 
@@ -328,7 +334,8 @@ def _run_train(args) -> int:
 
     cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr,
                        plateau_restarts=args.plateau_restarts, round_afford=args.round_afford,
-                       hold_frame=args.hold_frame, tool_site=args.tool_site, clock_warp=args.clock_warp)
+                       hold_frame=args.hold_frame, tool_site=args.tool_site, clock_warp=args.clock_warp,
+                       held_site=args.held_site)
     if args.steps is not None:
         cfg.steps = args.steps
     if args.inference_steps is not None:

@@ -209,7 +209,7 @@ DECLARATIONS = ("afford_round", "afford_grasped")
 def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,
                     clock: bool = False, progress_label: str = "linear",
                     round_afford: bool = False, hold_frame: bool = False,
-                    tool_site: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+                    tool_site: str | None = None, held_site: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """States (T, n_obs, D) and actions (T, horizon, 11) of every window in ``frame``;
     with ``clock`` the states end with each observation's time (:func:`clocked`); the
     actions' progress is :func:`progress_labels` of ``progress_label``; ``round_afford``:
@@ -217,7 +217,8 @@ def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,
     the affordance's first pose (:func:`acpl.frames.frame_pose`'s ``T_world_afford_start``);
     ``tool_site``: the states show this recorded site (``afford/<site>``, on the held object)
     in place of the tool, and the actions are its targets, the object held as it sat in the
-    hand at each window's last observation (:func:`acpl.frames.site_targets`)."""
+    hand at each window's last observation (:func:`acpl.frames.site_targets`); ``held_site``:
+    the states also show this recorded site (``encode_state``'s ``T_world_held``)."""
     oi, ai = window_indices(len(ep), n_obs, horizon)
     anchor = ep.anchor(frame)
     if anchor is not None:
@@ -228,12 +229,13 @@ def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,
     T_world_cmd = ep.T_world_cmd[ai]
     T_world_tool = ep.T_world_tool
     if tool_site is not None:
-        T_world_site = site_track(ep, tool_site)
+        T_world_site = site_track(ep, tool_site, "tool_site")
         T_tool_site = invert_pose(T_world_tool) @ T_world_site
         T_world_cmd = F.site_targets(T_world_cmd, T_tool_site[oi[:, -1]])
         T_world_tool = T_world_site
+    T_world_held = None if held_site is None else site_track(ep, held_site, "held_site")[oi]
     states = F.encode_state(frame, T_frame, T_world_tool[oi], ep.T_world_afford[oi], ep.gripper[oi], check=False,
-                            round_afford=round_afford)
+                            round_afford=round_afford, T_world_held=T_world_held)
     actions = F.encode_action(T_frame, T_world_cmd, ep.gripper_cmd[ai],
                                progress_labels(ep, progress_label)[ai], check=False)
     if clock:
@@ -241,13 +243,14 @@ def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,
     return states, actions
 
 
-def site_track(ep: Episode, site: str) -> np.ndarray:
-    """The recorded poses ``(T, 4, 4)`` of the site ``site`` (``afford/<site>``) in ``ep``."""
+def site_track(ep: Episode, site: str, setting: str = "tool_site") -> np.ndarray:
+    """The recorded poses ``(T, 4, 4)`` of the site ``site`` (``afford/<site>``) in ``ep``;
+    ``setting`` names the policy setting that asked for it, for the error."""
     key = EXTRA_PREFIX + site
     if key not in ep.extras:
         sites = ", ".join(k.removeprefix(EXTRA_PREFIX) for k in ep.extras) or "none"
         raise DatasetError(f"episode {ep.attrs.get('seed', '?')} of {ep.attrs.get('task', '?')!r} has no recorded "
-                           f"site {site!r} (tool_site); its recorded sites: {sites}")
+                           f"site {site!r} ({setting}); its recorded sites: {sites}")
     return ep.extras[key]
 
 

@@ -176,8 +176,10 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_
         T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor)
         site = getattr(cfg, "tool_site", None)  # the state shows the held object's site as the tool
         T_shown = T_tool if site is None else np.repeat(env.site_pose(site)[None], cfg.n_obs, 0)
+        held = getattr(cfg, "held_site", None)
+        T_held = None if held is None else np.repeat(env.site_pose(held)[None], cfg.n_obs, 0)
         states = F.encode_state(cfg.frame, T_frame, T_shown, T_aff, np.full(cfg.n_obs, obs["gripper"]),
-                                 round_afford=bool(cfg.round_afford))
+                                 round_afford=bool(cfg.round_afford), T_world_held=T_held)
         x = policy.state_norm.normalise(clocked(states, 0.0) if cfg.clock else states)
         worst.append(float(np.abs(x).max()))
         if train_R:
@@ -185,7 +187,10 @@ def start_state_coverage(policy, task: str, split: str, seeds: list[int], train_
             shifts.append(float(np.rad2deg(min(rotation_angle(Rt.T @ R) for Rt in train_R))))
         dims.update(int(d) for d in np.flatnonzero(np.abs(x[-1]) > 1.1))
     names = ["tool x", "tool y", "tool z"] + [f"tool r{i}" for i in range(6)] + [f"afford r{i}" for i in range(6)] + ["gripper"]
-    names += ([] if cfg.frame in F.AFFORDANCE_FRAMES else ["afford x", "afford y", "afford z"]) + (["clock"] if cfg.clock else [])
+    names += [] if cfg.frame in F.AFFORDANCE_FRAMES else ["afford x", "afford y", "afford z"]
+    if getattr(cfg, "held_site", None) is not None:
+        names += ["held x", "held y", "held z"] + [f"held r{i}" for i in range(6)]
+    names += ["clock"] if cfg.clock else []
     return {
         "median_max_abs": float(np.median(worst)),
         "fraction_beyond": float(np.mean(np.array(worst) > 1.1)),

@@ -75,6 +75,9 @@ class StateLayout:
     AFFORD_ROTATION = slice(9, 15)  # 6-D, R_frame_afford
     GRIPPER = 15  # 0 open, 1 closed
     AFFORD_POSITION = slice(16, 19)  # m; only in frames whose origin is not the affordance
+    #: a held object's site (``PolicyConfig.held_site``): its position (m) then its 6-D rotation in the
+    #: frame, the ``HELD_DIM`` entries after the tool, affordance and gripper (:func:`held_offset`)
+    HELD_DIM = 9
     CLOCK = -1  # s since the sub-task began; the last entry, only for policies with a clock (PolicyConfig.clock)
     POSES = slice(0, 15)  # every pose entry (what augmentation perturbs)
     ROTATIONS = slice(3, 15)  # both 6-D rotations (entries in [-1, 1])
@@ -96,10 +99,16 @@ COINCIDENT_TOL = 1e-6
 PARALLEL_TOL = 1e-9
 
 
-def state_dim(frame: str) -> int:
-    """State size per observation for ``frame``: 16 for affordance frames, else 19."""
+def state_dim(frame: str, held: bool = False) -> int:
+    """State size per observation for ``frame``: 16 for affordance frames, else 19, and
+    ``StateLayout.HELD_DIM`` more with a ``held`` site."""
     check_frame(frame)
-    return 16 if frame in AFFORDANCE_FRAMES else 19
+    return (16 if frame in AFFORDANCE_FRAMES else 19) + (StateLayout.HELD_DIM if held else 0)
+
+
+def held_offset(frame: str) -> int:
+    """Where a held site's entries begin in a state of ``frame`` (``StateLayout.HELD_DIM`` of them)."""
+    return state_dim(frame)
 
 
 def frame_anchor(frame: str, p_world_tool_start: np.ndarray, p_world_reference: np.ndarray) -> np.ndarray | None:
@@ -260,24 +269,29 @@ def encode_state(
     gripper: np.ndarray,
     check: bool = True,
     round_afford: bool = False,
+    T_world_held: np.ndarray | None = None,
 ) -> np.ndarray:
     """States ``(..., n_obs, D)`` of an observation history in ``T_world_frame``.
 
     ``T_world_frame`` is ``(..., 4, 4)`` (one frame per history), the poses are
     ``(..., n_obs, 4, 4)`` and ``gripper`` is ``(..., n_obs)`` (0 open, 1 closed).
     ``round_afford``: the affordance is round about its z-axis, and its rotation
-    enters :func:`untwisted` (``PolicyConfig.round_afford``).
+    enters :func:`untwisted` (``PolicyConfig.round_afford``). ``T_world_held``
+    ``(..., n_obs, 4, 4)``: a site on the held object (``PolicyConfig.held_site``), shown in
+    the frame after the rest (``StateLayout.HELD_DIM`` entries): how the object sits in the hand.
     """
     check_frame(frame)
     if check:
         T_world_frame = check_pose(T_world_frame, "T_world_frame")
         T_world_tool = check_pose(T_world_tool, "T_world_tool")
         T_world_afford = check_pose(T_world_afford, "T_world_afford")
+        if T_world_held is not None:
+            T_world_held = check_pose(T_world_held, "T_world_held")
     T_frame_world = invert_pose(T_world_frame)[..., None, :, :]
     T_frame_tool = T_frame_world @ T_world_tool
     T_frame_afford = T_frame_world @ T_world_afford
     gripper = check_shape(np.asarray(gripper)[..., None], (1,), "gripper")
-    out = np.empty(T_frame_tool.shape[:-2] + (state_dim(frame),))
+    out = np.empty(T_frame_tool.shape[:-2] + (state_dim(frame, held=T_world_held is not None),))
     out[..., S.TOOL_POSITION] = T_frame_tool[..., :3, 3]
     out[..., S.TOOL_ROTATION] = rotation_to_6d(T_frame_tool[..., :3, :3])
     R_frame_afford = T_frame_afford[..., :3, :3]
@@ -285,6 +299,13 @@ def encode_state(
     out[..., S.GRIPPER] = gripper[..., 0]
     if frame not in AFFORDANCE_FRAMES:
         out[..., S.AFFORD_POSITION] = T_frame_afford[..., :3, 3]
+    if T_world_held is not None:
+        if T_world_held.shape != T_world_tool.shape:
+            raise InputError(f"T_world_held must be shaped like T_world_tool {T_world_tool.shape}, got {T_world_held.shape}")
+        T_frame_held = T_frame_world @ T_world_held
+        k = held_offset(frame)
+        out[..., k:k + 3] = T_frame_held[..., :3, 3]
+        out[..., k + 3:k + S.HELD_DIM] = rotation_to_6d(T_frame_held[..., :3, :3])
     return out
 
 

@@ -47,7 +47,7 @@ STATE_NORMS = ("minmax", "bounded")
 #: first written, and the value a record that does not name them was made with.
 LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False,
                    "val_fraction": 0.2, "hold_frame": False, "tool_site": None,
-                   "clock_warp": 0.0}
+                   "clock_warp": 0.0, "held_site": None}
 #: Settings that None leaves to the recording, and the episode attribute (``acpl.data.DECLARATIONS``,
 #: the :class:`acpl.sim.tasks.SubTask` field of the same name) each then follows.
 DECLARED_BY = {"round_afford": "afford_round", "hold_frame": "afford_grasped"}
@@ -123,6 +123,12 @@ class PolicyConfig:
     #: the hand and not the site. None: the grasp point, the paper's. The recording must hold the
     #: site's track (``afford/<site>``) and the loop must see it (``Perception.site``)
     tool_site: str | None = None
+    #: a site on the held object (``"teapot/spout"``) whose pose in the frame the state shows after
+    #: the tool's, the affordance's and the gripper's (``StateLayout.HELD_DIM`` entries); the actions
+    #: stay the hand's. A grasp that turned in the fingers is then seen (docs/chains: the push's
+    #: policy hands the pour a teapot turned 3-12 deg from where its demonstrations held it).
+    #: None: not shown, the paper's. The recording must hold the site's track and the loop see it
+    held_site: str | None = None
     noise_copies: int = 5
     noise_sigma: float = 0.01
     #: demonstrations held out to choose the hand-over threshold; 0: all train and the threshold comes from
@@ -177,6 +183,9 @@ class PolicyConfig:
         if self.tool_site is not None and (not isinstance(self.tool_site, str) or "/" not in self.tool_site):
             raise PolicyConfigError(f"tool_site must be null (the grasp point) or a site named object/site "
                                     f"such as 'teapot/spout', got {self.tool_site!r}")
+        if self.held_site is not None and (not isinstance(self.held_site, str) or "/" not in self.held_site):
+            raise PolicyConfigError(f"held_site must be null (none shown) or a site named object/site "
+                                    f"such as 'teapot/spout', got {self.held_site!r}")
         if self.progress_label not in PROGRESS_LABELS:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
@@ -237,15 +246,15 @@ class EMA:
 
 
 def state_dim(cfg: PolicyConfig) -> int:
-    """Entries per observation a policy with ``cfg`` sees: its frame's state, and the clock."""
-    return F.state_dim(cfg.frame) + int(cfg.clock)
+    """Entries per observation a policy with ``cfg`` sees: its frame's state, a held site, the clock."""
+    return F.state_dim(cfg.frame, held=cfg.held_site is not None) + int(cfg.clock)
 
 
 def windows_of(ep: Episode, cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
     """One episode's states and actions as a policy with ``cfg`` (resolved) sees them."""
     return episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, clock=cfg.clock, progress_label=cfg.progress_label,
                            round_afford=bool(cfg.round_afford), hold_frame=bool(cfg.hold_frame),
-                           tool_site=cfg.tool_site)
+                           tool_site=cfg.tool_site, held_site=cfg.held_site)
 
 
 def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:

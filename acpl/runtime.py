@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -78,6 +78,17 @@ def _hand_targets(T_world_target: np.ndarray, T_tool_site: np.ndarray | None) ->
     return T_world_target if T_tool_site is None else F.ee_targets(T_world_target, T_tool_site)
 
 
+class _Seen(NamedTuple):
+    """One observation of the loop's history (world = the robot's base frame)."""
+
+    T_world_tool: np.ndarray
+    T_world_afford: np.ndarray | None  # None while unseen
+    gripper: float
+    step: int  # executed steps since the sub-task began
+    T_world_site: np.ndarray | None  # the tool's site on the held object (PolicyConfig.tool_site)
+    T_world_held: np.ndarray | None  # the held site the state shows (PolicyConfig.held_site)
+
+
 def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_start: np.ndarray,
           p_world_reference: np.ndarray, max_steps: int, safety: SafetyFilter | None = None,
           judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
@@ -103,7 +114,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     after each executed step, against ``progress_stop``, instead of the policy's progress.
     A policy whose tool is a site on the held object (``PolicyConfig.tool_site``) sees it through
     ``perception.site`` and its targets reach the hand through the grasp at the chunk's last
-    observation; the loop holds still while that site is not seen.
+    observation; one that shows a held site (``PolicyConfig.held_site``) sees it there too; the
+    loop holds still while such a site is not seen.
     """
     cfg = policy.cfg
     safety = safety or SafetyFilter()
@@ -118,14 +130,16 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     odometry = getattr(robot, "base_odometry", None) if base_compensation else None
     T_odom_base_chunk = None  # where the base stood when the queued chunk was predicted
 
-    site = getattr(cfg, "tool_site", None)
-    if site is not None and not callable(getattr(perception, "site", None)):
-        raise InputError(f"the policy's tool is the held object's site {site!r} (PolicyConfig.tool_site), and "
-                         f"{type(perception).__name__} cannot see it: give the perception source a site(name) method")
+    site, held = getattr(cfg, "tool_site", None), getattr(cfg, "held_site", None)
+    for name, setting, role in ((site, "tool_site", "tool is"), (held, "held_site", "state shows")):
+        if name is not None and not callable(getattr(perception, "site", None)):
+            raise InputError(f"the policy's {role} the held object's site {name!r} (PolicyConfig.{setting}), and "
+                             f"{type(perception).__name__} cannot see it: give the perception source a site(name) method")
 
-    def observe_now():  # (T_world_tool, T_world_afford, gripper, steps since the start, T_world_site or None)
-        return robot.tool_pose(), perception.affordance(), robot.gripper(), steps, \
-            (perception.site(site) if site is not None else None)
+    def observe_now() -> _Seen:
+        return _Seen(robot.tool_pose(), perception.affordance(), robot.gripper(), steps,
+                     perception.site(site) if site is not None else None,
+                     perception.site(held) if held is not None else None)
 
     obs = observe_now()
     tracker = done_detector.tracker(anchor) if done_detector is not None else None
@@ -136,25 +150,28 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             if age > LOST_TIMEOUT:
                 outcome = Outcome.failed(Reason.TRACKING_LOST, outcome.steps)
                 break
-            holding = age > HOLD_AFTER or obs[1] is None or (site is not None and obs[4] is None)
+            holding = age > HOLD_AFTER or obs.T_world_afford is None or (site is not None and obs.T_world_site is None) \
+                or (held is not None and obs.T_world_held is None)
             if holding:  # tracking lost: hold still on the last command and wait for the object
                 queue.clear()
                 T_safe, prog = robot.last_command(), None
             else:
                 if not hist:
                     hist.extend([obs] * cfg.n_obs)
-                    T_world_afford_start = obs[1] if cfg.hold_frame else None
+                    T_world_afford_start = obs.T_world_afford if cfg.hold_frame else None
                     if tracker is not None:  # the detector's frame holds where the sub-task began
-                        tracker.update(obs[0], obs[1], obs[2])
+                        tracker.update(obs.T_world_tool, obs.T_world_afford, obs.gripper)
                 if not queue:
-                    T_tool = np.stack([h[0] for h in hist])
-                    T_aff = np.stack([h[1] for h in hist])
-                    grips = np.array([h[2] for h in hist])
+                    T_tool = np.stack([h.T_world_tool for h in hist])
+                    T_aff = np.stack([h.T_world_afford for h in hist])
+                    grips = np.array([h.gripper for h in hist])
                     T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor, T_world_afford_start=T_world_afford_start)
-                    T_shown = T_tool if site is None else np.stack([h[4] for h in hist])
-                    states = F.encode_state(cfg.frame, T_frame, T_shown, T_aff, grips, round_afford=bool(cfg.round_afford))
+                    T_shown = T_tool if site is None else np.stack([h.T_world_site for h in hist])
+                    T_held = None if held is None else np.stack([h.T_world_held for h in hist])
+                    states = F.encode_state(cfg.frame, T_frame, T_shown, T_aff, grips, round_afford=bool(cfg.round_afford),
+                                            T_world_held=T_held)
                     if cfg.clock:
-                        states = clocked(states, np.array([h[3] for h in hist]) * CONTROL_PERIOD)
+                        states = clocked(states, np.array([h.step for h in hist]) * CONTROL_PERIOD)
                     chunk = policy.predict(states, seed=seed * 7919 + chunks)
                     # A held site's targets become the hand's through the grasp as last seen.
                     T_tool_site = None if site is None else invert_pose(T_tool[-1]) @ T_shown[-1]
@@ -177,12 +194,12 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             obs = observe_now()
             if not holding:
                 hist.append(obs)
-                if tracker is not None and obs[1] is not None:
-                    p_done = tracker.update(obs[0], obs[1], obs[2])
+                if tracker is not None and obs.T_world_afford is not None:
+                    p_done = tracker.update(obs.T_world_tool, obs.T_world_afford, obs.gripper)
                     dones.append(p_done)
             if on_step is not None:
                 on_step()
-            path.append(obs[0][:3, 3])
+            path.append(obs.T_world_tool[:3, 3])
             if outcome.failure is not None or (outcome.success and stop_on_success):
                 break
             signal = prog if tracker is None else (p_done if not holding else None)

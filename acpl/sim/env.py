@@ -8,6 +8,7 @@ previous command. Observations are world-frame poses (the truth source).
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 
 import gymnasium as gym
@@ -84,11 +85,19 @@ class TeaEnv(gym.Env):
         """Start an episode. ``options={"start": StartState}`` starts from that state
         instead of sampling the task's split (a composition places all its objects);
         ``options={"quantile": q}`` samples it with the yaw at ``q`` of its range
-        (``SubTask.sample_start``)."""
+        (``SubTask.sample_start``); ``options={"held_turn": a}`` (rad) turns a held object's
+        grasp by ``a`` in the fingers (``StartState.held_turn``; refused for a sub-task that
+        starts holding nothing)."""
         super().reset(seed=seed)
         options = options or {}
         self.start = options.get("start") or self.task.sample_start(self.split, self.np_random,
                                                                     quantile=options.get("quantile"))
+        turn = options.get("held_turn")
+        if turn:
+            if self.start.held is None:
+                raise InputError(f"held_turn {turn} needs a sub-task that starts holding an object; "
+                                 f"{self.task.name} starts with nothing in the gripper")
+            self.start = dataclasses.replace(self.start, held_turn=float(turn))
         self.world.reset(self.start)
         self.cmd = self.world.robot.tool_pose()
         if self.tracker is not None:

@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from acpl.errors import InputError
-from acpl.geometry import invert_pose, make_pose, quat_to_matrix, rot_z
+from acpl.geometry import axis_angle, invert_pose, make_pose, quat_to_matrix, rot_z
 from acpl.sim.objects import GRASP_SITES, TEA_SET
 from acpl.sim.robot import Panda, site_pose
 from acpl.sim.scene import DEFAULT_ARM, build_model, check_arm
@@ -44,6 +44,10 @@ class StartState:
     #: full poses ``T_world_obj`` for objects not standing on the table (a spoon in its basin)
     poses: dict[str, np.ndarray] = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
+    #: the ``held`` object's grasp turned by this much (rad) about the tool's y-axis (the axis the
+    #: fingers close along) through the grasp point, as a held object that swung in the fingers
+    #: sits: 0 is the one canonical grasp (``World.T_obj_tool_grasp``)
+    held_turn: float = 0.0
 
 
 class World:
@@ -91,7 +95,8 @@ class World:
             self.set_object_pose(name, make_pose(rot_z(yaw), [x, y, 0.0]))
         mujoco.mj_forward(self.model, self.data)
         if start.held is not None:
-            T_world_obj = self.robot.tool_pose() @ invert_pose(self.T_obj_tool_grasp(start.held))
+            T_tool_turned = make_pose(axis_angle(np.array([0.0, 1.0, 0.0]), start.held_turn), np.zeros(3))
+            T_world_obj = self.robot.tool_pose() @ T_tool_turned @ invert_pose(self.T_obj_tool_grasp(start.held))
             self.set_object_pose(start.held, T_world_obj)
             mujoco.mj_forward(self.model, self.data)
         for name, T_world_obj in start.poses.items():  # objects placed in or on others
