@@ -676,7 +676,10 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
         missing = [s for s in v.splits_in(cfg) if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
-        if missing:
+        # a variant measured on no split (splits ()) only trains, for the chains or a variant reusing its checkpoints
+        train_only = v.splits == () and v.trained_as == v.name and not os.path.isfile(
+            os.path.join(checkpoint_dir(out, v, task, seed), "config.json"))
+        if missing or train_only:
             src = by_name[v.trained_as]
             phases[v.checkpoints is not None or v.teacher is not None].append(
                 (out, _variant_json(v), _variant_json(src), task, seed, v.data_dir(out, task, cfg),
