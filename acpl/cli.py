@@ -419,6 +419,7 @@ def _run_bench(args) -> int:
 def _run_study(args) -> int:
     from dataclasses import replace
 
+    from acpl.chain import get_composition
     from acpl.study import StudyConfigError, load_config, report_study, run_study, study_markdown, table1_variants
 
     cfg = load_config(args.config)
@@ -439,9 +440,12 @@ def _run_study(args) -> int:
         chaining = args.compositions is None or any(c != "none" for c in args.compositions)
         runs = tuple(r for r in cfg.chains.runs if chaining and keep & {r.variant, *r.swap.values()})
         by_name = {v.name: v for v in cfg.variants}
-        for r in runs:
-            for name in {r.variant, *r.swap.values()} - keep:
-                needs.setdefault(name, set()).update(by_name[name].cells(cfg))
+        comps = cfg.chains.compositions if args.compositions is None else [c for c in args.compositions if c != "none"]
+        for r in runs:  # only the sub-tasks each chains for it
+            for comp in comps:
+                for t in get_composition(comp):
+                    if (name := r.variant_of(t)) not in keep:
+                        needs.setdefault(name, set()).update(c for c in by_name[name].cells(cfg) if c[0] == t)
         variants = [v if v.name in keep else replace(v, tasks=tuple(sorted({t for t, _ in needs[v.name]})),
                                                      seeds=tuple(sorted({s for _, s in needs[v.name]})), splits=())
                     for v in cfg.variants if v.name in keep or v.name in needs]
