@@ -625,3 +625,33 @@ def test_a_warped_clock_scales_each_noisy_windows_history_by_one_factor():
     np.testing.assert_allclose(factors, factors[:, :1].repeat(3, 1), rtol=1e-12)  # one factor a history
     assert factors.min() >= 1 / 1.5 - 1e-12 and factors.max() <= 1.5 + 1e-12
     assert factors.min() < 0.75 and factors.max() > 1.35
+
+
+def test_a_held_sites_windows_show_it_beside_the_hand():
+    """held_site: the states gain the site's position and 6-D rotation in the frame after the
+    tool, affordance and gripper (before the clock), the rest and the actions as without it;
+    a policy config with it sees that many more entries."""
+    from acpl import frames as F
+    from acpl.data import episode_windows, window_indices
+    from acpl.geometry import invert_pose, rotation_to_6d
+    from acpl.policy import state_dim
+
+    ep, _ = _holding(1)
+    plain_s, plain_a = episode_windows(ep, "oriented", 2, 4, clock=True)
+    s, a = episode_windows(ep, "oriented", 2, 4, clock=True, held_site="pot/spout")
+    assert s.shape[-1] == plain_s.shape[-1] + F.StateLayout.HELD_DIM
+    k = F.held_offset("oriented")
+    np.testing.assert_allclose(s[..., :k], plain_s[..., :k], atol=1e-12)
+    np.testing.assert_allclose(s[..., F.StateLayout.CLOCK], plain_s[..., F.StateLayout.CLOCK], atol=1e-12)
+    np.testing.assert_allclose(a, plain_a, atol=1e-12)  # the actions stay the hand's
+    oi, _ = window_indices(len(ep), 2, 4)
+    anchor = np.broadcast_to(ep.anchor("oriented"), (len(ep), 3))
+    T_frame = F.frame_pose("oriented", ep.T_world_tool[oi], ep.T_world_afford[oi], anchor)
+    T_frame_site = invert_pose(T_frame)[:, None] @ ep.extras["afford/pot/spout"][oi]
+    np.testing.assert_allclose(s[..., k:k + 3], T_frame_site[..., :3, 3], atol=1e-9)
+    np.testing.assert_allclose(s[..., k + 3:k + 9], rotation_to_6d(T_frame_site[..., :3, :3]), atol=1e-9)
+    assert state_dim(PolicyConfig(held_site="pot/spout")) == state_dim(PolicyConfig()) + F.StateLayout.HELD_DIM
+    with pytest.raises(DatasetError, match=r"no recorded site 'pot/lid' \(held_site\)"):
+        episode_windows(ep, "oriented", 2, 4, held_site="pot/lid")
+    with pytest.raises(ValueError, match="held_site must be null .* got 'spout'"):
+        PolicyConfig(held_site="spout")

@@ -310,3 +310,42 @@ def test_a_held_sites_targets_reach_the_hand_through_the_grasp_as_last_seen():
     np.testing.assert_allclose(policy.states[0][-1][F.StateLayout.TOOL_POSITION], T_frame_site[:3, 3], atol=1e-9)
     with pytest.raises(InputError, match="cannot see it: give the perception source a site"):
         drive(hand, _LiftingHand(), policy, np.array([0.35, 0.0, 0.25]), np.zeros(3), max_steps=1)
+
+
+def test_a_held_site_is_shown_beside_the_hand_and_the_targets_stay_the_hands():
+    """drive() with PolicyConfig.held_site: the state's tool entries are the hand's, its held
+    entries the site as perception.site sees it now (the grasp turning), and the chunk's targets
+    go to the hand unchanged; a perception source without site() is refused naming the setting."""
+    from acpl import frames as F
+    from acpl.errors import InputError
+    from acpl.geometry import invert_pose
+    from acpl.policy import PolicyConfig
+    from acpl.runtime import SafetyFilter, drive
+
+    T_frame_target = make_pose(np.diag([1.0, -1.0, -1.0]), np.array([0.05, 0.0, 0.1]))
+
+    class HandTo:
+        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, held_site="pot/spout")
+
+        def __init__(self):
+            self.states = []
+
+        def predict(self, states, seed=None):
+            self.states.append(states)
+            return F.encode_action(np.eye(4), np.repeat(T_frame_target[None], 4, 0), np.ones(4), np.zeros(4))
+
+    hand, policy, chunks = _TurningGrip(), HandTo(), []
+    drive(hand, hand, policy, np.array([0.35, 0.0, 0.25]), np.zeros(3), max_steps=4,
+          safety=SafetyFilter(max_step=10.0, max_turn=np.pi),
+          on_chunk=lambda T_ee, T_frame: chunks.append((T_ee, T_frame, hand.site("pot/spout"), hand.tool_pose())))
+    assert len(chunks) == 2
+    k = F.held_offset("oriented")
+    for states, (T_ee, T_frame, T_world_site, T_world_tool) in zip(policy.states, chunks):
+        np.testing.assert_allclose(T_ee[0], T_frame @ T_frame_target, atol=1e-9)  # the hand's own target
+        T_frame_site = invert_pose(T_frame) @ T_world_site
+        np.testing.assert_allclose(states[-1][k:k + 3], T_frame_site[:3, 3], atol=1e-9)
+        np.testing.assert_allclose(states[-1][F.StateLayout.TOOL_POSITION], (invert_pose(T_frame) @ T_world_tool)[:3, 3],
+                                   atol=1e-9)
+    assert not np.allclose(policy.states[0][-1][k + 3:k + 9], policy.states[1][-1][k + 3:k + 9])  # the grasp turned
+    with pytest.raises(InputError, match=r"state shows the held object's site 'pot/spout' \(PolicyConfig.held_site\)"):
+        drive(hand, _LiftingHand(), policy, np.array([0.35, 0.0, 0.25]), np.zeros(3), max_steps=1)

@@ -457,3 +457,41 @@ def test_the_pick_demonstrator_never_rests_before_its_end():
     c = ep["T_world_cmd"][: -int(round(0.5 / STEP_DT)) - 1]
     same = np.all(np.isclose(c[1:], c[:-1], atol=1e-9), axis=(1, 2))
     assert not same.any(), np.flatnonzero(same)
+
+
+def test_a_held_grasp_turns_in_the_fingers_about_their_axis():
+    """StartState.held_turn (reset option ``held_turn``): the held object starts turned by that
+    angle about the tool's y-axis through the grasp point, still held; a sub-task that starts
+    holding nothing refuses it."""
+    from acpl.errors import InputError
+    from acpl.geometry import axis_angle, invert_pose, rotation_angle
+    from acpl.sim.objects import GRASP_SITES
+
+    env = TeaEnv("pour-tea", "train", start="home")
+    poses = {}
+    for deg in (0.0, 10.0):
+        env.reset(seed=3, options={"held_turn": np.deg2rad(deg)})
+        T_tool = env.world.robot.tool_pose()
+        poses[deg] = invert_pose(T_tool) @ env.world.object_pose("teapot")
+        gap = np.linalg.norm(env.world.site(GRASP_SITES["teapot"])[:3, 3] - T_tool[:3, 3])
+        assert gap < 0.01 and env.world.touching("teapot", "panda0_")
+        assert env.start.held_turn == pytest.approx(np.deg2rad(deg))
+    R_turn = poses[10.0][:3, :3] @ poses[0.0][:3, :3].T
+    assert np.rad2deg(rotation_angle(R_turn)) == pytest.approx(10.0, abs=1.5)
+    assert np.rad2deg(rotation_angle(R_turn @ axis_angle(np.array([0.0, 1.0, 0.0]), np.deg2rad(-10.0)))) < 1.5
+    with pytest.raises(InputError, match="held_turn .* rotate-grasp-cup starts with nothing in the gripper"):
+        TeaEnv("rotate-grasp-cup", "train").reset(seed=0, options={"held_turn": 0.1})
+
+
+def test_held_turns_spread_over_their_range_one_in_each_part():
+    from acpl.collect import held_turns
+    from acpl.errors import InputError
+
+    turns = np.rad2deg(held_turns((0.0, 12.0), 10, 0))
+    assert sorted(np.floor(turns / 1.2).astype(int).tolist()) == list(range(10))  # one in each tenth
+    assert list(np.argsort(turns)) != list(range(10))  # not in episode order (the yaws are)
+    assert held_turns((0.0, 12.0), 10, 0) == held_turns((0.0, 12.0), 10, 0)
+    assert held_turns(None, 3, 0) == [0.0, 0.0, 0.0]
+    for bad in [(5.0, 5.0), (12.0, 0.0), (0.0, 90.0), (0.0, float("nan"))]:
+        with pytest.raises(InputError, match="a held object's turn range must be two finite degrees"):
+            held_turns(bad, 10, 0)

@@ -22,6 +22,8 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
      "demos split 'train' and 10 demonstrations, not"),
     ({"variants": [{"name": "a", "demos_split": "ood"}]}, "variant 'a': unknown demos_split 'ood'; choose one of train,"),
     ({"variants": [{"name": "a", "demos": 0}]}, "variant 'a': demos must be a whole number >= 1, got 0"),
+    ({"variants": [{"name": "a", "held_turn": [5]}]}, r"variant 'a': held_turn must be \[low, high\] in degrees, got \[5\]"),
+    ({"variants": [{"name": "a", "held_turn": [0, 90]}]}, "variant 'a': a held object's turn range must be two finite"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "demos": 3}]}, "and 10 demonstrations, not"),
     ({"variants": [{"name": "a", "instances": -2}]}, "variant 'a': instances must be an integer >= 0"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "arm": "stiff"}]},
@@ -230,6 +232,9 @@ def test_each_arm_has_its_own_demonstrations_and_older_records_mean_the_kitchen_
     few = StudyConfig([Variant("plain"), Variant("three", demos=3), Variant("ten", demos=10)], tasks=("pour-tea",)).validate()
     assert few.variants[1].data_dir(out, "pour-tea", few) == os.path.join(out, "data", "approach-n3", "pour-tea")
     assert few.variants[2].data_dir(out, "pour-tea", few) == few.variants[0].data_dir(out, "pour-tea", few)
+    turned = StudyConfig([Variant("turned", spread="even", held_turn=[0, 12])], tasks=("pour-tea",)).validate()
+    assert turned.variants[0].data_dir(out, "pour-tea", turned) == os.path.join(out, "data", "approach-even-turn0..12",
+                                                                               "pour-tea")
     cfg = StudyConfig([Variant("plain")], tasks=("place-cup-on-saucer",)).validate()
     _check_same_variants(out, cfg)
     with open(os.path.join(out, "config.json")) as f:
@@ -409,6 +414,23 @@ def test_choosing_a_swapped_in_variant_chooses_its_chains_run(chained_study, tmp
     with open(os.path.join(out, "study.json")) as f:
         summary = json.load(f)
     assert summary["chains"] == [] and {r["variant"] for r in summary["rows"]} == {"tiny-rim"}
+
+
+def test_a_swapped_in_variant_alone_trains_only_the_policies_its_chains_run_needs(tmp_path):
+    """In a fresh folder, --variants V trains the checkpoints that the run swapping V in chains
+    around it (its other sub-tasks' policies) and not those V replaces, evaluates none of them,
+    and chains."""
+    from acpl.cli import main
+
+    path, out = tmp_path / "chained.json", str(tmp_path / "study")
+    path.write_text(json.dumps({**CHAINED, "chains": {**CHAINED["chains"], "runs": CHAINED["chains"]["runs"][3:]}}))
+    assert main(["study", str(path), "--variants", "tiny-rim", "--out", out]) == 0
+    ck = os.path.join(out, "checkpoints")
+    assert os.path.isfile(os.path.join(ck, "tiny", "rotate-grasp-cup", "s0", "config.json"))
+    assert not os.path.exists(os.path.join(ck, "tiny", "place-cup-on-saucer"))  # swapped out: not trained
+    assert not os.path.exists(os.path.join(out, "cells", "tiny"))  # brought along, not evaluated
+    with open(os.path.join(out, "study.json")) as f:
+        assert [r["run"] for r in json.load(f)["chains"]] == ["tiny+place-cup-on-saucer=tiny-rim"]
 
 
 def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study, tmp_path, capsys):
