@@ -248,6 +248,9 @@ def _add_study(sub) -> None:
     p.add_argument("--compositions", nargs="+", metavar="NAME", choices=list(COMPOSITIONS) + ["none"],
                    help="chains stage: only these compositions ('none': no chains; default: the config's whose "
                         "sub-tasks are all in the study)")
+    p.add_argument("--runs", nargs="+", metavar="NAME",
+                   help="chains stage: only these chains runs of the config, by name (default: with --variants, "
+                        "the runs that chain a chosen variant; else all); their variants come along for checkpoints")
     p.add_argument("--jobs", type=_count, help="cells side by side, one process each (default: the config's, 2)")
     p.add_argument("--report-only", action="store_true",
                    help="only pool the cells that exist into study.json, study.md and study.png (run nothing)")
@@ -423,6 +426,12 @@ def _run_study(args) -> int:
     from acpl.study import StudyConfigError, load_config, report_study, run_study, study_markdown, table1_variants
 
     cfg = load_config(args.config)
+    if args.runs:
+        unknown = [n for n in args.runs if n not in [r.name for r in cfg.chains.runs]]
+        if unknown:
+            raise StudyConfigError(f"unknown chains runs {unknown}; the config has {', '.join(r.name for r in cfg.chains.runs)}")
+        if not args.variants:
+            cfg = replace(cfg, chains=replace(cfg.chains, runs=tuple(r for r in cfg.chains.runs if r.name in args.runs)))
     if args.variants:
         names = [v.name for v in cfg.variants]
         unknown = [n for n in args.variants if n not in names]
@@ -438,7 +447,8 @@ def _run_study(args) -> int:
         # a chains run that swaps in a chosen variant's policy runs, and (when chains run at all) the
         # variants it chains come along for their checkpoints
         chaining = args.compositions is None or any(c != "none" for c in args.compositions)
-        runs = tuple(r for r in cfg.chains.runs if chaining and keep & {r.variant, *r.swap.values()})
+        runs = tuple(r for r in cfg.chains.runs if chaining and (r.name in args.runs if args.runs else
+                                                                 keep & {r.variant, *r.swap.values()}))
         by_name = {v.name: v for v in cfg.variants}
         comps = cfg.chains.compositions if args.compositions is None else [c for c in args.compositions if c != "none"]
         for r in runs:  # only the sub-tasks each chains for it

@@ -395,7 +395,7 @@ def test_chains_stage_chains_the_study_checkpoints_per_hand_over_rule(chained_st
     assert one.chained() == [] and report_study(one, out)["chains"] == []
 
 
-def test_choosing_a_swapped_in_variant_chooses_its_chains_run(chained_study, tmp_path):
+def test_choosing_a_swapped_in_variant_chooses_its_chains_run(chained_study, tmp_path, capsys):
     """acpl study --variants V also runs the chains runs that swap V's policy in, and the
     variant they chain around it comes along for its checkpoints, not to be evaluated."""
     from acpl.cli import main
@@ -414,6 +414,13 @@ def test_choosing_a_swapped_in_variant_chooses_its_chains_run(chained_study, tmp
     with open(os.path.join(out, "study.json")) as f:
         summary = json.load(f)
     assert summary["chains"] == [] and {r["variant"] for r in summary["rows"]} == {"tiny-rim"}
+    # --runs names the chains runs: the one it is paired with comes along beside the swap's
+    assert main(["study", str(path), "--variants", "tiny-rim", "--runs", "tiny", "tiny+place-cup-on-saucer=tiny-rim",
+                 "--report-only", "--out", out]) == 0
+    with open(os.path.join(out, "study.json")) as f:
+        assert [r["run"] for r in json.load(f)["chains"]] == ["tiny", "tiny+place-cup-on-saucer=tiny-rim"]
+    assert main(["study", str(path), "--runs", "tiny+hold3", "--report-only", "--out", out]) == 2
+    assert "unknown chains runs ['tiny+hold3']; the config has tiny, tiny+oracle" in capsys.readouterr().err
 
 
 def test_a_swapped_in_variant_alone_trains_only_the_policies_its_chains_run_needs(tmp_path):
