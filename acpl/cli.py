@@ -54,6 +54,8 @@ def _add_collect(sub) -> None:
     p.add_argument("--held-turn", type=float, nargs=2, metavar=("LOW", "HIGH"),
                    help="a sub-task that starts holding an object: its grasp turned in the fingers by LOW..HIGH "
                         "degrees about the fingers' axis, spread over the episodes (default: the one canonical grasp)")
+    p.add_argument("--held-depth", type=float, nargs=2, metavar=("LOW", "HIGH"),
+                   help="and shifted LOW..HIGH mm towards the fingertips, a shallower grasp (default: none)")
     p.add_argument("--out", required=True)
 
 
@@ -290,7 +292,8 @@ def _run_collect(args) -> int:
     from acpl.collect import collect
 
     print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start,
-                             arm=args.arm, spread=args.spread, held_turn=args.held_turn)))
+                             arm=args.arm, spread=args.spread, held_turn=args.held_turn,
+                             held_depth=args.held_depth)))
     return 0
 
 

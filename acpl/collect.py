@@ -37,27 +37,47 @@ def spread_quantiles(spread: str, episodes: int, seed: int) -> list[float | None
     return [float((i + u) / episodes) for i, u in enumerate(jitter)]
 
 
+def _spread_over(value_range: tuple[float, float], episodes: int, rng: np.random.Generator) -> list[float]:
+    """``episodes`` values spread like the yaws of ``even`` over ``value_range``: one in each
+    ``1/episodes`` of it, at a random point of that part, the parts shuffled."""
+    low, high = value_range
+    parts, jitter = rng.permutation(episodes), rng.uniform(0.0, 1.0, episodes)
+    return [float(low + (high - low) * (k + u) / episodes) for k, u in zip(parts, jitter)]
+
+
+def _check_range(value_range, limit: float, what: str) -> tuple[float, float]:
+    low, high = (float(v) for v in value_range)
+    if not (np.isfinite(low) and np.isfinite(high)) or not low < high or max(abs(low), abs(high)) > limit:
+        raise InputError(f"a held object's {what} range must be two finite numbers low < high within +-{limit:g}, "
+                         f"got {list(value_range)}")
+    return low, high
+
+
 def held_turns(turn_range: tuple[float, float] | None, episodes: int, seed: int) -> list[float]:
     """Each episode's grasp turn (rad, ``StartState.held_turn``) for a range ``(low, high)`` in
-    degrees: spread like the yaws of ``even`` (one in each ``1/episodes`` of the range, at a
-    random point of it), the parts shuffled so that the turn does not follow the yaw. None:
-    every episode at the canonical grasp (0)."""
+    degrees, spread over it (one in each ``1/episodes``, in shuffled order, so that the turn
+    does not follow the yaw). None: every episode at the canonical grasp (0)."""
     if turn_range is None:
         return [0.0] * episodes
-    low, high = (float(v) for v in turn_range)
-    if not (np.isfinite(low) and np.isfinite(high)) or not low < high or max(abs(low), abs(high)) > 45.0:
-        raise InputError(f"a held object's turn range must be two finite degrees low < high within +-45, "
-                         f"got {list(turn_range)}")
-    rng = np.random.default_rng([seed, 5])
-    parts, jitter = rng.permutation(episodes), rng.uniform(0.0, 1.0, episodes)
-    return [float(np.deg2rad(low + (high - low) * (k + u) / episodes)) for k, u in zip(parts, jitter)]
+    turns = _spread_over(_check_range(turn_range, 45.0, "turn (degrees)"), episodes, np.random.default_rng([seed, 5]))
+    return [float(np.deg2rad(t)) for t in turns]
 
 
-def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_turn: float = 0.0) -> dict:
+def held_depths(depth_range: tuple[float, float] | None, episodes: int, seed: int) -> list[float]:
+    """Each episode's grasp shift towards the fingertips (m, ``StartState.held_depth``) for a range
+    ``(low, high)`` in mm, spread as :func:`held_turns` (in an order of its own). None: 0."""
+    if depth_range is None:
+        return [0.0] * episodes
+    depths = _spread_over(_check_range(depth_range, 30.0, "depth (mm)"), episodes, np.random.default_rng([seed, 6]))
+    return [d / 1000.0 for d in depths]
+
+
+def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_turn: float = 0.0,
+                   held_depth: float = 0.0) -> dict:
     """Run the task's demonstrator from ``reset(seed)`` (its start yaw at ``quantile``
     of the range, if given; a held object's grasp turned by ``held_turn`` rad in the
-    fingers); return the recording."""
-    obs, _ = env.reset(seed=seed, options={"quantile": quantile, "held_turn": held_turn})
+    fingers and shifted ``held_depth`` m towards the fingertips); return the recording."""
+    obs, _ = env.reset(seed=seed, options={"quantile": quantile, "held_turn": held_turn, "held_depth": held_depth})
     demo = make_demonstrator(env.task, env.world, seed)
     rec: dict[str, list] = {k: [] for k in ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd",
                                             "success")}
@@ -89,6 +109,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_t
         "start_mode": env.start_mode,
         "yaw_quantile": quantile,  # None: the start yaw was drawn at random
         "held_turn_deg": float(np.rad2deg(held_turn)),
+        "held_depth_mm": float(held_depth * 1000.0),
         **{k: bool(getattr(env.task, k)) for k in DECLARATIONS},  # the defaults of PolicyConfig.round_afford, hold_frame
         "arm": env.arm,
         "success": bool(success),
@@ -103,31 +124,34 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_t
 
 def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True,
             start: str = "approach", arm: str = DEFAULT_ARM, spread: str = DEFAULT_SPREAD,
-            held_turn: tuple[float, float] | None = None) -> dict:
+            held_turn: tuple[float, float] | None = None, held_depth: tuple[float, float] | None = None) -> dict:
     """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``;
     ``start`` is the start mode (``acpl.sim.tasks.START_MODES``): with ``approach`` the
     scripted approach to the pre-pose runs before the recording begins. ``arm`` names the
     arm's joint gains (``acpl.sim.scene.ARM_GAINS``); ``spread`` how the start yaws are
     chosen (:data:`SPREADS`); ``held_turn`` ``(low, high)`` degrees: a held object's grasp
     turned in the fingers over that range (:func:`held_turns`), as a policy's own grasp hands
-    it on in a chain; None: the canonical grasp."""
+    it on in a chain; ``held_depth`` ``(low, high)`` mm: shifted towards the fingertips
+    (:func:`held_depths`); None: the canonical grasp."""
     if episodes < 1:
         raise InputError("--episodes must be at least 1")
     quantiles = spread_quantiles(spread, episodes, seed)
-    turns = held_turns(held_turn, episodes, seed)
+    turns, depths = held_turns(held_turn, episodes, seed), held_depths(held_depth, episodes, seed)
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # an unusable path fails before the work
     env = TeaEnv(task, split, start=start, arm=arm)
     settings = {"task": task, "split": split, "start_mode": start, "arm": arm, "spread": spread,
                 "episodes": episodes, "seed": seed}
     if held_turn is not None:
         settings["held_turn_deg"] = [float(v) for v in held_turn]
+    if held_depth is not None:
+        settings["held_depth_mm"] = [float(v) for v in held_depth]
     cache = _EpisodeCache(out, settings)
     eps = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"collect {task}/{split}", enabled=progress)
-    for s, q, turn in zip(bar, quantiles, turns):
+    for s, q, turn, depth in zip(bar, quantiles, turns, depths):
         ep = cache.get(s)
         if ep is None:
-            ep = record_episode(env, s, q, turn)
+            ep = record_episode(env, s, q, turn, depth)
             cache.put(s, ep)
         eps.append(ep)
         bar.set_postfix(success=f"{np.mean([e['attrs']['success'] for e in eps]):.0%}")
@@ -137,7 +161,7 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
         "start_mode": start,
         "arm": arm,
         "spread": spread,
-        **({"held_turn_deg": settings["held_turn_deg"]} if held_turn is not None else {}),
+        **{k: settings[k] for k in ("held_turn_deg", "held_depth_mm") if k in settings},
         "episodes": episodes,
         "seed": seed,
         "success_rate": float(np.mean([e["attrs"]["success"] for e in eps])),

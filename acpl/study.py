@@ -58,7 +58,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.chain import PAPER_HOLD
-from acpl.collect import held_turns, spread_quantiles
+from acpl.collect import held_depths, held_turns, spread_quantiles
 from acpl.sim.base import BaseSway
 from acpl.sim.instances import check_instance_count
 from acpl.compute import run_parallel
@@ -131,6 +131,8 @@ class Variant:
     #: a held object's grasp turned in the fingers over ``[low, high]`` degrees in its demonstrations
     #: (``acpl.collect.held_turns``; its evaluation starts keep the canonical grasp); None: canonical
     held_turn: list[float] | None = None
+    #: and shifted towards the fingertips over ``[low, high]`` mm (``acpl.collect.held_depths``)
+    held_depth: list[float] | None = None
     #: evaluate on this many held-out object instances (``acpl.evaluate.evaluate``; 0: the nominal tea set)
     instances: int = 0
     #: evaluate with the robot's base swaying at this peak speed (m/s; ``acpl.sim.base``; 0: a fixed base)
@@ -140,14 +142,14 @@ class Variant:
 
     def demo_set(self, cfg: "StudyConfig") -> tuple:
         """What its demonstrations depend on: (start mode, arm, spread, demos split, how many,
-        held turn range or None)."""
-        turn = None if self.held_turn is None else tuple(float(x) for x in self.held_turn)
-        return (self.start, self.arm, self.spread, self.demos_split, self.demos or cfg.demos, turn)
+        held turn and depth ranges or None)."""
+        turn, depth = (None if r is None else tuple(float(x) for x in r) for r in (self.held_turn, self.held_depth))
+        return (self.start, self.arm, self.spread, self.demos_split, self.demos or cfg.demos, turn, depth)
 
     def data_dir(self, out: str, task: str, cfg: "StudyConfig") -> str:
         """Where its demonstrations of ``task`` are kept in the study folder ``out``."""
-        start, arm, spread, split, n, turn = self.demo_set(cfg)
-        return data_path(out, start, arm, task, spread, split, None if n == cfg.demos else n, turn)
+        start, arm, spread, split, n, turn, depth = self.demo_set(cfg)
+        return data_path(out, start, arm, task, spread, split, None if n == cfg.demos else n, turn, depth)
 
     @property
     def trained_as(self) -> str:
@@ -167,10 +169,12 @@ class Variant:
             if self.demos is not None and (isinstance(self.demos, bool) or not isinstance(self.demos, int)
                                            or self.demos < 1):
                 raise StudyConfigError(f"demos must be a whole number >= 1, got {self.demos!r}")
-            if self.held_turn is not None:
-                if not isinstance(self.held_turn, (list, tuple)) or len(self.held_turn) != 2:
-                    raise StudyConfigError(f"held_turn must be [low, high] in degrees, got {self.held_turn!r}")
-                held_turns(tuple(self.held_turn), 1, 0)
+            for key, unit, check in (("held_turn", "degrees", held_turns), ("held_depth", "mm", held_depths)):
+                r = getattr(self, key)
+                if r is not None:
+                    if not isinstance(r, (list, tuple)) or len(r) != 2:
+                        raise StudyConfigError(f"{key} must be [low, high] in {unit}, got {r!r}")
+                    check(tuple(r), 1, 0)
             if self.demos_split not in DEMO_SPLITS:
                 raise StudyConfigError(f"unknown demos_split {self.demos_split!r}; choose one of {', '.join(DEMO_SPLITS)}")
             check_instance_count(self.instances)
@@ -501,7 +505,8 @@ def _settings(v: dict) -> dict:
     d["spread"] = v.get("spread") or "random"  # and before the spread was
     d["demos_split"] = v.get("demos_split") or "train"  # and before the Fig. 3 training sets
     d["demos"] = v.get("demos")  # and before a variant had its own number of demonstrations
-    d["held_turn"] = None if v.get("held_turn") is None else [float(x) for x in v["held_turn"]]  # and before grasps turned
+    for key in ("held_turn", "held_depth"):  # and before held grasps varied
+        d[key] = None if v.get(key) is None else [float(x) for x in v[key]]
     d["instances"] = v.get("instances") or 0  # and before instances were
     d["base_speed"] = v.get("base_speed") or 0.0  # and before the base moved
     d["base_compensation"] = v.get("base_compensation", True)
@@ -668,10 +673,11 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     by_name = {v.name: v for v in cfg.variants}
     needed = {(v.demo_set(cfg), t): v for v in cfg.variants for t, _ in v.cells(cfg)}  # one variant per set
     for (demo_set, task), v in sorted(needed.items(), key=lambda kv: repr(kv[0])):
-        start, arm, spread, split, n, turn = demo_set
+        start, arm, spread, split, n, turn, depth = demo_set
         data = v.data_dir(out, task, cfg)
         if not os.path.isfile(os.path.join(data, "summary.json")):
-            collect(task, n, split, 0, data, progress=progress, start=start, arm=arm, spread=spread, held_turn=turn)
+            collect(task, n, split, 0, data, progress=progress, start=start, arm=arm, spread=spread, held_turn=turn,
+                    held_depth=depth)
     cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
     phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
@@ -710,14 +716,16 @@ def _run_jobs(fn, jobs: list[tuple], n_jobs: int, progress: bool, ray: str | Non
 
 
 def data_path(out: str, start: str, arm: str, task: str, spread: str = "random", split: str = "train",
-              count: int | None = None, held_turn: tuple[float, float] | None = None) -> str:
+              count: int | None = None, held_turn: tuple[float, float] | None = None,
+              held_depth: tuple[float, float] | None = None) -> str:
     """Where a study keeps the demonstrations of ``task`` for a start mode, an arm, a
     spread of start yaws, the split they start from, when it is not the study's their
-    number, and a held object's turn range (every frame of the study trains on the same ones)."""
+    number, and a held object's turn and depth ranges (every frame of the study trains on the same ones)."""
     name = start if arm == DEFAULT_ARM else f"{start}-{arm}"
     name = name if spread == "random" else f"{name}-{spread}"
     name = name if split == "train" else f"{name}-{split}"
     name = name if held_turn is None else f"{name}-turn{held_turn[0]:g}..{held_turn[1]:g}"
+    name = name if held_depth is None else f"{name}-depth{held_depth[0]:g}..{held_depth[1]:g}"
     return os.path.join(out, "data", name if count is None else f"{name}-n{count}", task)
 
 

@@ -459,7 +459,7 @@ def test_the_pick_demonstrator_never_rests_before_its_end():
     assert not same.any(), np.flatnonzero(same)
 
 
-def test_a_held_grasp_turns_in_the_fingers_about_their_axis():
+def test_a_held_grasp_turns_in_the_fingers_about_their_axis_and_shifts_along_them():
     """StartState.held_turn (reset option ``held_turn``): the held object starts turned by that
     angle about the tool's y-axis through the grasp point, still held; a sub-task that starts
     holding nothing refuses it."""
@@ -479,12 +479,19 @@ def test_a_held_grasp_turns_in_the_fingers_about_their_axis():
     R_turn = poses[10.0][:3, :3] @ poses[0.0][:3, :3].T
     assert np.rad2deg(rotation_angle(R_turn)) == pytest.approx(10.0, abs=1.5)
     assert np.rad2deg(rotation_angle(R_turn @ axis_angle(np.array([0.0, 1.0, 0.0]), np.deg2rad(-10.0)))) < 1.5
-    with pytest.raises(InputError, match="held_turn .* rotate-grasp-cup starts with nothing in the gripper"):
+    # held_depth: the grasp point sits that much further towards the fingertips (the tool's z)
+    env.reset(seed=3, options={"held_depth": 0.012})
+    p_tool_grasp = (invert_pose(env.world.robot.tool_pose()) @ env.world.site(GRASP_SITES["teapot"]))[:3, 3]
+    env.reset(seed=3)
+    p_canonical = (invert_pose(env.world.robot.tool_pose()) @ env.world.site(GRASP_SITES["teapot"]))[:3, 3]
+    assert (p_tool_grasp - p_canonical)[2] == pytest.approx(0.012, abs=0.003)
+    assert env.world.touching("teapot", "panda0_")
+    with pytest.raises(InputError, match="held_turn 0.1 needs .* rotate-grasp-cup starts with nothing in the gripper"):
         TeaEnv("rotate-grasp-cup", "train").reset(seed=0, options={"held_turn": 0.1})
 
 
-def test_held_turns_spread_over_their_range_one_in_each_part():
-    from acpl.collect import held_turns
+def test_held_turns_and_depths_spread_over_their_range_one_in_each_part():
+    from acpl.collect import held_depths, held_turns
     from acpl.errors import InputError
 
     turns = np.rad2deg(held_turns((0.0, 12.0), 10, 0))
@@ -492,6 +499,9 @@ def test_held_turns_spread_over_their_range_one_in_each_part():
     assert list(np.argsort(turns)) != list(range(10))  # not in episode order (the yaws are)
     assert held_turns((0.0, 12.0), 10, 0) == held_turns((0.0, 12.0), 10, 0)
     assert held_turns(None, 3, 0) == [0.0, 0.0, 0.0]
+    depths = np.array(held_depths((0.0, 15.0), 10, 0)) * 1000
+    assert sorted(np.floor(depths / 1.5).astype(int).tolist()) == list(range(10))
+    assert list(np.argsort(depths)) != list(np.argsort(turns))  # an order of its own
     for bad in [(5.0, 5.0), (12.0, 0.0), (0.0, 90.0), (0.0, float("nan"))]:
-        with pytest.raises(InputError, match="a held object's turn range must be two finite degrees"):
+        with pytest.raises(InputError, match=r"a held object's turn \(degrees\) range must be two finite numbers"):
             held_turns(bad, 10, 0)

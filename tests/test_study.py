@@ -23,7 +23,7 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a", "demos_split": "ood"}]}, "variant 'a': unknown demos_split 'ood'; choose one of train,"),
     ({"variants": [{"name": "a", "demos": 0}]}, "variant 'a': demos must be a whole number >= 1, got 0"),
     ({"variants": [{"name": "a", "held_turn": [5]}]}, r"variant 'a': held_turn must be \[low, high\] in degrees, got \[5\]"),
-    ({"variants": [{"name": "a", "held_turn": [0, 90]}]}, "variant 'a': a held object's turn range must be two finite"),
+    ({"variants": [{"name": "a", "held_turn": [0, 90]}]}, r"variant 'a': a held object's turn \(degrees\) range must be two finite"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "demos": 3}]}, "and 10 demonstrations, not"),
     ({"variants": [{"name": "a", "instances": -2}]}, "variant 'a': instances must be an integer >= 0"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "arm": "stiff"}]},
