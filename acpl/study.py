@@ -976,6 +976,10 @@ def study_markdown(summary: dict) -> str:
             start += f", demonstrations {v['demos_split']}"
         if v.get("demos"):
             start += f", {v['demos']} demonstrations"
+        if v.get("held_turn"):
+            start += ", grasps turned {:g} to {:g} deg".format(*v["held_turn"])
+        if v.get("held_depth"):
+            start += ", {:g}-{:g} mm shallower".format(*v["held_depth"])
         if _condition(v):
             start += f", {_condition(v)}"
         lines.append(f"| {name} | {v['frame']} | {start} | {pol} | {task} | {parts[0]} | {parts[1]} | "
