@@ -125,8 +125,8 @@ class PolicyConfig:
     tool_site: str | None = None
     #: a site on the held object (``"teapot/spout"``) whose pose in the frame the state shows after
     #: the tool's, the affordance's and the gripper's (``StateLayout.HELD_DIM`` entries); the actions
-    #: stay the hand's. A grasp that turned in the fingers is then seen (docs/chains: the push's
-    #: policy hands the pour a teapot turned 3-12 deg from where its demonstrations held it).
+    #: stay the hand's. A grasp that turned or slid in the fingers is then seen (docs/chains, session 20:
+    #: the push's policy hands the pour a teapot held 2-14 mm shallower than its demonstrations).
     #: None: not shown, the paper's. The recording must hold the site's track and the loop see it
     held_site: str | None = None
     noise_copies: int = 5
@@ -180,12 +180,11 @@ class PolicyConfig:
             if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
                 raise PolicyConfigError(f"{key} must be true, false or null (the recording's own), "
                                         f"got {getattr(self, key)!r}")
-        if self.tool_site is not None and (not isinstance(self.tool_site, str) or "/" not in self.tool_site):
-            raise PolicyConfigError(f"tool_site must be null (the grasp point) or a site named object/site "
-                                    f"such as 'teapot/spout', got {self.tool_site!r}")
-        if self.held_site is not None and (not isinstance(self.held_site, str) or "/" not in self.held_site):
-            raise PolicyConfigError(f"held_site must be null (none shown) or a site named object/site "
-                                    f"such as 'teapot/spout', got {self.held_site!r}")
+        for key, null in (("tool_site", "the grasp point"), ("held_site", "none shown")):
+            site = getattr(self, key)
+            if site is not None and (not isinstance(site, str) or "/" not in site):
+                raise PolicyConfigError(f"{key} must be null ({null}) or a site named object/site "
+                                        f"such as 'teapot/spout', got {site!r}")
         if self.progress_label not in PROGRESS_LABELS:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
