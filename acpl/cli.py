@@ -11,7 +11,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `
 
 from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS, DEFAULT_HOLD, HANDOVER_RULES, PAPER_HOLD  # noqa: E402
 from acpl.collect import DEFAULT_SPREAD, SPREADS  # noqa: E402
-from acpl.errors import AcplError  # noqa: E402
+from acpl.errors import AcplError, InputError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
 from acpl.policy import PolicyConfig  # noqa: E402
 from acpl.sim.scene import ARM_GAINS, DEFAULT_ARM  # noqa: E402
@@ -53,10 +53,18 @@ def _add_collect(sub) -> None:
                    help="start yaws: random draws (the paper's practice) or even, one in each equal part of the range")
     p.add_argument("--held-turn", type=float, nargs=2, metavar=("LOW", "HIGH"),
                    help="a sub-task that starts holding an object: its grasp turned in the fingers by LOW..HIGH "
-                        "degrees about the fingers' axis, spread over the episodes (default: the one canonical grasp)")
+                        "degrees about the fingers' axis, spread over the episodes (default: the sub-task's own "
+                        "range, as a grasping policy hands it over: pour-tea -4..8; none: the canonical grasp)")
     p.add_argument("--held-depth", type=float, nargs=2, metavar=("LOW", "HIGH"),
-                   help="and shifted LOW..HIGH mm towards the fingertips, a shallower grasp (default: none)")
+                   help="and shifted LOW..HIGH mm towards the fingertips, a shallower grasp (default: the "
+                        "sub-task's own, pour-tea 0..15)")
+    p.add_argument("--canonical-grasp", action="store_true",
+                   help="every demonstration holds the object as the simulator puts it in the hand (the paper's)")
     p.add_argument("--out", required=True)
+
+
+def _held_site(value: str) -> str | None:
+    return None if value.lower() == "none" else value
 
 
 def _add_arm(p, what: str) -> None:
@@ -150,9 +158,10 @@ def _add_train(sub) -> None:
     p.add_argument("--tool-site", default=PolicyConfig.tool_site, metavar="OBJECT/SITE",
                    help="a site on the held object that the state shows and the actions target in place of the "
                         "grasp point, such as teapot/spout (default: the grasp point, the paper's)")
-    p.add_argument("--held-site", default=PolicyConfig.held_site, metavar="OBJECT/SITE",
+    p.add_argument("--held-site", default=PolicyConfig.held_site, type=_held_site, metavar="OBJECT/SITE",
                    help="a site on the held object whose pose the state shows beside the hand's, such as "
-                        "teapot/spout: how the object sits in the hand (default: none, the paper's)")
+                        "teapot/spout: how the object sits in the hand; none: not shown, the paper's (default: "
+                        "declared, what the recording declares: pour-tea's spout)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 
@@ -291,9 +300,14 @@ def main(argv: list[str] | None = None) -> int:
 def _run_collect(args) -> int:
     from acpl.collect import collect
 
+    from acpl.data import DECLARED
+
+    if args.canonical_grasp and (args.held_turn or args.held_depth):
+        raise InputError("--canonical-grasp holds every object one way; it cannot go with --held-turn or --held-depth")
+    turn, depth = ((None if args.canonical_grasp else DECLARED) if r is None else tuple(r)
+                   for r in (args.held_turn, args.held_depth))
     print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start,
-                             arm=args.arm, spread=args.spread, held_turn=args.held_turn,
-                             held_depth=args.held_depth)))
+                             arm=args.arm, spread=args.spread, held_turn=turn, held_depth=depth)))
     return 0
 
 

@@ -8,7 +8,7 @@ import shutil
 
 import numpy as np
 
-from acpl.data import DECLARATIONS, write_store
+from acpl.data import DECLARATIONS, DECLARED, write_store
 from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.interface import GRIPPER_CLOSED
@@ -72,6 +72,17 @@ def held_depths(depth_range: tuple[float, float] | None, episodes: int, seed: in
     return [d / 1000.0 for d in depths]
 
 
+def grasp_ranges(task: str, held_turn, held_depth) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+    """The held grasps' turn (degrees) and depth (mm) ranges a collect of ``task`` spreads its
+    demonstrations over: each one given, or for :data:`acpl.data.DECLARED` the sub-task's own
+    (``SubTask.held_turn``, ``held_depth``; None where it declares none: the canonical grasp)."""
+    from acpl.sim.tasks import get_task
+
+    spec = get_task(task)
+    return tuple(getattr(spec, key) if value == DECLARED else value
+                 for key, value in (("held_turn", held_turn), ("held_depth", held_depth)))
+
+
 def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_turn: float = 0.0,
                    held_depth: float = 0.0) -> dict:
     """Run the task's demonstrator from ``reset(seed)`` (its start yaw at ``quantile``
@@ -111,6 +122,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_t
         "held_turn_deg": float(np.rad2deg(held_turn)),
         "held_depth_mm": float(held_depth * 1000.0),
         **{k: bool(getattr(env.task, k)) for k in DECLARATIONS},  # the defaults of PolicyConfig.round_afford, hold_frame
+        "held_site": env.task.held_site,  # and of PolicyConfig.held_site
         "arm": env.arm,
         "success": bool(success),
         "failure": outcome.failure,
@@ -124,7 +136,8 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_t
 
 def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True,
             start: str = "approach", arm: str = DEFAULT_ARM, spread: str = DEFAULT_SPREAD,
-            held_turn: tuple[float, float] | None = None, held_depth: tuple[float, float] | None = None) -> dict:
+            held_turn: tuple[float, float] | None | str = DECLARED,
+            held_depth: tuple[float, float] | None | str = DECLARED) -> dict:
     """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``;
     ``start`` is the start mode (``acpl.sim.tasks.START_MODES``): with ``approach`` the
     scripted approach to the pre-pose runs before the recording begins. ``arm`` names the
@@ -132,9 +145,11 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
     chosen (:data:`SPREADS`); ``held_turn`` ``(low, high)`` degrees: a held object's grasp
     turned in the fingers over that range (:func:`held_turns`), as a policy's own grasp hands
     it on in a chain; ``held_depth`` ``(low, high)`` mm: shifted towards the fingertips
-    (:func:`held_depths`); None: the canonical grasp."""
+    (:func:`held_depths`); None: the canonical grasp; :data:`acpl.data.DECLARED` (the default):
+    the sub-task's own ranges (:func:`grasp_ranges`)."""
     if episodes < 1:
         raise InputError("--episodes must be at least 1")
+    held_turn, held_depth = grasp_ranges(task, held_turn, held_depth)
     quantiles = spread_quantiles(spread, episodes, seed)
     turns, depths = held_turns(held_turn, episodes, seed), held_depths(held_depth, episodes, seed)
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # an unusable path fails before the work

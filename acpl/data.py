@@ -204,6 +204,20 @@ def progress_labels(ep: Episode, kind: str = "linear") -> np.ndarray:
 #: from the :class:`acpl.sim.tasks.SubTask` fields of the same names; absent: false). ``afford_round``:
 #: the affordance is round about its z-axis; ``afford_grasped``: it rides in the gripper once grasped.
 DECLARATIONS = ("afford_round", "afford_grasped")
+#: A setting that follows what the sub-task declares: ``acpl collect``'s held grasps (the
+#: ``SubTask.held_turn`` and ``held_depth`` ranges) and ``PolicyConfig.held_site`` (the recording's
+#: ``held_site`` attribute, which ``acpl collect`` writes from ``SubTask.held_site``).
+DECLARED = "declared"
+
+
+def declared_site(episodes: list[Episode]) -> str | None:
+    """The held site ``episodes`` declare (their ``held_site`` attribute; None where they carry
+    none: a store recorded before it existed, or a robot's own recording that does not say)."""
+    sites = {e.attrs.get("held_site") for e in episodes}
+    if len(sites) > 1:
+        raise DatasetError(f"the episodes disagree on held_site ({sorted(map(str, sites))}); record one sub-task "
+                           "per store, or choose with --held-site")
+    return sites.pop() if sites else None
 
 
 def episode_windows(ep: Episode, frame: str, n_obs: int, horizon: int,

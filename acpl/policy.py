@@ -32,7 +32,7 @@ from acpl import frames as F
 from acpl.compute import train_threads, use_threads
 from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
-from acpl.data import PROGRESS_LABELS, DatasetError, Episode, Normaliser, augment, episode_windows
+from acpl.data import DECLARED, PROGRESS_LABELS, DatasetError, Episode, Normaliser, augment, declared_site, episode_windows
 from acpl.datasets import load_episodes
 from acpl.done import SETTINGS as DONE_SETTINGS, DoneConfig, DoneDetector, fit as fit_detector, load_detector
 from acpl.progress import progress_bar
@@ -127,8 +127,11 @@ class PolicyConfig:
     #: the tool's, the affordance's and the gripper's (``StateLayout.HELD_DIM`` entries); the actions
     #: stay the hand's. A grasp that turned or slid in the fingers is then seen (docs/chains, session 20:
     #: the push's policy hands the pour a teapot held 2-14 mm shallower than its demonstrations).
-    #: None: not shown, the paper's. The recording must hold the site's track and the loop see it
-    held_site: str | None = None
+    #: None: not shown, the paper's. ``"declared"`` (the default since session 21): what the recording
+    #: declares (its episodes' ``held_site``, written by ``acpl collect`` from ``SubTask.held_site``: the
+    #: pour's spout), resolved when training starts. The recording must hold the site's track and the
+    #: loop see it
+    held_site: str | None = DECLARED
     noise_copies: int = 5
     noise_sigma: float = 0.01
     #: demonstrations held out to choose the hand-over threshold; 0: all train and the threshold comes from
@@ -182,8 +185,11 @@ class PolicyConfig:
                                         f"got {getattr(self, key)!r}")
         for key, null in (("tool_site", "the grasp point"), ("held_site", "none shown")):
             site = getattr(self, key)
+            if key == "held_site" and site == DECLARED:
+                continue
             if site is not None and (not isinstance(site, str) or "/" not in site):
-                raise PolicyConfigError(f"{key} must be null ({null}) or a site named object/site "
+                declared = f", {DECLARED!r} (the recording's own)" if key == "held_site" else ""
+                raise PolicyConfigError(f"{key} must be null ({null}){declared} or a site named object/site "
                                         f"such as 'teapot/spout', got {site!r}")
         if self.progress_label not in PROGRESS_LABELS:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
@@ -245,6 +251,10 @@ class EMA:
 
 
 def state_dim(cfg: PolicyConfig) -> int:
+    if cfg.held_site == DECLARED:
+        raise PolicyConfigError("held_site 'declared' takes the site a recording declares (resolve_config, which "
+                                "train runs), so the state's size is not known yet; give held_site=None or a site "
+                                "to build a policy without a recording")
     """Entries per observation a policy with ``cfg`` sees: its frame's state, a held site, the clock."""
     return F.state_dim(cfg.frame, held=cfg.held_site is not None) + int(cfg.clock)
 
@@ -265,8 +275,11 @@ def resolve_config(cfg: PolicyConfig, episodes: list[Episode]) -> PolicyConfig:
     """``cfg`` with the settings it leaves to the recording (``DECLARED_BY``) taken from
     ``episodes``: a ``round_afford`` of None becomes their ``afford_round`` attribute, a
     ``hold_frame`` of None their ``afford_grasped`` (false where they carry none: a store
-    recorded before the attribute existed, or a robot's own recording that does not say)."""
+    recorded before the attribute existed, or a robot's own recording that does not say); a
+    ``held_site`` of ``"declared"`` their ``held_site`` (:func:`acpl.data.declared_site`)."""
     chosen = {}
+    if cfg.held_site == DECLARED:
+        chosen["held_site"] = declared_site(episodes)
     for key, attr in DECLARED_BY.items():
         if getattr(cfg, key) is not None:
             continue

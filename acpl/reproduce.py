@@ -43,9 +43,10 @@ PAPER_SETTING = "paper"
 SETTINGS: dict[str, tuple[str, str]] = {PAPER_SETTING: ("oriented-alg1", "home")}
 #: The paper's own practice where acpl's defaults differ: demonstrations drawn at random, two of ten held
 #: out for the hand-over threshold, no restart from the loss plateau, a round affordance's turn kept in the
-#: state, a frame that follows a grasped affordance (its cells keep the start mode above).
+#: state, a frame that follows a grasped affordance, the one canonical grasp of a held object and no held
+#: site in the state (its cells keep the start mode above).
 PAPER_DEMO_SPREAD = "random"
-PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False, "hold_frame": False}
+PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False, "hold_frame": False, "held_site": None}
 DEFAULT_START = "approach"
 
 
@@ -196,7 +197,8 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
             if not os.path.isfile(os.path.join(data, "summary.json")):
                 t = time.perf_counter()
                 spread = DEFAULT_SPREAD if start == DEFAULT_START else PAPER_DEMO_SPREAD
-                collect(task, plan.demos, "train", 0, data, progress=progress, start=start, spread=spread)
+                grasps = {} if start == DEFAULT_START else {"held_turn": None, "held_depth": None}  # the paper's: canonical
+                collect(task, plan.demos, "train", 0, data, progress=progress, start=start, spread=spread, **grasps)
                 timings[f"collect {task}" + ("" if start == DEFAULT_START else f" ({start} start)")] = time.perf_counter() - t
     # Trainings side by side, one thread each (faster in all than one after another on every core,
     # and no collapse when the cores are shared: acpl.compute); one process: the plan's threads.
@@ -289,7 +291,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
             for s in ("ind", "ood"):
                 with open(path(n, f, s)) as fh:
                     res = json.load(fh)
-                rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0])),
+                rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0], held_site=None)),
                              "hold": res.get("handover", {}).get("hold", PAPER_HOLD),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})

@@ -16,7 +16,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from acpl import frames as F
-from acpl.data import clocked
+from acpl.data import DECLARED, clocked
 from acpl.errors import InputError
 from acpl.geometry import invert_pose, rebase, step_towards
 from acpl.interface import CONTROL_PERIOD, GRIPPER_CLOSED, Perception, Robot
@@ -131,6 +131,9 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     T_odom_base_chunk = None  # where the base stood when the queued chunk was predicted
 
     site, held = getattr(cfg, "tool_site", None), getattr(cfg, "held_site", None)
+    if held == DECLARED:
+        raise InputError("the policy's held_site is still 'declared': a trained policy holds the site its "
+                         "recording declared (acpl.policy.resolve_config), or null")
     for name, setting, role in ((site, "tool_site", "tool is"), (held, "held_site", "state shows")):
         if name is not None and not callable(getattr(perception, "site", None)):
             raise InputError(f"the policy's {role} the held object's site {name!r} (PolicyConfig.{setting}), and "
@@ -246,7 +249,8 @@ class ReplayPolicy:
         from acpl.policy import PolicyConfig
 
         self.ep = episode
-        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps)
+        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
+                              held_site=None)
         self.t = 0
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
@@ -267,7 +271,8 @@ class ScriptedPolicy:
         from acpl.policy import PolicyConfig
 
         self.env, self.task, self.seed = env, task, seed
-        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps)
+        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
+                              held_site=None)
         self.script = None
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
@@ -296,7 +301,8 @@ class HoldPolicy:
         from acpl.policy import PolicyConfig
 
         self.env, self.gripper = env, gripper
-        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps)
+        self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
+                              held_site=None)
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
         T = np.repeat(self.env.world.robot.tool_pose()[None], self.cfg.horizon, axis=0)

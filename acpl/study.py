@@ -229,10 +229,13 @@ class Variant:
     def policy_config(self, seed: int, task: str | None = None):
         """Its policy settings for training ``seed`` on ``task``: a declared setting given as
         ``"task"`` (``"round_afford": "task"``) takes the sub-task's own declaration (false
-        where no task is named)."""
+        where no task is named); no ``held_site``: none shown (not the library's ``"declared"``)."""
         from acpl.policy import DECLARED_BY, PolicyConfig
 
         kw = dict(self.policy)
+        # a variant that names no held site shows none, as every variant did before PolicyConfig's default
+        # became the recording's declaration (session 21), so each name keeps the meaning its cells hold
+        kw.setdefault("held_site", None)
         if "down_dims" in kw:
             kw["down_dims"] = tuple(kw["down_dims"])
         for key, attr in DECLARED_BY.items():

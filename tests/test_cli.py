@@ -126,3 +126,18 @@ def test_train_warns_when_the_loss_stays_on_the_plateau(tmp_path, capsys):
     assert hist["plateau"] is True and hist["final_loss"] > PLATEAU_LOSS
     assert f"warning: the loss stayed at {hist['final_loss']:.3f}, above {PLATEAU_LOSS}" in err
     assert "train again with --plateau-restarts 1" in err
+
+
+def test_a_canonical_grasp_cannot_also_turn(tmp_path, capsys):
+    """--canonical-grasp and a grasp range contradict each other: one line, nothing written."""
+    out = tmp_path / "demos"
+    rc, err = run(["collect", "pour-tea", "--episodes", "1", "--canonical-grasp", "--held-turn", "0", "5",
+                   "--out", str(out)], capsys)
+    assert rc == 2 and "--canonical-grasp holds every object one way" in err and len(err.splitlines()) == 1
+    assert not out.exists()
+
+
+def test_held_site_none_on_the_command_line_shows_no_site():
+    from acpl.cli import _held_site
+
+    assert _held_site("none") is None and _held_site("None") is None and _held_site("teapot/spout") == "teapot/spout"

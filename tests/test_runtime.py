@@ -238,7 +238,8 @@ def test_a_held_frame_stays_where_the_affordance_stood_at_the_start(hold):
     from acpl.runtime import drive
 
     class StandStill:
-        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, hold_frame=hold)
+        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, hold_frame=hold,
+                           held_site=None)
 
         def predict(self, states, seed=None):
             return np.tile(np.r_[states[-1, :9], 1.0, 0.0], (4, 1))  # stay at the tool, closed, no progress
@@ -288,7 +289,8 @@ def test_a_held_sites_targets_reach_the_hand_through_the_grasp_as_last_seen():
     T_frame_target = make_pose(np.diag([1.0, -1.0, -1.0]), np.array([0.05, 0.0, 0.1]))
 
     class SpoutTo:
-        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, tool_site="pot/spout")
+        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, tool_site="pot/spout",
+                           held_site=None)
 
         def __init__(self):
             self.states = []

@@ -505,3 +505,34 @@ def test_held_turns_and_depths_spread_over_their_range_one_in_each_part():
     for bad in [(5.0, 5.0), (12.0, 0.0), (0.0, 90.0), (0.0, float("nan"))]:
         with pytest.raises(InputError, match=r"a held object's turn \(degrees\) range must be two finite numbers"):
             held_turns(bad, 10, 0)
+
+
+def test_a_collect_follows_the_sub_tasks_declared_grasps_and_held_site(tmp_path):
+    """By default acpl collect spreads a held object's grasps over the sub-task's declared ranges
+    (SubTask.held_turn, held_depth) and records its held site, which PolicyConfig's 'declared'
+    held_site then takes; None gives the canonical grasp, and a sub-task declaring none shows none."""
+    from acpl.policy import PolicyConfig, PolicyConfigError, resolve_config, state_dim
+
+    pour = get_task("pour-tea")
+    assert pour.held_turn is not None and pour.held_depth is not None and pour.held_site == "teapot/spout"
+    summary = collect("pour-tea", 2, "train", 0, str(tmp_path / "varied"), progress=False)
+    assert summary["held_turn_deg"] == list(pour.held_turn) and summary["held_depth_mm"] == list(pour.held_depth)
+    eps = load_store(str(tmp_path / "varied"))
+    for ep in eps:
+        assert pour.held_turn[0] <= ep.attrs["held_turn_deg"] <= pour.held_turn[1]
+        assert pour.held_depth[0] <= ep.attrs["held_depth_mm"] <= pour.held_depth[1]
+        assert ep.attrs["held_site"] == "teapot/spout"
+    assert len({ep.attrs["held_depth_mm"] for ep in eps}) == 2  # spread, not one value
+    cfg = resolve_config(PolicyConfig(), eps)
+    assert cfg.held_site == "teapot/spout"
+    assert state_dim(cfg) == state_dim(PolicyConfig(held_site=None)) + 9
+    assert resolve_config(PolicyConfig(held_site=None), eps).held_site is None  # chosen beats declared
+    with pytest.raises(PolicyConfigError, match="held_site .declared. takes the site a recording declares"):
+        state_dim(PolicyConfig())
+    canonical = collect("pour-tea", 1, "train", 0, str(tmp_path / "canonical"), progress=False,
+                        held_turn=None, held_depth=None)
+    assert "held_turn_deg" not in canonical
+    (ep,) = load_store(str(tmp_path / "canonical"))
+    assert ep.attrs["held_turn_deg"] == 0.0 and ep.attrs["held_depth_mm"] == 0.0
+    collect("place-cup-on-saucer", 1, "train", 0, str(tmp_path / "cup"), progress=False)
+    assert resolve_config(PolicyConfig(), load_store(str(tmp_path / "cup"))).held_site is None

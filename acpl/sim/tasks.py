@@ -180,6 +180,15 @@ class SubTask:
     #: the affordance rides in the gripper once grasped (a spoon's handle), so a frame built on its
     #: current pose rises with the hand and hides the lift (``PolicyConfig.hold_frame``)
     afford_grasped: bool = False
+    #: how a grasping sub-policy hands this sub-task its held object, which its demonstrations then
+    #: cover (``acpl collect``'s default): the grasp turned about the fingers' axis over ``held_turn``
+    #: (degrees, ``StartState.held_turn``) and shifted towards the fingertips over ``held_depth`` (mm,
+    #: ``StartState.held_depth``). None: the one canonical grasp the simulator puts in the hand
+    held_turn: tuple[float, float] | None = None
+    held_depth: tuple[float, float] | None = None
+    #: a site on the held object whose pose the state shows beside the hand's, so that a grasp that
+    #: turned or slid is seen (``PolicyConfig.held_site``'s ``"declared"``). None: none shown
+    held_site: str | None = None
 
     def sample_start(self, split: str, rng: np.random.Generator, quantile: float | None = None) -> StartState:
         """Default for a task that starts holding something: ``obj`` on the table at
@@ -441,8 +450,11 @@ TASKS: dict[str, SubTask] = {
                   afford_round=True),
         RotateGrasp("rotate-grasp-teapot", "teapot/handle", "base", 30.0, TABLE_LAYOUT["teapot"], "teapot", ("teapot",),
                     upright=("teapot",), afford_moves=True),
+        # the grasps the teapot's push hands over (docs/chains, session 20: 2-14 mm shallower than the
+        # canonical grasp, turned with it), measured as the study's default-grasp2
         PourTea("pour-tea", "cup/rim", "teapot", 25.0, TABLE_LAYOUT["saucer"], "cup", ("teapot", "cup"), held="teapot",
-                upright=("cup",), afford_round=True),
+                upright=("cup",), afford_round=True, held_turn=(-4.0, 8.0), held_depth=(0.0, 15.0),
+                held_site="teapot/spout"),
         PlaceHeld("place-teapot", "coaster/centre", "teapot", 20.0, TABLE_LAYOUT["coaster"], "coaster", ("teapot", "coaster"),
                   held="teapot", afford_round=True),
         PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, TABLE_LAYOUT["basin"], "basin", ("basin", "spoon"),
