@@ -58,6 +58,9 @@ def _add_collect(sub) -> None:
     p.add_argument("--held-depth", type=float, nargs=2, metavar=("LOW", "HIGH"),
                    help="and shifted LOW..HIGH mm towards the fingertips, a shallower grasp (default: the "
                         "sub-task's own, pour-tea 0..15)")
+    p.add_argument("--held-tilt", type=float, nargs=2, metavar=("LOW", "HIGH"),
+                   help="and tilted LOW..HIGH degrees about the tool's x-axis, as a long handle that slid round "
+                        "in the fingers sits (default: the sub-task's own)")
     p.add_argument("--canonical-grasp", action="store_true",
                    help="every demonstration holds the object as the simulator puts it in the hand (the paper's)")
     p.add_argument("--out", required=True)
@@ -302,12 +305,13 @@ def _run_collect(args) -> int:
 
     from acpl.data import DECLARED
 
-    if args.canonical_grasp and (args.held_turn or args.held_depth):
-        raise InputError("--canonical-grasp holds every object one way; it cannot go with --held-turn or --held-depth")
-    turn, depth = ((None if args.canonical_grasp else DECLARED) if r is None else tuple(r)
-                   for r in (args.held_turn, args.held_depth))
+    given = {"held_turn": args.held_turn, "held_tilt": args.held_tilt, "held_depth": args.held_depth}
+    if args.canonical_grasp and any(given.values()):
+        raise InputError("--canonical-grasp holds every object one way; it cannot go with --held-turn, --held-tilt "
+                         "or --held-depth")
+    grasps = {k: (None if args.canonical_grasp else DECLARED) if r is None else tuple(r) for k, r in given.items()}
     print(json.dumps(collect(args.task, args.episodes, args.split, args.seed, args.out, start=args.start,
-                             arm=args.arm, spread=args.spread, held_turn=turn, held_depth=depth)))
+                             arm=args.arm, spread=args.spread, **grasps)))
     return 0
 
 

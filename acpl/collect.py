@@ -63,6 +63,15 @@ def held_turns(turn_range: tuple[float, float] | None, episodes: int, seed: int)
     return [float(np.deg2rad(t)) for t in turns]
 
 
+def held_tilts(tilt_range: tuple[float, float] | None, episodes: int, seed: int) -> list[float]:
+    """Each episode's grasp tilt about the tool's x-axis (rad, ``StartState.held_tilt``) for a range
+    ``(low, high)`` in degrees, spread as :func:`held_turns` (in an order of its own). None: 0."""
+    if tilt_range is None:
+        return [0.0] * episodes
+    tilts = _spread_over(_check_range(tilt_range, 45.0, "tilt (degrees)"), episodes, np.random.default_rng([seed, 7]))
+    return [float(np.deg2rad(t)) for t in tilts]
+
+
 def held_depths(depth_range: tuple[float, float] | None, episodes: int, seed: int) -> list[float]:
     """Each episode's grasp shift towards the fingertips (m, ``StartState.held_depth``) for a range
     ``(low, high)`` in mm, spread as :func:`held_turns` (in an order of its own). None: 0."""
@@ -72,23 +81,41 @@ def held_depths(depth_range: tuple[float, float] | None, episodes: int, seed: in
     return [d / 1000.0 for d in depths]
 
 
-def grasp_ranges(task: str, held_turn, held_depth) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
-    """The held grasps' turn (degrees) and depth (mm) ranges a collect of ``task`` spreads its
-    demonstrations over: each one given, or for :data:`acpl.data.DECLARED` the sub-task's own
-    (``SubTask.held_turn``, ``held_depth``; None where it declares none: the canonical grasp)."""
+#: The ways a held object's grasp varies over demonstrations: (``StartState`` field and ``collect``
+#: argument, the episode and summary attribute, its unit there, the spreading function).
+GRASPS = (("held_turn", "held_turn_deg", "deg"), ("held_tilt", "held_tilt_deg", "deg"), ("held_depth", "held_depth_mm", "mm"))
+
+
+def grasp_ranges(task: str, **given) -> dict[str, tuple[float, float] | None]:
+    """The held grasps' ranges (``held_turn`` and ``held_tilt`` in degrees, ``held_depth`` in mm) a
+    collect of ``task`` spreads its demonstrations over: each one given, or for
+    :data:`acpl.data.DECLARED` (or not given) the sub-task's own (``SubTask.held_turn``, ``held_tilt``,
+    ``held_depth``; None where it declares none: the canonical grasp)."""
     from acpl.sim.tasks import get_task
 
     spec = get_task(task)
-    return tuple(getattr(spec, key) if value == DECLARED else value
-                 for key, value in (("held_turn", held_turn), ("held_depth", held_depth)))
+    out = {}
+    for key, _, _ in GRASPS:
+        value = given.get(key, DECLARED)
+        out[key] = getattr(spec, key) if value == DECLARED else (None if value is None else tuple(map(float, value)))
+    return out
+
+
+def grasp_values(ranges: dict, episodes: int, seed: int) -> list[dict[str, float]]:
+    """Each episode's grasp (``StartState`` units: rad, m) for :func:`grasp_ranges`' ``ranges``."""
+    spread = {"held_turn": held_turns, "held_tilt": held_tilts, "held_depth": held_depths}
+    columns = {key: spread[key](ranges.get(key), episodes, seed) for key, _, _ in GRASPS}
+    return [{key: columns[key][i] for key, _, _ in GRASPS} for i in range(episodes)]
 
 
 def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_turn: float = 0.0,
-                   held_depth: float = 0.0) -> dict:
+                   held_depth: float = 0.0, held_tilt: float = 0.0) -> dict:
     """Run the task's demonstrator from ``reset(seed)`` (its start yaw at ``quantile``
     of the range, if given; a held object's grasp turned by ``held_turn`` rad in the
-    fingers and shifted ``held_depth`` m towards the fingertips); return the recording."""
-    obs, _ = env.reset(seed=seed, options={"quantile": quantile, "held_turn": held_turn, "held_depth": held_depth})
+    fingers, tilted by ``held_tilt`` rad about the tool's x-axis and shifted ``held_depth`` m
+    towards the fingertips); return the recording."""
+    grasp = {"held_turn": held_turn, "held_tilt": held_tilt, "held_depth": held_depth}
+    obs, _ = env.reset(seed=seed, options={"quantile": quantile, **grasp})
     demo = make_demonstrator(env.task, env.world, seed)
     rec: dict[str, list] = {k: [] for k in ("T_world_tool", "T_world_afford", "T_world_cmd", "gripper", "gripper_cmd",
                                             "success")}
@@ -119,8 +146,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_t
         "seed": int(seed),
         "start_mode": env.start_mode,
         "yaw_quantile": quantile,  # None: the start yaw was drawn at random
-        "held_turn_deg": float(np.rad2deg(held_turn)),
-        "held_depth_mm": float(held_depth * 1000.0),
+        **{attr: float(np.rad2deg(grasp[key]) if unit == "deg" else grasp[key] * 1000.0) for key, attr, unit in GRASPS},
         **{k: bool(getattr(env.task, k)) for k in DECLARATIONS},  # the defaults of PolicyConfig.round_afford, hold_frame
         "held_site": env.task.held_site,  # and of PolicyConfig.held_site
         "arm": env.arm,
@@ -137,36 +163,35 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_t
 def collect(task: str, episodes: int, split: str, seed: int, out: str, progress: bool = True,
             start: str = "approach", arm: str = DEFAULT_ARM, spread: str = DEFAULT_SPREAD,
             held_turn: tuple[float, float] | None | str = DECLARED,
-            held_depth: tuple[float, float] | None | str = DECLARED) -> dict:
+            held_depth: tuple[float, float] | None | str = DECLARED,
+            held_tilt: tuple[float, float] | None | str = DECLARED) -> dict:
     """Record ``episodes`` demonstrations with seeds ``seed .. seed+episodes-1`` into ``out``;
     ``start`` is the start mode (``acpl.sim.tasks.START_MODES``): with ``approach`` the
     scripted approach to the pre-pose runs before the recording begins. ``arm`` names the
     arm's joint gains (``acpl.sim.scene.ARM_GAINS``); ``spread`` how the start yaws are
     chosen (:data:`SPREADS`); ``held_turn`` ``(low, high)`` degrees: a held object's grasp
     turned in the fingers over that range (:func:`held_turns`), as a policy's own grasp hands
-    it on in a chain; ``held_depth`` ``(low, high)`` mm: shifted towards the fingertips
+    it on in a chain; ``held_tilt`` ``(low, high)`` degrees: tilted about the tool's x-axis
+    (:func:`held_tilts`); ``held_depth`` ``(low, high)`` mm: shifted towards the fingertips
     (:func:`held_depths`); None: the canonical grasp; :data:`acpl.data.DECLARED` (the default):
     the sub-task's own ranges (:func:`grasp_ranges`)."""
     if episodes < 1:
         raise InputError("--episodes must be at least 1")
-    held_turn, held_depth = grasp_ranges(task, held_turn, held_depth)
+    ranges = grasp_ranges(task, held_turn=held_turn, held_tilt=held_tilt, held_depth=held_depth)
     quantiles = spread_quantiles(spread, episodes, seed)
-    turns, depths = held_turns(held_turn, episodes, seed), held_depths(held_depth, episodes, seed)
+    grasps = grasp_values(ranges, episodes, seed)
     os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)  # an unusable path fails before the work
     env = TeaEnv(task, split, start=start, arm=arm)
     settings = {"task": task, "split": split, "start_mode": start, "arm": arm, "spread": spread,
                 "episodes": episodes, "seed": seed}
-    if held_turn is not None:
-        settings["held_turn_deg"] = [float(v) for v in held_turn]
-    if held_depth is not None:
-        settings["held_depth_mm"] = [float(v) for v in held_depth]
+    settings.update({attr: list(ranges[key]) for key, attr, _ in GRASPS if ranges[key] is not None})
     cache = _EpisodeCache(out, settings)
     eps = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"collect {task}/{split}", enabled=progress)
-    for s, q, turn, depth in zip(bar, quantiles, turns, depths):
+    for s, q, grasp in zip(bar, quantiles, grasps):
         ep = cache.get(s)
         if ep is None:
-            ep = record_episode(env, s, q, turn, depth)
+            ep = record_episode(env, s, q, **grasp)
             cache.put(s, ep)
         eps.append(ep)
         bar.set_postfix(success=f"{np.mean([e['attrs']['success'] for e in eps]):.0%}")
@@ -176,7 +201,7 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
         "start_mode": start,
         "arm": arm,
         "spread": spread,
-        **{k: settings[k] for k in ("held_turn_deg", "held_depth_mm") if k in settings},
+        **{attr: settings[attr] for _, attr, _ in GRASPS if attr in settings},
         "episodes": episodes,
         "seed": seed,
         "success_rate": float(np.mean([e["attrs"]["success"] for e in eps])),

@@ -58,7 +58,7 @@ import numpy as np
 
 from acpl import frames as F
 from acpl.chain import PAPER_HOLD
-from acpl.collect import held_depths, held_turns, spread_quantiles
+from acpl.collect import held_depths, held_tilts, held_turns, spread_quantiles
 from acpl.sim.base import BaseSway
 from acpl.sim.instances import check_instance_count
 from acpl.compute import run_parallel
@@ -133,6 +133,8 @@ class Variant:
     held_turn: list[float] | None = None
     #: and shifted towards the fingertips over ``[low, high]`` mm (``acpl.collect.held_depths``)
     held_depth: list[float] | None = None
+    #: and tilted about the tool's x-axis over ``[low, high]`` degrees (``acpl.collect.held_tilts``)
+    held_tilt: list[float] | None = None
     #: evaluate on this many held-out object instances (``acpl.evaluate.evaluate``; 0: the nominal tea set)
     instances: int = 0
     #: evaluate with the robot's base swaying at this peak speed (m/s; ``acpl.sim.base``; 0: a fixed base)
@@ -142,14 +144,15 @@ class Variant:
 
     def demo_set(self, cfg: "StudyConfig") -> tuple:
         """What its demonstrations depend on: (start mode, arm, spread, demos split, how many,
-        held turn and depth ranges or None)."""
-        turn, depth = (None if r is None else tuple(float(x) for x in r) for r in (self.held_turn, self.held_depth))
-        return (self.start, self.arm, self.spread, self.demos_split, self.demos or cfg.demos, turn, depth)
+        held turn, depth and tilt ranges or None)."""
+        turn, depth, tilt = (None if r is None else tuple(float(x) for x in r)
+                             for r in (self.held_turn, self.held_depth, self.held_tilt))
+        return (self.start, self.arm, self.spread, self.demos_split, self.demos or cfg.demos, turn, depth, tilt)
 
     def data_dir(self, out: str, task: str, cfg: "StudyConfig") -> str:
         """Where its demonstrations of ``task`` are kept in the study folder ``out``."""
-        start, arm, spread, split, n, turn, depth = self.demo_set(cfg)
-        return data_path(out, start, arm, task, spread, split, None if n == cfg.demos else n, turn, depth)
+        start, arm, spread, split, n, turn, depth, tilt = self.demo_set(cfg)
+        return data_path(out, start, arm, task, spread, split, None if n == cfg.demos else n, turn, depth, tilt)
 
     @property
     def trained_as(self) -> str:
@@ -169,7 +172,8 @@ class Variant:
             if self.demos is not None and (isinstance(self.demos, bool) or not isinstance(self.demos, int)
                                            or self.demos < 1):
                 raise StudyConfigError(f"demos must be a whole number >= 1, got {self.demos!r}")
-            for key, unit, check in (("held_turn", "degrees", held_turns), ("held_depth", "mm", held_depths)):
+            for key, unit, check in (("held_turn", "degrees", held_turns), ("held_depth", "mm", held_depths),
+                                     ("held_tilt", "degrees", held_tilts)):
                 r = getattr(self, key)
                 if r is not None:
                     if not isinstance(r, (list, tuple)) or len(r) != 2:
@@ -508,7 +512,7 @@ def _settings(v: dict) -> dict:
     d["spread"] = v.get("spread") or "random"  # and before the spread was
     d["demos_split"] = v.get("demos_split") or "train"  # and before the Fig. 3 training sets
     d["demos"] = v.get("demos")  # and before a variant had its own number of demonstrations
-    for key in ("held_turn", "held_depth"):  # and before held grasps varied
+    for key in ("held_turn", "held_depth", "held_tilt"):  # and before held grasps varied
         d[key] = None if v.get(key) is None else [float(x) for x in v[key]]
     d["instances"] = v.get("instances") or 0  # and before instances were
     d["base_speed"] = v.get("base_speed") or 0.0  # and before the base moved
@@ -676,11 +680,11 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     by_name = {v.name: v for v in cfg.variants}
     needed = {(v.demo_set(cfg), t): v for v in cfg.variants for t, _ in v.cells(cfg)}  # one variant per set
     for (demo_set, task), v in sorted(needed.items(), key=lambda kv: repr(kv[0])):
-        start, arm, spread, split, n, turn, depth = demo_set
+        start, arm, spread, split, n, turn, depth, tilt = demo_set
         data = v.data_dir(out, task, cfg)
         if not os.path.isfile(os.path.join(data, "summary.json")):
             collect(task, n, split, 0, data, progress=progress, start=start, arm=arm, spread=spread, held_turn=turn,
-                    held_depth=depth)
+                    held_depth=depth, held_tilt=tilt)
     cells = [(seed, i, task, v) for i, v in enumerate(cfg.variants) for task, seed in v.cells(cfg)]
     phases: tuple[list, list] = ([], [])  # (variants that train, variants that reuse their checkpoints)
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
@@ -720,7 +724,7 @@ def _run_jobs(fn, jobs: list[tuple], n_jobs: int, progress: bool, ray: str | Non
 
 def data_path(out: str, start: str, arm: str, task: str, spread: str = "random", split: str = "train",
               count: int | None = None, held_turn: tuple[float, float] | None = None,
-              held_depth: tuple[float, float] | None = None) -> str:
+              held_depth: tuple[float, float] | None = None, held_tilt: tuple[float, float] | None = None) -> str:
     """Where a study keeps the demonstrations of ``task`` for a start mode, an arm, a
     spread of start yaws, the split they start from, when it is not the study's their
     number, and a held object's turn and depth ranges (every frame of the study trains on the same ones)."""
@@ -729,6 +733,7 @@ def data_path(out: str, start: str, arm: str, task: str, spread: str = "random",
     name = name if split == "train" else f"{name}-{split}"
     name = name if held_turn is None else f"{name}-turn{held_turn[0]:g}..{held_turn[1]:g}"
     name = name if held_depth is None else f"{name}-depth{held_depth[0]:g}..{held_depth[1]:g}"
+    name = name if held_tilt is None else f"{name}-tilt{held_tilt[0]:g}..{held_tilt[1]:g}"
     return os.path.join(out, "data", name if count is None else f"{name}-n{count}", task)
 
 
@@ -983,6 +988,8 @@ def study_markdown(summary: dict) -> str:
             start += ", grasps turned {:g} to {:g} deg".format(*v["held_turn"])
         if v.get("held_depth"):
             start += ", {:g}-{:g} mm shallower".format(*v["held_depth"])
+        if v.get("held_tilt"):
+            start += ", tilted {:g} to {:g} deg".format(*v["held_tilt"])
         if _condition(v):
             start += f", {_condition(v)}"
         lines.append(f"| {name} | {v['frame']} | {start} | {pol} | {task} | {parts[0]} | {parts[1]} | "

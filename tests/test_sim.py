@@ -490,6 +490,28 @@ def test_a_held_grasp_turns_in_the_fingers_about_their_axis_and_shifts_along_the
         TeaEnv("rotate-grasp-cup", "train").reset(seed=0, options={"held_turn": 0.1})
 
 
+def test_a_held_spoon_tilts_about_the_tools_x_axis_and_its_bowl_swings_sideways():
+    """StartState.held_tilt (reset option ``held_tilt``): the held object starts turned by that angle
+    about the tool's x-axis through the grasp point, still held: the spoon's bowl, 10 cm along the
+    handle and 7 cm below it, swings along the tool's y."""
+    from acpl.geometry import axis_angle, invert_pose, rotation_angle
+    from acpl.sim.objects import GRASP_SITES
+
+    env = TeaEnv("stir-spoon", "train", start="home")
+    seen = {}
+    for deg in (0.0, 10.0):
+        env.reset(seed=3, options={"held_tilt": np.deg2rad(deg)})
+        T_tool = env.world.robot.tool_pose()
+        seen[deg] = (invert_pose(T_tool) @ env.world.object_pose("spoon"), invert_pose(T_tool) @ env.world.site("spoon/bowl"))
+        assert np.linalg.norm(env.world.site(GRASP_SITES["spoon"])[:3, 3] - T_tool[:3, 3]) < 0.01
+        assert env.world.touching("spoon", "panda0_") and env.start.held_tilt == pytest.approx(np.deg2rad(deg))
+    R_tilt = seen[10.0][0][:3, :3] @ seen[0.0][0][:3, :3].T
+    assert np.rad2deg(rotation_angle(R_tilt)) == pytest.approx(10.0, abs=1.5)
+    assert np.rad2deg(rotation_angle(R_tilt @ axis_angle(np.array([1.0, 0.0, 0.0]), np.deg2rad(-10.0)))) < 1.5
+    shift = (seen[10.0][1] - seen[0.0][1])[:3, 3]
+    assert shift[1] == pytest.approx(-np.sin(np.deg2rad(10.0)) * seen[0.0][1][2, 3], abs=0.003)
+
+
 def test_held_turns_and_depths_spread_over_their_range_one_in_each_part():
     from acpl.collect import held_depths, held_turns
     from acpl.errors import InputError
@@ -517,6 +539,7 @@ def test_a_collect_follows_the_sub_tasks_declared_grasps_and_held_site(tmp_path)
     assert pour.held_turn is not None and pour.held_depth is not None and pour.held_site == "teapot/spout"
     summary = collect("pour-tea", 2, "train", 0, str(tmp_path / "varied"), progress=False)
     assert summary["held_turn_deg"] == list(pour.held_turn) and summary["held_depth_mm"] == list(pour.held_depth)
+    assert "held_tilt_deg" not in summary  # the pour declares no tilt
     eps = load_store(str(tmp_path / "varied"))
     for ep in eps:
         assert pour.held_turn[0] <= ep.attrs["held_turn_deg"] <= pour.held_turn[1]

@@ -85,14 +85,15 @@ class TeaEnv(gym.Env):
         """Start an episode. ``options={"start": StartState}`` starts from that state
         instead of sampling the task's split (a composition places all its objects);
         ``options={"quantile": q}`` samples it with the yaw at ``q`` of its range
-        (``SubTask.sample_start``); ``options={"held_turn": a, "held_depth": d}`` turns a held
-        object's grasp by ``a`` (rad) in the fingers and shifts it ``d`` (m) towards the fingertips
-        (``StartState.held_turn``, ``held_depth``; refused for a sub-task that starts holding nothing)."""
+        (``SubTask.sample_start``); ``options={"held_turn": a, "held_tilt": b, "held_depth": d}`` turns a
+        held object's grasp by ``a`` (rad) about the fingers' axis, tilts it by ``b`` (rad) about the tool's
+        x-axis and shifts it ``d`` (m) towards the fingertips (``StartState.held_turn``, ``held_tilt``,
+        ``held_depth``; refused for a sub-task that starts holding nothing)."""
         super().reset(seed=seed)
         options = options or {}
         self.start = options.get("start") or self.task.sample_start(self.split, self.np_random,
                                                                     quantile=options.get("quantile"))
-        grasp = {k: float(options[k]) for k in ("held_turn", "held_depth") if options.get(k)}
+        grasp = {k: float(options[k]) for k in ("held_turn", "held_tilt", "held_depth") if options.get(k)}
         if grasp:
             if self.start.held is None:
                 raise InputError(f"{', '.join(f'{k} {v:g}' for k, v in grasp.items())} needs a sub-task that starts "

@@ -182,9 +182,11 @@ class SubTask:
     afford_grasped: bool = False
     #: how a grasping sub-policy hands this sub-task its held object, which its demonstrations then
     #: cover (``acpl collect``'s default): the grasp turned about the fingers' axis over ``held_turn``
-    #: (degrees, ``StartState.held_turn``) and shifted towards the fingertips over ``held_depth`` (mm,
+    #: (degrees, ``StartState.held_turn``), tilted about the tool's x-axis over ``held_tilt`` (degrees,
+    #: ``StartState.held_tilt``) and shifted towards the fingertips over ``held_depth`` (mm,
     #: ``StartState.held_depth``). None: the one canonical grasp the simulator puts in the hand
     held_turn: tuple[float, float] | None = None
+    held_tilt: tuple[float, float] | None = None
     held_depth: tuple[float, float] | None = None
     #: a site on the held object whose pose the state shows beside the hand's, so that a grasp that
     #: turned or slid is seen (``PolicyConfig.held_site``'s ``"declared"``). None: none shown

@@ -48,6 +48,9 @@ class StartState:
     #: fingers close along) through the grasp point, as a held object that swung in the fingers
     #: sits: 0 is the one canonical grasp (``World.T_obj_tool_grasp``)
     held_turn: float = 0.0
+    #: and tilted this much (rad) about the tool's x-axis through the grasp point, as a long handle
+    #: that slid round in the fingers sits (a spoon whose bowl swings sideways)
+    held_tilt: float = 0.0
     #: and shifted this much (m) along the tool's z-axis (towards the fingertips): a shallower grasp
     held_depth: float = 0.0
 
@@ -97,7 +100,9 @@ class World:
             self.set_object_pose(name, make_pose(rot_z(yaw), [x, y, 0.0]))
         mujoco.mj_forward(self.model, self.data)
         if start.held is not None:
-            T_tool_turned = make_pose(axis_angle(np.array([0.0, 1.0, 0.0]), start.held_turn), [0.0, 0.0, start.held_depth])
+            R_turn = axis_angle(np.array([0.0, 1.0, 0.0]), start.held_turn)
+            R_tilt = axis_angle(np.array([1.0, 0.0, 0.0]), start.held_tilt)
+            T_tool_turned = make_pose(R_tilt @ R_turn, [0.0, 0.0, start.held_depth])
             T_world_obj = self.robot.tool_pose() @ T_tool_turned @ invert_pose(self.T_obj_tool_grasp(start.held))
             self.set_object_pose(start.held, T_world_obj)
             mujoco.mj_forward(self.model, self.data)
