@@ -126,11 +126,11 @@ def test_an_interrupted_collect_writes_nothing_and_resumes_with_the_same_episode
 
     real, calls = C.record_episode, []
 
-    def interrupted(env, seed, quantile=None, *grasp):
+    def interrupted(env, seed, quantile=None, **grasp):
         if len(calls) == 1:
             raise KeyboardInterrupt
         calls.append(seed)
-        return real(env, seed, quantile, *grasp)
+        return real(env, seed, quantile, **grasp)
 
     out = str(tmp_path / "demos")
     monkeypatch.setattr(C, "record_episode", interrupted)
