@@ -138,7 +138,7 @@ def test_an_interrupted_collect_writes_nothing_and_resumes_with_the_same_episode
         collect("place-cup-on-saucer", 2, "train", 7, out, progress=False)
     assert not os.path.exists(out) and calls == [7]  # no store, one episode kept aside
     calls.clear()
-    monkeypatch.setattr(C, "record_episode", lambda env, seed, q=None, *g: calls.append(seed) or real(env, seed, q, *g))
+    monkeypatch.setattr(C, "record_episode", lambda env, seed, q=None, **g: calls.append(seed) or real(env, seed, q, **g))
     collect("place-cup-on-saucer", 2, "train", 7, out, progress=False)
     assert calls == [8] and not os.path.exists(out + ".recorded")  # only the missing one recorded
     whole = str(tmp_path / "whole")
