@@ -57,10 +57,10 @@ def _add_collect(sub) -> None:
                         "range, as a grasping policy hands it over: pour-tea -4..8; none: the canonical grasp)")
     p.add_argument("--held-depth", type=float, nargs=2, metavar=("LOW", "HIGH"),
                    help="and shifted LOW..HIGH mm towards the fingertips, a shallower grasp (default: the "
-                        "sub-task's own, pour-tea 0..15)")
+                        "sub-task's own, pour-tea and stir-spoon 0..15)")
     p.add_argument("--held-tilt", type=float, nargs=2, metavar=("LOW", "HIGH"),
                    help="and tilted LOW..HIGH degrees about the tool's x-axis, as a long handle that slid round "
-                        "in the fingers sits (default: the sub-task's own)")
+                        "in the fingers sits (default: the sub-task's own, stir-spoon -8..20)")
     p.add_argument("--canonical-grasp", action="store_true",
                    help="every demonstration holds the object as the simulator puts it in the hand (the paper's)")
     p.add_argument("--out", required=True)
@@ -164,7 +164,7 @@ def _add_train(sub) -> None:
     p.add_argument("--held-site", default=PolicyConfig.held_site, type=_held_site, metavar="OBJECT/SITE",
                    help="a site on the held object whose pose the state shows beside the hand's, such as "
                         "teapot/spout: how the object sits in the hand; none: not shown, the paper's (default: "
-                        "declared, what the recording declares: pour-tea's spout)")
+                        "declared, what the recording declares: pour-tea's spout, stir-spoon's bowl)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 

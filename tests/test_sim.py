@@ -559,3 +559,5 @@ def test_a_collect_follows_the_sub_tasks_declared_grasps_and_held_site(tmp_path)
     assert ep.attrs["held_turn_deg"] == 0.0 and ep.attrs["held_depth_mm"] == 0.0
     collect("place-cup-on-saucer", 1, "train", 0, str(tmp_path / "cup"), progress=False)
     assert resolve_config(PolicyConfig(), load_store(str(tmp_path / "cup"))).held_site is None
+    stir = get_task("stir-spoon")  # the spoon's grasps tilt (its bowl swings sideways) and the bowl is shown
+    assert stir.held_tilt is not None and stir.held_turn is None and stir.held_site == "spoon/bowl"
