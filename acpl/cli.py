@@ -302,7 +302,6 @@ def main(argv: list[str] | None = None) -> int:
 
 def _run_collect(args) -> int:
     from acpl.collect import collect
-
     from acpl.data import DECLARED
 
     given = {"held_turn": args.held_turn, "held_tilt": args.held_tilt, "held_depth": args.held_depth}

@@ -83,7 +83,10 @@ def held_depths(depth_range: tuple[float, float] | None, episodes: int, seed: in
 
 #: The ways a held object's grasp varies over demonstrations: (``StartState`` field and ``collect``
 #: argument, the episode and summary attribute, its unit there, the spreading function).
-GRASPS = (("held_turn", "held_turn_deg", "deg"), ("held_tilt", "held_tilt_deg", "deg"), ("held_depth", "held_depth_mm", "mm"))
+GRASPS = (("held_turn", "held_turn_deg", "deg", held_turns), ("held_tilt", "held_tilt_deg", "deg", held_tilts),
+          ("held_depth", "held_depth_mm", "mm", held_depths))
+#: ``collect``'s grasp arguments for the one canonical grasp of every held object (the paper's practice)
+CANONICAL_GRASP = {key: None for key, *_ in GRASPS}
 
 
 def grasp_ranges(task: str, **given) -> dict[str, tuple[float, float] | None]:
@@ -95,7 +98,7 @@ def grasp_ranges(task: str, **given) -> dict[str, tuple[float, float] | None]:
 
     spec = get_task(task)
     out = {}
-    for key, _, _ in GRASPS:
+    for key, *_ in GRASPS:
         value = given.get(key, DECLARED)
         out[key] = getattr(spec, key) if value == DECLARED else (None if value is None else tuple(map(float, value)))
     return out
@@ -103,9 +106,8 @@ def grasp_ranges(task: str, **given) -> dict[str, tuple[float, float] | None]:
 
 def grasp_values(ranges: dict, episodes: int, seed: int) -> list[dict[str, float]]:
     """Each episode's grasp (``StartState`` units: rad, m) for :func:`grasp_ranges`' ``ranges``."""
-    spread = {"held_turn": held_turns, "held_tilt": held_tilts, "held_depth": held_depths}
-    columns = {key: spread[key](ranges.get(key), episodes, seed) for key, _, _ in GRASPS}
-    return [{key: columns[key][i] for key, _, _ in GRASPS} for i in range(episodes)]
+    columns = {key: spread(ranges.get(key), episodes, seed) for key, _, _, spread in GRASPS}
+    return [{key: column[i] for key, column in columns.items()} for i in range(episodes)]
 
 
 def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_turn: float = 0.0,
@@ -146,7 +148,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_t
         "seed": int(seed),
         "start_mode": env.start_mode,
         "yaw_quantile": quantile,  # None: the start yaw was drawn at random
-        **{attr: float(np.rad2deg(grasp[key]) if unit == "deg" else grasp[key] * 1000.0) for key, attr, unit in GRASPS},
+        **{attr: float(np.rad2deg(grasp[key]) if unit == "deg" else grasp[key] * 1000.0) for key, attr, unit, _ in GRASPS},
         **{k: bool(getattr(env.task, k)) for k in DECLARATIONS},  # the defaults of PolicyConfig.round_afford, hold_frame
         "held_site": env.task.held_site,  # and of PolicyConfig.held_site
         "arm": env.arm,
@@ -184,7 +186,7 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
     env = TeaEnv(task, split, start=start, arm=arm)
     settings = {"task": task, "split": split, "start_mode": start, "arm": arm, "spread": spread,
                 "episodes": episodes, "seed": seed}
-    settings.update({attr: list(ranges[key]) for key, attr, _ in GRASPS if ranges[key] is not None})
+    settings.update({attr: list(ranges[key]) for key, attr, *_ in GRASPS if ranges[key] is not None})
     cache = _EpisodeCache(out, settings)
     eps = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"collect {task}/{split}", enabled=progress)
@@ -201,7 +203,7 @@ def collect(task: str, episodes: int, split: str, seed: int, out: str, progress:
         "start_mode": start,
         "arm": arm,
         "spread": spread,
-        **{attr: settings[attr] for _, attr, _ in GRASPS if attr in settings},
+        **{attr: settings[attr] for _, attr, *_ in GRASPS if attr in settings},
         "episodes": episodes,
         "seed": seed,
         "success_rate": float(np.mean([e["attrs"]["success"] for e in eps])),

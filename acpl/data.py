@@ -205,7 +205,7 @@ def progress_labels(ep: Episode, kind: str = "linear") -> np.ndarray:
 #: the affordance is round about its z-axis; ``afford_grasped``: it rides in the gripper once grasped.
 DECLARATIONS = ("afford_round", "afford_grasped")
 #: A setting that follows what the sub-task declares: ``acpl collect``'s held grasps (the
-#: ``SubTask.held_turn`` and ``held_depth`` ranges) and ``PolicyConfig.held_site`` (the recording's
+#: ``SubTask.held_turn``, ``held_tilt`` and ``held_depth`` ranges) and ``PolicyConfig.held_site`` (the recording's
 #: ``held_site`` attribute, which ``acpl collect`` writes from ``SubTask.held_site``).
 DECLARED = "declared"
 

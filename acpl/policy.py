@@ -251,11 +251,11 @@ class EMA:
 
 
 def state_dim(cfg: PolicyConfig) -> int:
+    """Entries per observation a policy with ``cfg`` sees: its frame's state, a held site, the clock."""
     if cfg.held_site == DECLARED:
         raise PolicyConfigError("held_site 'declared' takes the site a recording declares (resolve_config, which "
                                 "train runs), so the state's size is not known yet; give held_site=None or a site "
                                 "to build a policy without a recording")
-    """Entries per observation a policy with ``cfg`` sees: its frame's state, a held site, the clock."""
     return F.state_dim(cfg.frame, held=cfg.held_site is not None) + int(cfg.clock)
 
 

@@ -727,7 +727,7 @@ def data_path(out: str, start: str, arm: str, task: str, spread: str = "random",
               held_depth: tuple[float, float] | None = None, held_tilt: tuple[float, float] | None = None) -> str:
     """Where a study keeps the demonstrations of ``task`` for a start mode, an arm, a
     spread of start yaws, the split they start from, when it is not the study's their
-    number, and a held object's turn and depth ranges (every frame of the study trains on the same ones)."""
+    number, and a held object's turn, depth and tilt ranges (every frame of the study trains on the same ones)."""
     name = start if arm == DEFAULT_ARM else f"{start}-{arm}"
     name = name if spread == "random" else f"{name}-{spread}"
     name = name if split == "train" else f"{name}-{split}"
