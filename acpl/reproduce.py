@@ -184,7 +184,7 @@ def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = Tru
 
 
 def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
-    from acpl.collect import DEFAULT_SPREAD, collect
+    from acpl.collect import CANONICAL_GRASP, DEFAULT_SPREAD, collect
     from acpl.evaluate import start_state_coverage
     from acpl.data import load_store
     from acpl.policy import PolicyConfig, load
@@ -197,7 +197,7 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
             if not os.path.isfile(os.path.join(data, "summary.json")):
                 t = time.perf_counter()
                 spread = DEFAULT_SPREAD if start == DEFAULT_START else PAPER_DEMO_SPREAD
-                grasps = {} if start == DEFAULT_START else {"held_turn": None, "held_depth": None}  # the paper's: canonical
+                grasps = {} if start == DEFAULT_START else CANONICAL_GRASP  # the paper's: one grasp
                 collect(task, plan.demos, "train", 0, data, progress=progress, start=start, spread=spread, **grasps)
                 timings[f"collect {task}" + ("" if start == DEFAULT_START else f" ({start} start)")] = time.perf_counter() - t
     # Trainings side by side, one thread each (faster in all than one after another on every core,

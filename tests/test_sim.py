@@ -561,3 +561,9 @@ def test_a_collect_follows_the_sub_tasks_declared_grasps_and_held_site(tmp_path)
     assert resolve_config(PolicyConfig(), load_store(str(tmp_path / "cup"))).held_site is None
     stir = get_task("stir-spoon")  # the spoon's grasps tilt (its bowl swings sideways) and the bowl is shown
     assert stir.held_tilt is not None and stir.held_turn is None and stir.held_site == "spoon/bowl"
+    from acpl.collect import CANONICAL_GRASP  # what acpl reproduce's paper setting collects with
+
+    one = collect("stir-spoon", 1, "train", 0, str(tmp_path / "stir"), progress=False, **CANONICAL_GRASP)
+    (ep,) = load_store(str(tmp_path / "stir"))
+    assert not any(k in one for k in ("held_turn_deg", "held_tilt_deg", "held_depth_mm"))
+    assert ep.attrs["held_tilt_deg"] == 0.0 and ep.attrs["held_depth_mm"] == 0.0
