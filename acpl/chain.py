@@ -136,12 +136,19 @@ def sample_start(name: str, split: str, rng: np.random.Generator, max_tries: int
     return StartState(_tool_start(rng), 0.0, placed, poses=poses, meta={"composition": name, "split": split})
 
 
-def make_env(name: str, split: str, start: str = "approach", arm: str = DEFAULT_ARM) -> TeaEnv:
+def make_env(name: str, split: str, start: str = "approach", arm: str = DEFAULT_ARM,
+             perception: str = "truth") -> TeaEnv:
     """An environment whose world holds every object of the composition; ``start`` is
     the start mode of each sub-task (its approach runs at every hand-over), ``arm`` the
-    arm's joint gains (``acpl.sim.scene.ARM_GAINS``)."""
+    arm's joint gains (``acpl.sim.scene.ARM_GAINS``), ``perception`` where every sub-task's
+    affordance frame comes from (``acpl.perception.sources.PERCEPTION``: one tracker follows
+    all the composition's objects through the chain; ``aruco`` puts stickers on them)."""
+    from acpl.perception.sources import tracker_factory
+
     tasks = get_composition(name)
-    return TeaEnv(tasks[0], split, world=World(composition_objects(name), arm=arm), start=start)
+    factory = tracker_factory(perception)
+    world = World(composition_objects(name), arm=arm, markers=perception == "aruco")
+    return TeaEnv(tasks[0], split, world=world, start=start, perception=factory)
 
 
 #: Hand-over rules: ``progress`` (the policy's own predicted progress), ``done`` (the
@@ -327,15 +334,20 @@ def load_chain(checkpoints: str, name: str, frame: str = "oriented") -> list:
 
 
 def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: int, seed: int,
-                   progress: bool = True, env: TeaEnv | None = None, handover: Handover = Handover()) -> dict:
+                   progress: bool = True, env: TeaEnv | None = None, handover: Handover = Handover(),
+                   perception: str = "truth") -> dict:
     """Run a composition on ``episodes`` seeds: success with a Wilson interval, failure
-    classes (``CLASS@SUB-TASK``) and, per sub-task, how often it was reached and done."""
+    classes (``CLASS@SUB-TASK``) and, per sub-task, how often it was reached and done.
+    ``perception`` builds the environment (:func:`make_env`) when no ``env`` is given."""
     from collections import Counter
 
     from acpl.evaluate import wilson_interval
 
+    if env is not None and perception != "truth":
+        raise InputError(f"give an environment or a perception ({perception!r}), not both: the environment "
+                         "holds its own tracker")
     env = env or make_env(name, split, start=getattr(policies[0], "start_mode", "home"),
-                          arm=getattr(policies[0], "arm", DEFAULT_ARM))
+                          arm=getattr(policies[0], "arm", DEFAULT_ARM), perception=perception)
     rows = []
     bar = progress_bar(range(seed, seed + episodes), desc=f"eval-task {name}/{split}", enabled=progress)
     for s in bar:
@@ -351,6 +363,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
         "composition": name,
         "split": split,
         "handover": {"rule": handover.rule, "hold": handover.hold},
+        "perception": perception,
         "seed": seed,
         "episodes": episodes,
         "success_rate": k / episodes,

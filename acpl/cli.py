@@ -13,6 +13,7 @@ from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS, DEFAULT_HOLD, HANDOVER_
 from acpl.collect import DEFAULT_SPREAD, SPREADS  # noqa: E402
 from acpl.errors import AcplError, InputError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
+from acpl.perception.sources import PERCEPTION  # noqa: E402
 from acpl.policy import PolicyConfig  # noqa: E402
 from acpl.sim.scene import ARM_GAINS, DEFAULT_ARM  # noqa: E402
 from acpl.sim.tasks import EVAL_SEED, SPLITS, TASKS  # noqa: E402
@@ -177,7 +178,7 @@ def _add_eval(sub) -> None:
     p.add_argument("--split", default="ind", choices=SPLITS)
     p.add_argument("--episodes", type=_count, default=10)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
-    p.add_argument("--perception", default="truth", choices=["truth", "aruco", "vision", "vision-oracle"],
+    p.add_argument("--perception", default="truth", choices=list(PERCEPTION),
                    help="affordance frames from the simulator, ArUco stickers, the foundation-model pipeline "
                         "(needs its weights), or mesh registration on the simulator's masks")
     p.add_argument("--sampler", choices=["ddpm", "ddim", "flow"], help="default: the checkpoint's")
@@ -205,6 +206,9 @@ def _add_eval_task(sub) -> None:
     p.add_argument("--episodes", type=_count, default=10)
     p.add_argument("--seed", type=int, default=EVAL_SEED)
     _add_handover(p)
+    p.add_argument("--perception", default="truth", choices=list(PERCEPTION),
+                   help="where every sub-task's affordance frame comes from: the simulator's truth, or a tracker "
+                        "following the composition's objects through the chain (acpl.perception.sources)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
     p.add_argument("--out", required=True)
 
@@ -405,7 +409,8 @@ def _run_eval_task(args) -> int:
     use_threads(args.threads or inference_threads())
     get_composition(args.composition)
     policies = load_chain(args.checkpoints, args.composition, check_frame(args.frame))
-    res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed, handover=_handover(args))
+    res = evaluate_chain(args.composition, policies, args.split, args.episodes, args.seed, handover=_handover(args),
+                         perception=args.perception)
     res["frame"] = args.frame
     path = os.path.join(args.out, "results.json")
     write_json(path, res)

@@ -29,6 +29,8 @@ Layout of ``--out DIR``::
     chains.md                              compositions pooled over seeds, per hand-over rule
     transfer.md  moving-base.png           variants on held-out object instances or a moving base beside the
                                            same policies in the nominal setting (Figs. 9 and 10)
+    fig3.md  fig3.png                      variants trained on a Fig. 3 training set beside the same settings
+                                           trained on the object rotated in place (``fig3_groups``)
 
 The optional ``chains`` stage chains a variant's sub-policies (``acpl.chain``) on the
 config's compositions whose sub-tasks the study has, once its cells are trained::
@@ -38,7 +40,8 @@ config's compositions whose sub-tasks the study has, once its cells are trained:
                         {"variant": "default", "handover": "oracle"}]}
 
 A run is a variant and a hand-over rule (:class:`acpl.chain.Handover`); its name is
-the variant's, with ``+hold8`` or ``+oracle`` unless it gives its own ``name``. A run
+the variant's, with ``+hold8`` or ``+oracle`` (and ``+aruco`` for a run whose ``perception`` is
+ArUco tracking, ``acpl.chain.make_env``) unless it gives its own ``name``. A run
 that gives no ``hold`` is the paper's rule (``PAPER_HOLD``, as every run measured before
 the library's default became ``DEFAULT_HOLD``), so a config's cells keep their meaning.
 
@@ -76,7 +79,7 @@ DEMO_SPLITS = ("train", "spread-fixed", "spread-any")
 WHERE_KEYS = ("tasks", "seeds", "splits")
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
 CHAIN_KEYS = ("compositions", "episodes", "runs")
-CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name", "swap")
+CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name", "swap", "perception")
 #: policy settings that change how a trained policy is run, not how it is trained
 #: ``"round_afford": "task"`` (or ``"hold_frame"``, any key of ``acpl.policy.DECLARED_BY``) in a
 #: variant's policy: each sub-task's own declaration (``afford_round``, ``afford_grasped``)
@@ -258,6 +261,8 @@ class ChainRun:
     hold: int = PAPER_HOLD  # not the library's DEFAULT_HOLD: the module docstring says why
     #: sub-task -> the variant whose policy it chains instead of ``variant``'s (one sub-policy changed)
     swap: dict = field(default_factory=dict)
+    #: where the affordance frames come from (``acpl.perception.sources.PERCEPTION``; ``acpl.chain.make_env``)
+    perception: str = "truth"
 
     def variant_of(self, task: str) -> str:
         """The variant whose policy of ``task`` this run chains."""
@@ -273,8 +278,13 @@ class ChainRun:
         swap = d.get("swap") or {}
         if not isinstance(swap, dict) or not all(isinstance(k, str) and isinstance(x, str) for k, x in swap.items()):
             raise StudyConfigError(f"chains run {d!r}: swap must map sub-task names to variant names")
+        from acpl.perception.sources import PERCEPTION
+
+        perception = d.get("perception", cls.perception)
+        if perception not in PERCEPTION:
+            raise StudyConfigError(f"chains run {d!r}: unknown perception {perception!r}; choose from {', '.join(PERCEPTION)}")
         run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", cls.hold),
-                  swap=dict(swap))
+                  swap=dict(swap), perception=perception)
         return replace(run, name=d.get("name") or run.default_name())
 
     def rule(self):
@@ -286,11 +296,12 @@ class ChainRun:
             raise StudyConfigError(f"chains run {self.name!r}: {e}") from None
 
     def default_name(self) -> str:
+        seen = "" if self.perception == "truth" else f"+{self.perception}"
         if self.handover == "oracle":
-            return f"{self.variant}+oracle"
+            return f"{self.variant}+oracle{seen}"
         rule = "" if self.handover == "progress" else f"+{self.handover}"
         swapped = "".join(f"+{task}={v}" for task, v in sorted(self.swap.items()))
-        return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + swapped
+        return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + swapped + seen
 
 
 @dataclass(frozen=True)
@@ -599,7 +610,7 @@ def _chain_job(job: tuple) -> dict:
     policies = [_sampled_as(load(ck), c) for ck, c in zip(cks, chained)]
     t = time.perf_counter()
     res = evaluate_chain(composition, policies, split, episodes, eval_seed, progress=False,
-                         handover=Handover(run.handover, run.hold))
+                         handover=Handover(run.handover, run.hold), perception=run.perception)
     res.update({"run": run.name, "variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
                 "checkpoints": cks, "thresholds": [float(p.progress_threshold) for p in policies]})
     write_json(chain_cell_path(out, run.name, composition, seed, split), res)
@@ -750,6 +761,9 @@ def report_study(cfg: StudyConfig, out: str) -> dict:
     if _transfer_rows(summary):
         write_text(os.path.join(out, "transfer.md"), transfer_markdown(summary) + "\n")
         plot_base_speed(summary, os.path.join(out, "moving-base.png"))
+    if _fig3_rows(summary):
+        write_text(os.path.join(out, "fig3.md"), fig3_markdown(summary) + "\n")
+        plot_fig3(summary, os.path.join(out, "fig3.png"))
     return summary
 
 
@@ -824,6 +838,7 @@ def summarise_chains(cfg: StudyConfig, out: str) -> list[dict]:
                 tasks = get_composition(comp)
                 rows.append({
                     "run": run.name, "variant": run.variant, "handover": run.rule().describe(), "composition": comp,
+                    "perception": run.perception,
                     "split": split, "successes": k, "episodes": n, "success_rate": k / n, "ci_low": lo, "ci_high": hi,
                     "per_seed": {str(c["train_seed"]): c["success_rate"] for c in cells},
                     "reached": {t: sum(t in e["reached"] for e in eps) for t in tasks},
@@ -923,6 +938,103 @@ def plot_base_speed(summary: dict, path: str) -> bool:
         ax.set_ylim(0, 1.05)
         ax.legend(fontsize=6, loc="lower left")
     axes[0][0].set_ylabel("success (95% CI)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+#: Fig. 3's training sets in the table's order (``Variant.demos_split``), with their headings.
+FIG3_SETS: dict[str, str] = {"train": "rotated in place", "spread-fixed": "spread, one yaw", "spread-any": "spread, any yaw"}
+#: What may differ between the rows of one Fig. 3 group: the training set and what is only a name or a selection.
+_FIG3_FREE = ("name", "description", "demos_split", "tasks", "seeds", "splits")
+
+
+def fig3_groups(summary: dict) -> list[tuple[dict, dict[str, dict]]]:
+    """Fig. 3: (the rotated-in-place variant, training set -> that set's variant) for every
+    variant trained on a spread set whose every other setting (frame, start, arm, spread, policy,
+    held grasps, number of demonstrations, evaluation condition) equals a variant trained on the
+    ``train`` split; those two are one group, one row of the table per sub-task and split."""
+    variants = [v for v in summary["config"]["variants"] if v.get("demos_split", "train") in FIG3_SETS]
+    key = lambda v: json.dumps({k: x for k, x in v.items() if k not in _FIG3_FREE}, sort_keys=True)
+    rotated = {}
+    for v in variants:
+        if v.get("demos_split", "train") == "train":
+            rotated.setdefault(key(v), v)
+    groups: dict[str, tuple[dict, dict[str, dict]]] = {}
+    for v in variants:
+        if v.get("demos_split", "train") != "train" and key(v) in rotated:
+            twin = rotated[key(v)]
+            groups.setdefault(twin["name"], (twin, {"train": twin}))[1].setdefault(v["demos_split"], v)
+    return list(groups.values())
+
+
+def _fig3_rows(summary: dict) -> list[tuple[str, str, dict, dict[str, dict]]]:
+    """(sub-task, split, rotated-in-place variant, training set -> pooled row) where a spread set has a row."""
+    cells = {(r["variant"], r["task"], r["split"]): r for r in summary["rows"]}
+    out = []
+    for twin, sets in fig3_groups(summary):
+        for task, split in dict.fromkeys((r["task"], r["split"]) for r in summary["rows"]
+                                         if r["variant"] in {v["name"] for v in sets.values()}):
+            rows = {s: cells[(v["name"], task, split)] for s, v in sets.items() if (v["name"], task, split) in cells}
+            if set(rows) - {"train"}:
+                out.append((task, split, twin, rows))
+    return sorted(out, key=lambda x: (x[0], x[1] != "ood", x[2]["frame"]))
+
+
+def fig3_markdown(summary: dict) -> str:
+    """Fig. 3: per sub-task, split and frame, success pooled over the training seeds (Wilson
+    interval, per seed) for each training set, the variants named, and the set(s) with the
+    highest rate. The paper's claim holds where the oriented frame is the only one at its best
+    with the object rotated in place."""
+    sets = list(FIG3_SETS)
+    lines = ["| sub-task | split | frame | " + " | ".join(FIG3_SETS[s] for s in sets) + " | best | variants |",
+             "|---|---|---|" + "---|" * len(sets) + "---|---|"]
+    for task, split, twin, rows in _fig3_rows(summary):
+        cols = []
+        for s in sets:
+            r = rows.get(s)
+            cols.append("—" if r is None else f"{_pct(r['success_rate'])} [{_pct(r['ci_low'])}, {_pct(r['ci_high'])}] "
+                        f"({r['successes']}/{r['episodes']}; {' / '.join(_pct(x) for x in r['per_seed'].values())})")
+        top = max(r["success_rate"] for r in rows.values())
+        best = ", ".join(FIG3_SETS[s] for s in sets if s in rows and rows[s]["success_rate"] == top)
+        names = ", ".join(rows[s]["variant"] for s in sets if s in rows)
+        lines.append(f"| {task} | {split.upper()} | {twin['frame']} | " + " | ".join(cols) + f" | {best} | {names} |")
+    return "\n".join(lines)
+
+
+def plot_fig3(summary: dict, path: str) -> bool:
+    """Fig. 3 as bars: one panel per sub-task and split, a group of bars per frame (one per
+    training set, Wilson intervals, per-seed rates as dots). False (nothing drawn) without rows."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels: dict[tuple[str, str], list] = {}
+    for task, split, twin, rows in _fig3_rows(summary):
+        panels.setdefault((task, split), []).append((twin["frame"], rows))
+    if not panels:
+        return False
+    colours = dict(zip(FIG3_SETS, ("#4c72b0", "#dd8452", "#55a868")))
+    fig, axes = plt.subplots(1, len(panels), figsize=(0.8 + 3.4 * len(panels), 3.4), squeeze=False)
+    for ax, ((task, split), groups) in zip(axes[0], panels.items()):
+        for i, (frame, rows) in enumerate(groups):
+            for j, s in enumerate(FIG3_SETS):
+                r = rows.get(s)
+                if r is None:
+                    continue
+                x = i + (j - 1) * 0.27
+                ax.bar(x, r["success_rate"], 0.25, color=colours[s], label=FIG3_SETS[s] if i == 0 else None)
+                ax.errorbar(x, r["success_rate"], [[r["success_rate"] - r["ci_low"]], [r["ci_high"] - r["success_rate"]]],
+                            color="k", capsize=2, lw=1)
+                ax.scatter([x] * len(r["per_seed"]), list(r["per_seed"].values()), s=8, color="k", zorder=3)
+        ax.set_xticks(range(len(groups)))
+        ax.set_xticklabels([f for f, _ in groups], fontsize=8)
+        ax.set_ylim(0, 1.05)
+        ax.set_title(f"{task}, {split.upper()}", fontsize=9)
+    axes[0][0].set_ylabel("success (pooled over seeds, 95% CI)")
+    axes[0][0].legend(fontsize=7, title="demonstrations", title_fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -54,6 +54,33 @@ def test_scripted_chain_completes_by_itself():
     assert np.linalg.norm(r.in_hand[0][1][:3, 3]) < 0.02
 
 
+def test_a_chain_sees_every_sub_task_through_one_tracker():
+    """perception="aruco": stickers on all the composition's objects, one tracker through the
+    chain, and each sub-task's affordance frame is the tracker's estimate (mm off the truth)."""
+    from acpl.perception.tracking import ArucoTracker, pose_error
+
+    env = make_env("cup-rearrangement", "train", perception="aruco")
+    assert isinstance(env.tracker, ArucoTracker)
+    errors: dict[str, list[float]] = {}
+
+    def compare(e, task):
+        seen = e.observation()["T_world_afford"]
+        if seen is not None:
+            errors.setdefault(task, []).append(pose_error(seen, e.world.site(e.task.afford))[0])
+
+    policies = [ScriptedPolicy(env, t, seed=2) for t in COMPOSITIONS["cup-rearrangement"]]
+    run_chain(env, "cup-rearrangement", policies, seed=2, on_step=compare)
+    assert sorted(errors) == sorted(COMPOSITIONS["cup-rearrangement"])
+    for task, mm in errors.items():
+        # estimated, not read from the simulator: a handle's frame from the cup's sticker is 2-10 mm off here
+        assert 0.0 < np.median(mm) < 12.0, (task, np.median(mm))
+    env.tracker.close()
+    with pytest.raises(ValueError, match="give an environment or a perception"):
+        evaluate_chain("cup-rearrangement", policies, "train", 1, 0, env=env, perception="aruco")
+    with pytest.raises(ValueError, match="unknown perception 'sonar'"):
+        make_env("cup-rearrangement", "train", perception="sonar")
+
+
 def test_stuck_sub_policy_ends_the_episode_naming_it():
     env = make_env("cup-rearrangement", "train")
     policies = [HoldPolicy(env, gripper=0.0), HoldPolicy(env, gripper=1.0)]

@@ -496,6 +496,30 @@ def test_transfer_table_sets_each_row_beside_the_same_policies_in_the_nominal_se
         Variant("x", splits=("test",)).validate()
 
 
+def test_fig3_table_sets_each_training_set_beside_the_same_settings_rotated_in_place(tmp_path):
+    from acpl.study import fig3_groups, fig3_markdown, plot_fig3
+
+    slow = {"steps": 7}
+    cfg = StudyConfig([Variant("plain"), Variant("spread", demos_split="spread-any"),
+                       Variant("glob", frame="global"), Variant("glob-fixed", frame="global", demos_split="spread-fixed"),
+                       Variant("orphan", demos_split="spread-fixed", policy=slow)],  # no rotated-in-place twin
+                      tasks=("place-cup-on-saucer",)).validate()
+    row = lambda name, frame, k: {"variant": name, "frame": frame, "task": "place-cup-on-saucer", "split": "ood",
+                                  "successes": k, "episodes": 4, "success_rate": k / 4, "ci_low": 0.0, "ci_high": 1.0,
+                                  "per_seed": {"0": k / 4}}
+    summary = {"config": cfg.to_json(), "rows": [row("plain", "oriented", 4), row("spread", "oriented", 1),
+                                                 row("glob", "global", 0), row("glob-fixed", "global", 3),
+                                                 row("orphan", "oriented", 2)]}
+    groups = {twin["name"]: sorted(sets) for twin, sets in fig3_groups(summary)}
+    assert groups == {"plain": ["spread-any", "train"], "glob": ["spread-fixed", "train"]}
+    lines = fig3_markdown(summary).splitlines()
+    assert len(lines) == 4 and "orphan" not in fig3_markdown(summary)
+    assert lines[2].startswith("| place-cup-on-saucer | OOD | global | 0% [") and "| — | spread, one yaw | glob, glob-fixed |" in lines[2]
+    assert "| 100% [0%, 100%] (4/4; 100%) | — | 25% [" in lines[3] and lines[3].endswith("| rotated in place | plain, spread |")
+    assert plot_fig3(summary, str(tmp_path / "fig3.png")) and (tmp_path / "fig3.png").stat().st_size > 1000
+    assert not plot_fig3({"config": cfg.to_json(), "rows": [row("plain", "oriented", 4)]}, str(tmp_path / "none.png"))
+
+
 def test_choosing_a_variant_that_reuses_checkpoints_trains_its_source_without_evaluating_it(tmp_path):
     from acpl.cli import main
 
@@ -521,6 +545,11 @@ def test_a_chains_run_is_named_by_its_hand_over():
                                                   {"variant": "a", "handover": "done", "hold": 8})]
     assert names == ["a", "a+hold8", "a+oracle", "a+done+hold8"]
     assert ChainRun.from_json({"variant": "a", "hold": 8, "swap": {"pour-tea": "b"}}).name == "a+hold8+pour-tea=b"
+    seen = ChainRun.from_json({"variant": "a", "hold": 8, "perception": "aruco"})
+    assert seen.name == "a+hold8+aruco" and seen.perception == "aruco"
+    assert ChainRun.from_json({"variant": "a", "handover": "oracle", "perception": "aruco"}).name == "a+oracle+aruco"
+    with pytest.raises(StudyConfigError, match="unknown perception 'radar'; choose from truth, aruco"):
+        ChainRun.from_json({"variant": "a", "perception": "radar"})
     for swap, match in (({"pour-tea": "c"}, "names no variant of the config: 'c'"),
                         ({"pour": "b"}, r"swaps unknown sub-tasks \['pour'\]"), (["b"], "swap must map")):
         cfg = {"variants": [{"name": "a"}, {"name": "b"}], "chains": {"runs": [{"variant": "a", "swap": swap}]}}
