@@ -31,6 +31,8 @@ Layout of ``--out DIR``::
                                            same policies in the nominal setting (Figs. 9 and 10)
     fig3.md  fig3.png                      variants trained on a Fig. 3 training set beside the same settings
                                            trained on the object rotated in place (``fig3_groups``)
+    fig6b.md  fig6b.png                    success against the number of demonstrations, for variants that
+                                           differ only in ``demos`` (``groups_along``)
 
 The optional ``chains`` stage chains a variant's sub-policies (``acpl.chain``) on the
 config's compositions whose sub-tasks the study has, once its cells are trained::
@@ -764,6 +766,9 @@ def report_study(cfg: StudyConfig, out: str) -> dict:
     if _fig3_rows(summary):
         write_text(os.path.join(out, "fig3.md"), fig3_markdown(summary) + "\n")
         plot_fig3(summary, os.path.join(out, "fig3.png"))
+    if _fig6b_rows(summary):
+        write_text(os.path.join(out, "fig6b.md"), fig6b_markdown(summary) + "\n")
+        plot_fig6b(summary, os.path.join(out, "fig6b.png"))
     return summary
 
 
@@ -946,27 +951,40 @@ def plot_base_speed(summary: dict, path: str) -> bool:
 
 #: Fig. 3's training sets in the table's order (``Variant.demos_split``), with their headings.
 FIG3_SETS: dict[str, str] = {"train": "rotated in place", "spread-fixed": "spread, one yaw", "spread-any": "spread, any yaw"}
-#: What may differ between the rows of one Fig. 3 group: the training set and what is only a name or a selection.
-_FIG3_FREE = ("name", "description", "demos_split", "tasks", "seeds", "splits")
+
+
+#: What may differ, beside the setting compared, between the variants of one comparison group:
+#: what is only a name or a selection of cells.
+_GROUP_FREE = ("name", "description", "tasks", "seeds", "splits")
+
+
+def groups_along(summary: dict, setting: str, reference) -> list[tuple[dict, dict]]:
+    """(reference variant, value -> variant) for every variant whose ``setting`` (a
+    :class:`Variant` field; unset reads as ``reference``) is not ``reference`` and whose every
+    other setting (frame, start, arm, spread, policy, held grasps, evaluation condition, ...)
+    equals a variant's at ``reference``: the two are one group of the comparison (Fig. 3 along
+    ``demos_split``, Fig. 6b along ``demos``). The reference maps to itself under ``reference``."""
+    variants = summary["config"]["variants"]
+    value = lambda v: reference if v.get(setting) is None else v[setting]
+    key = lambda v: json.dumps({k: x for k, x in v.items() if k not in (*_GROUP_FREE, setting)}, sort_keys=True)
+    references = {}
+    for v in variants:
+        if value(v) == reference:
+            references.setdefault(key(v), v)
+    groups: dict[str, tuple[dict, dict]] = {}
+    for v in variants:
+        if value(v) != reference and key(v) in references:
+            ref = references[key(v)]
+            groups.setdefault(ref["name"], (ref, {reference: ref}))[1].setdefault(value(v), v)
+    return list(groups.values())
 
 
 def fig3_groups(summary: dict) -> list[tuple[dict, dict[str, dict]]]:
     """Fig. 3: (the rotated-in-place variant, training set -> that set's variant) for every
-    variant trained on a spread set whose every other setting (frame, start, arm, spread, policy,
-    held grasps, number of demonstrations, evaluation condition) equals a variant trained on the
-    ``train`` split; those two are one group, one row of the table per sub-task and split."""
-    variants = [v for v in summary["config"]["variants"] if v.get("demos_split", "train") in FIG3_SETS]
-    key = lambda v: json.dumps({k: x for k, x in v.items() if k not in _FIG3_FREE}, sort_keys=True)
-    rotated = {}
-    for v in variants:
-        if v.get("demos_split", "train") == "train":
-            rotated.setdefault(key(v), v)
-    groups: dict[str, tuple[dict, dict[str, dict]]] = {}
-    for v in variants:
-        if v.get("demos_split", "train") != "train" and key(v) in rotated:
-            twin = rotated[key(v)]
-            groups.setdefault(twin["name"], (twin, {"train": twin}))[1].setdefault(v["demos_split"], v)
-    return list(groups.values())
+    variant trained on a spread set whose other settings equal one trained on the ``train``
+    split (:func:`groups_along`); one row of the table per group, sub-task and split."""
+    return [(ref, {s: v for s, v in sets.items() if s in FIG3_SETS})
+            for ref, sets in groups_along(summary, "demos_split", "train")]
 
 
 def _fig3_rows(summary: dict) -> list[tuple[str, str, dict, dict[str, dict]]]:
@@ -1035,6 +1053,70 @@ def plot_fig3(summary: dict, path: str) -> bool:
         ax.set_title(f"{task}, {split.upper()}", fontsize=9)
     axes[0][0].set_ylabel("success (pooled over seeds, 95% CI)")
     axes[0][0].legend(fontsize=7, title="demonstrations", title_fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return True
+
+
+def _fig6b_rows(summary: dict) -> list[tuple[str, str, dict, dict[int, dict]]]:
+    """(sub-task, split, the variant at the study's number of demonstrations, number -> pooled
+    row) for every :func:`groups_along` ``demos`` group measured at two numbers or more."""
+    cells = {(r["variant"], r["task"], r["split"]): r for r in summary["rows"]}
+    out = []
+    for ref, counts in groups_along(summary, "demos", summary["config"]["demos"]):
+        names = {v["name"] for v in counts.values()}
+        for task, split in dict.fromkeys((r["task"], r["split"]) for r in summary["rows"] if r["variant"] in names):
+            rows = {n: cells[(v["name"], task, split)] for n, v in sorted(counts.items())
+                    if (v["name"], task, split) in cells}
+            if len(rows) >= 2:
+                out.append((task, split, ref, rows))
+    return sorted(out, key=lambda x: (x[0], x[1] != "ood", x[2]["frame"]))
+
+
+def fig6b_markdown(summary: dict) -> str:
+    """Fig. 6b: per sub-task, split and frame, success pooled over the training seeds (Wilson
+    interval) against the number of demonstrations trained on."""
+    rows = _fig6b_rows(summary)
+    counts = sorted({n for *_, r in rows for n in r})
+    lines = ["| sub-task | split | frame | " + " | ".join(f"{n} demonstrations" for n in counts) + " | variants |",
+             "|---|---|---|" + "---|" * len(counts) + "---|"]
+    for task, split, ref, r in rows:
+        cols = ["—" if n not in r else f"{_pct(r[n]['success_rate'])} [{_pct(r[n]['ci_low'])}, {_pct(r[n]['ci_high'])}] "
+                f"({r[n]['successes']}/{r[n]['episodes']})" for n in counts]
+        lines.append(f"| {task} | {split.upper()} | {ref['frame']} | " + " | ".join(cols) +
+                     f" | {', '.join(x['variant'] for x in r.values())} |")
+    return "\n".join(lines)
+
+
+def plot_fig6b(summary: dict, path: str) -> bool:
+    """Fig. 6b as curves: success against the number of demonstrations (log axis), one panel
+    per sub-task and split, a line per frame, Wilson intervals as bars. False without rows."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    panels: dict[tuple[str, str], list] = {}
+    for task, split, ref, rows in _fig6b_rows(summary):
+        panels.setdefault((task, split), []).append((f"{ref['frame']} ({ref['name']})", rows))
+    if not panels:
+        return False
+    fig, axes = plt.subplots(1, len(panels), figsize=(0.8 + 3.4 * len(panels), 3.4), squeeze=False)
+    for ax, ((task, split), lines) in zip(axes[0], panels.items()):
+        for label, rows in lines:
+            x = list(rows)
+            y = [r["success_rate"] for r in rows.values()]
+            err = [[r["success_rate"] - r["ci_low"] for r in rows.values()], [r["ci_high"] - r["success_rate"] for r in rows.values()]]
+            ax.errorbar(x, y, err, marker="o", capsize=2, lw=1, label=label)
+        ax.set_xscale("log")
+        ax.set_xticks(sorted({n for _, rows in lines for n in rows}))
+        ax.set_xticklabels([str(n) for n in sorted({n for _, rows in lines for n in rows})], fontsize=7)
+        ax.set_xlabel("demonstrations")
+        ax.set_ylim(0, 1.05)
+        ax.set_title(f"{task}, {split.upper()}", fontsize=9)
+        ax.legend(fontsize=6, loc="lower right")
+    axes[0][0].set_ylabel("success (pooled over seeds, 95% CI)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -520,6 +520,29 @@ def test_fig3_table_sets_each_training_set_beside_the_same_settings_rotated_in_p
     assert not plot_fig3({"config": cfg.to_json(), "rows": [row("plain", "oriented", 4)]}, str(tmp_path / "none.png"))
 
 
+def test_fig6b_curves_set_each_number_of_demonstrations_beside_the_study_s_own(tmp_path):
+    from acpl.study import fig6b_markdown, groups_along, plot_fig6b
+
+    cfg = StudyConfig([Variant("plain"), Variant("three", demos=3), Variant("thirty", demos=30),
+                       Variant("glob", frame="global"), Variant("glob-3", frame="global", demos=3),
+                       Variant("lone", frame="end-effector", demos=3)],  # no twin at the study's number
+                      tasks=("place-cup-on-saucer",), demos=10).validate()
+    row = lambda name, frame, k: {"variant": name, "frame": frame, "task": "place-cup-on-saucer", "split": "ood",
+                                  "successes": k, "episodes": 4, "success_rate": k / 4, "ci_low": 0.0, "ci_high": 1.0,
+                                  "per_seed": {"0": k / 4}}
+    summary = {"config": cfg.to_json(), "rows": [row("plain", "oriented", 3), row("three", "oriented", 1),
+                                                 row("thirty", "oriented", 4), row("glob", "global", 0),
+                                                 row("lone", "end-effector", 2)]}
+    assert {ref["name"]: sorted(c) for ref, c in groups_along(summary, "demos", 10)} == \
+        {"plain": [3, 10, 30], "glob": [3, 10]}
+    lines = fig6b_markdown(summary).splitlines()
+    assert lines[0].startswith("| sub-task | split | frame | 3 demonstrations | 10 demonstrations | 30 demonstrations |")
+    assert len(lines) == 3  # glob-3 has no cell, so the global frame has one point: no curve
+    assert lines[2].startswith("| place-cup-on-saucer | OOD | oriented | 25% [0%, 100%] (1/4) | 75% [")
+    assert lines[2].endswith("| three, plain, thirty |")
+    assert plot_fig6b(summary, str(tmp_path / "fig6b.png")) and (tmp_path / "fig6b.png").stat().st_size > 1000
+
+
 def test_choosing_a_variant_that_reuses_checkpoints_trains_its_source_without_evaluating_it(tmp_path):
     from acpl.cli import main
 
