@@ -77,6 +77,21 @@ def die_with_parent() -> None:
 RAY_LOCAL = "local"
 
 
+def machine() -> dict:
+    """What a number was measured on: CPU model, cores, torch and Python versions. Training is
+    bit-reproducible on one machine at one thread, but not across CPU models (session 22: the
+    same code, data and seed gave final losses 1e-9 to 2% apart), so results record it."""
+    import platform
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "torch": torch.__version__, "python": platform.python_version()}
+
+
 def run_parallel(fn, jobs: list, n_jobs: int, ray: str | None = None):
     """``fn(job)`` for every job, yielded as each finishes (in any order).
 

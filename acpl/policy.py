@@ -29,7 +29,7 @@ from diffusers import DDIMScheduler, DDPMScheduler
 from safetensors.torch import load_file, save_file
 
 from acpl import frames as F
-from acpl.compute import train_threads, use_threads
+from acpl.compute import machine, train_threads, use_threads
 from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
 from acpl.data import DECLARED, PROGRESS_LABELS, DatasetError, Episode, Normaliser, augment, declared_site, episode_windows
@@ -647,6 +647,7 @@ def _train_attempt(episodes, threshold_eps, cfg: PolicyConfig, out: str, progres
         if (step + 1) % cfg.save_every == 0 or step == cfg.steps - 1:
             _save_train_state(out, step + 1, model, ema, opt, gen, running, history, policy, cfg)
     history["seconds"] = time.perf_counter() - t0
+    history["machine"] = machine()
     history["resumed_at"] = start  # steps already done when this call began (0: a fresh run)
     if running is not None:  # the smoothed loss the progress bar showed last
         history["final_loss"] = running

@@ -66,7 +66,7 @@ from acpl.chain import PAPER_HOLD
 from acpl.collect import held_depths, held_tilts, held_turns, spread_quantiles
 from acpl.sim.base import BaseSway
 from acpl.sim.instances import check_instance_count
-from acpl.compute import run_parallel
+from acpl.compute import machine, run_parallel
 from acpl.errors import InputError, MissingError
 from acpl.evaluate import wilson_interval
 from acpl.outcome import FAILURE_CLASSES
@@ -572,7 +572,7 @@ def _cell_job(job: tuple) -> dict:
                        base_speed=v.base_speed, base_compensation=v.base_compensation)
         res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
                     "train_seconds": train_s, "train_loss": train_loss, "checkpoint": ck, "sampler": policy.cfg.sampler,
-                    "inference_steps": policy.cfg.inference_steps})
+                    "inference_steps": policy.cfg.inference_steps, "machine": machine()})
         write_json(path, res)
         done[split] = res["success_rate"]
     return {"variant": v.name, "task": task, "seed": seed, "done": done}
@@ -614,7 +614,7 @@ def _chain_job(job: tuple) -> dict:
     res = evaluate_chain(composition, policies, split, episodes, eval_seed, progress=False,
                          handover=Handover(run.handover, run.hold), perception=run.perception)
     res.update({"run": run.name, "variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
-                "checkpoints": cks, "thresholds": [float(p.progress_threshold) for p in policies]})
+                "checkpoints": cks, "thresholds": [float(p.progress_threshold) for p in policies], "machine": machine()})
     write_json(chain_cell_path(out, run.name, composition, seed, split), res)
     return {"run": run.name, "composition": composition, "seed": seed, "split": split, "success": res["success_rate"]}
 

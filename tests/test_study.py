@@ -557,7 +557,13 @@ def test_choosing_a_variant_that_reuses_checkpoints_trains_its_source_without_ev
     assert os.path.isfile(cell_path(out, "moving", "place-cup-on-saucer", 0, "ood"))
     assert not os.path.exists(os.path.join(out, "cells", "base"))  # the source was trained, not evaluated
     with open(cell_path(out, "moving", "place-cup-on-saucer", 0, "ood")) as f:
-        assert json.load(f)["base_speed"] == 0.05
+        cell = json.load(f)
+    assert cell["base_speed"] == 0.05
+    import torch
+
+    assert cell["machine"]["torch"] == torch.__version__ and cell["machine"]["cores"] >= 1 and cell["machine"]["cpu"]
+    with open(os.path.join(out, "checkpoints", "base", "place-cup-on-saucer", "s0", "history.json")) as f:
+        assert json.load(f)["machine"] == cell["machine"]  # the training records where it ran too
 
 
 def test_a_chains_run_is_named_by_its_hand_over():
