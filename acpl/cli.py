@@ -268,7 +268,8 @@ def _add_study(sub) -> None:
                         "sub-tasks are all in the study)")
     p.add_argument("--runs", nargs="+", metavar="NAME",
                    help="chains stage: only these chains runs of the config, by name (default: with --variants, "
-                        "the runs that chain a chosen variant; else all); their variants come along for checkpoints")
+                        "the runs that chain a chosen variant; else all); the variants they chain come along for "
+                        "their checkpoints (trained where missing, not evaluated, unless also given to --variants)")
     p.add_argument("--jobs", type=_count, help="cells side by side, one process each (default: the config's, 2)")
     p.add_argument("--report-only", action="store_true",
                    help="only pool the cells that exist into study.json, study.md and study.png (run nothing)")
@@ -457,12 +458,12 @@ def _run_study(args) -> int:
             raise StudyConfigError(f"unknown chains runs {unknown}; the config has {', '.join(r.name for r in cfg.chains.runs)}")
         if not args.variants:
             cfg = replace(cfg, chains=replace(cfg.chains, runs=tuple(r for r in cfg.chains.runs if r.name in args.runs)))
-    if args.variants:
+    if args.variants or args.runs:  # --runs alone: those runs, and only what they chain (trained, not evaluated)
         names = [v.name for v in cfg.variants]
-        unknown = [n for n in args.variants if n not in names]
+        unknown = [n for n in args.variants or () if n not in names]
         if unknown:
             raise StudyConfigError(f"unknown variants {unknown}; the config has {', '.join(names)}")
-        keep = set(args.variants)
+        keep = set(args.variants or ())
         chosen = [v for v in cfg.variants if v.name in keep]
         # the sources of reused checkpoints come along to train what the chosen ones use, not to be evaluated
         needs: dict[str, set] = {}

@@ -566,6 +566,22 @@ def test_choosing_a_variant_that_reuses_checkpoints_trains_its_source_without_ev
         assert json.load(f)["machine"] == cell["machine"]  # the training records where it ran too
 
 
+def test_choosing_chains_runs_alone_trains_only_what_they_chain_and_evaluates_no_variant(tmp_path):
+    """acpl study --runs R: R's chains, and the checkpoints they need trained, but no variant's
+    cells (a config with many variants must not run them all) and no other run's chains."""
+    from acpl.cli import main
+    from acpl.study import chain_cell_path
+
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps(CHAINED))
+    out = str(tmp_path / "out")
+    assert main(["study", str(path), "--runs", "tiny+oracle", "--compositions", "cup-rearrangement", "--out", out]) == 0
+    assert os.path.isfile(chain_cell_path(out, "tiny+oracle", "cup-rearrangement", 0, "ood"))
+    assert sorted(os.listdir(os.path.join(out, "chains"))) == ["tiny+oracle"]
+    assert not os.path.exists(os.path.join(out, "cells"))  # trained for the chain, not evaluated
+    assert sorted(os.listdir(os.path.join(out, "checkpoints"))) == ["tiny"]  # tiny-rim is not chained by this run
+
+
 def test_a_chains_run_is_named_by_its_hand_over():
     from acpl.study import ChainRun
 
