@@ -496,6 +496,12 @@ def test_transfer_table_sets_each_row_beside_the_same_policies_in_the_nominal_se
         Variant("x", splits=("test",)).validate()
 
 
+def _ood_row(name: str, frame: str, k: int) -> dict:
+    """A pooled study row of ``k`` successes in 4 OOD episodes of place-cup-on-saucer (one seed)."""
+    return {"variant": name, "frame": frame, "task": "place-cup-on-saucer", "split": "ood", "successes": k,
+            "episodes": 4, "success_rate": k / 4, "ci_low": 0.0, "ci_high": 1.0, "per_seed": {"0": k / 4}}
+
+
 def test_fig3_table_sets_each_training_set_beside_the_same_settings_rotated_in_place(tmp_path):
     from acpl.study import fig3_groups, fig3_markdown, plot_fig3
 
@@ -504,9 +510,7 @@ def test_fig3_table_sets_each_training_set_beside_the_same_settings_rotated_in_p
                        Variant("glob", frame="global"), Variant("glob-fixed", frame="global", demos_split="spread-fixed"),
                        Variant("orphan", demos_split="spread-fixed", policy=slow)],  # no rotated-in-place twin
                       tasks=("place-cup-on-saucer",)).validate()
-    row = lambda name, frame, k: {"variant": name, "frame": frame, "task": "place-cup-on-saucer", "split": "ood",
-                                  "successes": k, "episodes": 4, "success_rate": k / 4, "ci_low": 0.0, "ci_high": 1.0,
-                                  "per_seed": {"0": k / 4}}
+    row = _ood_row
     summary = {"config": cfg.to_json(), "rows": [row("plain", "oriented", 4), row("spread", "oriented", 1),
                                                  row("glob", "global", 0), row("glob-fixed", "global", 3),
                                                  row("orphan", "oriented", 2)]}
@@ -527,9 +531,7 @@ def test_fig6b_curves_set_each_number_of_demonstrations_beside_the_study_s_own(t
                        Variant("glob", frame="global"), Variant("glob-3", frame="global", demos=3),
                        Variant("lone", frame="end-effector", demos=3)],  # no twin at the study's number
                       tasks=("place-cup-on-saucer",), demos=10).validate()
-    row = lambda name, frame, k: {"variant": name, "frame": frame, "task": "place-cup-on-saucer", "split": "ood",
-                                  "successes": k, "episodes": 4, "success_rate": k / 4, "ci_low": 0.0, "ci_high": 1.0,
-                                  "per_seed": {"0": k / 4}}
+    row = _ood_row
     summary = {"config": cfg.to_json(), "rows": [row("plain", "oriented", 3), row("three", "oriented", 1),
                                                  row("thirty", "oriented", 4), row("glob", "global", 0),
                                                  row("lone", "end-effector", 2)]}
