@@ -143,11 +143,11 @@ def make_env(name: str, split: str, start: str = "approach", arm: str = DEFAULT_
     arm's joint gains (``acpl.sim.scene.ARM_GAINS``), ``perception`` where every sub-task's
     affordance frame comes from (``acpl.perception.sources.PERCEPTION``: one tracker follows
     all the composition's objects through the chain; ``aruco`` puts stickers on them)."""
-    from acpl.perception.sources import tracker_factory
+    from acpl.perception.sources import tracker_factory, wants_markers
 
     tasks = get_composition(name)
     factory = tracker_factory(perception)
-    world = World(composition_objects(name), arm=arm, markers=perception == "aruco")
+    world = World(composition_objects(name), arm=arm, markers=wants_markers(perception))
     return TeaEnv(tasks[0], split, world=world, start=start, perception=factory)
 
 

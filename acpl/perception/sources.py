@@ -29,6 +29,11 @@ def check_perception(name: str) -> str:
     return name
 
 
+def wants_markers(name: str) -> bool:
+    """Whether perception ``name`` needs stickers on the objects (the world is built with them)."""
+    return check_perception(name) == "aruco"
+
+
 def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
     """The ``world -> tracker`` of perception ``name`` (None for ``truth``)."""
     check_perception(name)
@@ -60,11 +65,11 @@ def make_env(task, split: str = "ind", perception: str = "truth", start: str = "
     if world is not None and (instance or base_speed):
         raise InputError("give a world, or an instance and a base speed, not both (the world holds its own objects "
                          "and base)")
-    if world is None and (perception == "aruco" or instance or base_speed):
+    if world is None and (wants_markers(perception) or instance or base_speed):
         from acpl.sim.tasks import get_task
 
         objects = (get_task(task) if isinstance(task, str) else task).objects
-        world = World(instance_objects(objects, instance), markers=perception == "aruco", arm=arm or DEFAULT_ARM,
+        world = World(instance_objects(objects, instance), markers=wants_markers(perception), arm=arm or DEFAULT_ARM,
                       base_motion=BaseSway(base_speed) if base_speed else None)
     return TeaEnv(task, split, world=world, perception=factory, start=start, arm=arm,
                   base_compensation=base_compensation)
