@@ -273,6 +273,10 @@ def _add_study(sub) -> None:
     p.add_argument("--jobs", type=_count, help="cells side by side, one process each (default: the config's, 2)")
     p.add_argument("--report-only", action="store_true",
                    help="only pool the cells that exist into study.json, study.md and study.png (run nothing)")
+    p.add_argument("--paired", nargs=2, metavar=("A", "B"),
+                   help="compare variants A and B episode by episode (the same training seeds and evaluation "
+                        "starts) into paired-A-vs-B.md and .json: both, only A, only B, neither, and the sign "
+                        "test's p (runs nothing)")
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                    help="run the jobs as Ray tasks: on a Ray started here (no ADDRESS; --jobs CPUs) or on the "
                         "cluster at ADDRESS ('auto', 'ray://HOST:10001'); needs pip install 'acpl[ray]'")
@@ -449,7 +453,7 @@ def _run_study(args) -> int:
     from dataclasses import replace
 
     from acpl.chain import get_composition
-    from acpl.study import StudyConfigError, load_config, report_study, run_study, study_markdown, table1_variants
+    from acpl.study import StudyConfigError, load_config, paired_markdown, report_paired, report_study, run_study, study_markdown, table1_variants
 
     cfg = load_config(args.config)
     if args.runs:
@@ -499,6 +503,10 @@ def _run_study(args) -> int:
             cfg = replace(cfg, **{key: getattr(args, key)})
     if args.tasks:
         cfg = replace(cfg, tasks=tuple(args.tasks))
+    if args.paired:
+        a, b = args.paired
+        print(paired_markdown(report_paired(cfg.validate(), args.out, a, b), a, b))
+        return 0
     summary = report_study(cfg.validate(), args.out) if args.report_only else run_study(cfg.validate(), args.out, ray=args.ray)
     print(study_markdown(summary))
     return 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from collections import Counter
 
@@ -31,6 +32,20 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple[float,
     # never past the rate itself (rounding left 10/10's upper end at 0.9999999999999999, which a
     # plot's error bar refuses): at 0 or n successes one end is then exactly 0 or 1
     return float(max(0.0, min(centre - half, p))), float(min(1.0, max(centre + half, p)))
+
+
+def sign_test(only_a: int, only_b: int) -> float:
+    """Two-sided exact sign test (McNemar's exact test) for paired episodes: the chance, if
+    either variant were as likely as the other to be the one that succeeds on a discordant
+    pair, of a split at least as uneven as ``only_a`` against ``only_b``. 1.0 with no
+    discordant pair."""
+    if only_a < 0 or only_b < 0:
+        raise InputError(f"discordant pair counts must be >= 0, got {only_a} and {only_b}")
+    n = only_a + only_b
+    if n == 0:
+        return 1.0
+    tail = sum(math.comb(n, i) for i in range(min(only_a, only_b) + 1)) / 2 ** n
+    return float(min(1.0, 2 * tail))
 
 
 def summarise(episodes: list[dict]) -> dict:

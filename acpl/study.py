@@ -33,6 +33,7 @@ Layout of ``--out DIR``::
                                            trained on the object rotated in place (``fig3_groups``)
     fig6b.md  fig6b.png                    success against the number of demonstrations, for variants that
                                            differ only in ``demos`` (``groups_along``)
+    paired-A-vs-B.md  paired-A-vs-B.json   two variants episode by episode (``acpl study --paired A B``)
 
 The optional ``chains`` stage chains a variant's sub-policies (``acpl.chain``) on the
 config's compositions whose sub-tasks the study has, once its cells are trained::
@@ -68,7 +69,7 @@ from acpl.sim.base import BaseSway
 from acpl.sim.instances import check_instance_count
 from acpl.compute import machine, run_parallel
 from acpl.errors import InputError, MissingError
-from acpl.evaluate import wilson_interval
+from acpl.evaluate import sign_test, wilson_interval
 from acpl.outcome import FAILURE_CLASSES
 from acpl.jsonio import write_json, write_text
 from acpl.progress import progress_bar
@@ -824,6 +825,74 @@ def _pool_instances(cells: list[dict]) -> dict[str, dict]:
             p["successes"] += r["successes"]
             p["episodes"] += r["episodes"]
     return dict(sorted(pooled.items(), key=lambda kv: int(kv[0])))
+
+
+def paired(cfg: StudyConfig, out: str, a: str, b: str) -> list[dict]:
+    """Variants ``a`` and ``b`` of ``cfg`` episode by episode, from the cells in ``out``.
+
+    Per sub-task and split both are measured on, over the training seeds both have a cell
+    for, an episode of ``a`` is paired with ``b``'s of the same training seed and evaluation
+    start. A row counts the pairs where both, only ``a``, only ``b`` or neither succeeded,
+    and the exact sign test's p on the discordant ones (``acpl.evaluate.sign_test``): with
+    the same starts for both, this separates variants that pooled intervals cannot.
+    """
+    names = [v.name for v in cfg.variants]
+    for name in (a, b):
+        if name not in names:
+            raise StudyConfigError(f"--paired: no variant {name!r} in the study; choose from {', '.join(names)}")
+    if a == b:
+        raise StudyConfigError(f"--paired needs two different variants, got {a!r} twice")
+    va, vb = (cfg.variants[names.index(n)] for n in (a, b))
+    rows = []
+    for task in dict.fromkeys(t for t, _ in va.cells(cfg)):
+        seeds = [s for t, s in va.cells(cfg) if t == task and (t, s) in set(vb.cells(cfg))]
+        for split in (s for s in va.splits_in(cfg) if s in vb.splits_in(cfg)):
+            counts = Counter()
+            used = []
+            for seed in seeds:
+                cells = _read_cells([cell_path(out, a, task, seed, split), cell_path(out, b, task, seed, split)])
+                if len(cells) < 2:
+                    continue
+                by_start = [{e["seed"]: bool(e["success"]) for e in c["per_episode"]} for c in cells]
+                starts = sorted(set(by_start[0]) & set(by_start[1]))
+                if not starts:
+                    continue
+                used.append(seed)
+                for start in starts:
+                    counts[(by_start[0][start], by_start[1][start])] += 1
+            if not used:
+                continue
+            n = sum(counts.values())
+            only_a, only_b = counts[(True, False)], counts[(False, True)]
+            rows.append({"task": task, "split": split, "seeds": used, "pairs": n,
+                         "both": counts[(True, True)], "only_a": only_a, "only_b": only_b,
+                         "neither": counts[(False, False)],
+                         "a_rate": (counts[(True, True)] + only_a) / n, "b_rate": (counts[(True, True)] + only_b) / n,
+                         "p": sign_test(only_a, only_b)})
+    return rows
+
+
+def paired_markdown(rows: list[dict], a: str, b: str) -> str:
+    """``paired``'s rows as a Markdown table."""
+    lines = [f"`{a}` against `{b}`, episode by episode (the same training seed and evaluation start)", "",
+             f"| sub-task | split | training seeds | pairs | `{a}` | `{b}` | both | only `{a}` | only `{b}` | neither "
+             "| sign test p |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['task']} | {r['split'].upper()} | {', '.join(map(str, r['seeds']))} | {r['pairs']} | "
+                     f"{_pct(r['a_rate'])} | {_pct(r['b_rate'])} | {r['both']} | {r['only_a']} | {r['only_b']} | "
+                     f"{r['neither']} | {r['p']:.2g} |")
+    if not rows:
+        lines.append("| (no cells of both on the same training seed) | | | | | | | | | | |")
+    return "\n".join(lines)
+
+
+def report_paired(cfg: StudyConfig, out: str, a: str, b: str) -> list[dict]:
+    """Write ``paired``'s rows to ``paired-A-vs-B.json`` and ``.md`` in ``out``."""
+    rows = paired(cfg, out, a, b)
+    stem = os.path.join(out, f"paired-{a}-vs-{b}")
+    write_json(stem + ".json", {"a": a, "b": b, "rows": rows})
+    write_text(stem + ".md", paired_markdown(rows, a, b) + "\n")
+    return rows
 
 
 def summarise_chains(cfg: StudyConfig, out: str) -> list[dict]:

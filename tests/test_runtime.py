@@ -7,7 +7,7 @@ import pytest
 
 from acpl.collect import record_episode
 from acpl.data import load_store, write_store
-from acpl.evaluate import summarise, wilson_interval
+from acpl.evaluate import sign_test, summarise, wilson_interval
 from acpl.geometry import make_pose, rot_z
 from acpl.report import write_report
 from acpl.reproduce import PAPER_TABLE1, Plan
@@ -48,6 +48,15 @@ def test_wilson_interval_known_values():
     assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0  # exactly: a plot's error bar refuses a bound below the rate
     with pytest.raises(ValueError):
         wilson_interval(3, 2)
+
+
+def test_sign_test_known_values():
+    assert sign_test(0, 0) == 1.0  # no discordant pair: no evidence either way
+    assert sign_test(5, 0) == pytest.approx(0.0625)  # 2 * 0.5**5
+    assert sign_test(3, 13) == pytest.approx(sign_test(13, 3)) == pytest.approx(0.02127, abs=1e-4)
+    assert sign_test(4, 4) == 1.0
+    with pytest.raises(ValueError, match="must be >= 0"):
+        sign_test(-1, 2)
 
 
 def test_summary_counts_failure_classes():

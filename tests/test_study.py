@@ -6,7 +6,8 @@ from dataclasses import replace
 
 import pytest
 
-from acpl.study import StudyConfig, StudyConfigError, Variant, cell_path, report_study, run_study, study_markdown, summarise
+from acpl.study import (StudyConfig, StudyConfigError, Variant, cell_path, paired, report_paired, report_study, run_study,
+                        study_markdown, summarise)
 
 TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 4, "batch_size": 16,
                "warmup_steps": 1, "noise_copies": 0, "plateau_restarts": 0}
@@ -93,6 +94,27 @@ def test_summary_pools_seeds_with_a_wilson_interval(tmp_path):
     md = study_markdown(summarise(cfg, str(tmp_path)))
     assert "75% [53%, 89%] (15/20)" in md and "100% / 50%" in md
     assert "| — / — |" in md  # no checkpoint, no training loss
+
+
+def test_paired_counts_episodes_with_the_same_seed_and_start_and_skips_unshared_seeds(tmp_path):
+    cfg = StudyConfig([Variant("a", "oriented"), Variant("b", "oriented")], tasks=("place-cup-on-saucer",),
+                      seeds=(0, 1, 2), splits=("ood",)).validate()
+    out = str(tmp_path)
+    _cell(cell_path(out, "a", "place-cup-on-saucer", 0, "ood"), 0, [True, True, True, False, True])
+    _cell(cell_path(out, "b", "place-cup-on-saucer", 0, "ood"), 0, [True, False, False, False])  # one start fewer
+    _cell(cell_path(out, "a", "place-cup-on-saucer", 1, "ood"), 1, [False, True])
+    _cell(cell_path(out, "b", "place-cup-on-saucer", 1, "ood"), 1, [True, True])
+    _cell(cell_path(out, "a", "place-cup-on-saucer", 2, "ood"), 2, [True] * 3)  # b has no seed 2: not paired
+    (row,) = paired(cfg, out, "a", "b")
+    assert row["seeds"] == [0, 1] and row["pairs"] == 6
+    assert (row["both"], row["only_a"], row["only_b"], row["neither"]) == (2, 2, 1, 1)
+    assert row["a_rate"] == pytest.approx(4 / 6) and row["b_rate"] == pytest.approx(3 / 6)
+    assert row["p"] == pytest.approx(1.0)
+    report_paired(cfg, out, "a", "b")
+    md = (tmp_path / "paired-a-vs-b.md").read_text()
+    assert "| place-cup-on-saucer | OOD | 0, 1 | 6 | 67% | 50% | 2 | 2 | 1 | 1 | 1 |" in md
+    with pytest.raises(StudyConfigError, match="no variant 'c' in the study; choose from a, b"):
+        paired(cfg, out, "a", "c")
 
 
 def test_table1_puts_each_frames_variant_in_its_column_beside_the_paper(tmp_path):
@@ -603,3 +625,19 @@ def test_a_chains_run_is_named_by_its_hand_over():
         with pytest.raises(StudyConfigError, match=match):
             StudyConfig.from_json(cfg).validate()
     assert ChainRun.from_json({"variant": "a"}).rule().hold == 1  # a run that names no hold is the paper's rule
+
+
+def test_cli_paired_writes_the_table_and_names_an_unknown_variant(tmp_path, capsys):
+    from acpl.cli import main
+
+    path = tmp_path / "study.json"
+    path.write_text(json.dumps({"tasks": ["place-cup-on-saucer"], "seeds": [0], "variants": [{"name": "a"}, {"name": "b"}]}))
+    out = tmp_path / "out"
+    for name, outcomes in (("a", [True, True]), ("b", [False, True])):
+        for split in ("ind", "ood"):
+            _cell(cell_path(str(out), name, "place-cup-on-saucer", 0, split), 0, outcomes)
+    assert main(["study", str(path), "--out", str(out), "--paired", "a", "b"]) == 0
+    assert "| place-cup-on-saucer | IND | 0 | 2 | 100% | 50% | 1 | 1 | 0 | 0 | 1 |" in capsys.readouterr().out
+    assert json.loads((out / "paired-a-vs-b.json").read_text())["rows"][1]["split"] == "ood"
+    assert main(["study", str(path), "--out", str(out), "--paired", "a", "z"]) == 2
+    assert "no variant 'z' in the study; choose from a, b" in capsys.readouterr().err
