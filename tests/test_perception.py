@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from acpl.collect import record_episode
+from acpl.errors import InputError
 from acpl.sim.markers import marker_texture
 from acpl.perception.tracking import pose_error
 from acpl.perception.sources import make_env
@@ -78,3 +79,38 @@ def test_tracking_that_recovers_lets_the_policy_go_on():
                    on_step=back_after_half_a_second)
     assert r.outcome.failure != "tracking_error"
     assert np.linalg.norm(r.tool_path[-1] - r.tool_path[0]) > 0.02  # it moved on once the cup was seen again
+
+
+def test_a_second_camera_keeps_tracking_when_the_first_sees_nothing():
+    """aruco-2cam: the main camera turned away, the side camera still sees the cup, so the
+    push that one camera loses (test above) runs on."""
+    env = make_env("rotate-grasp-cup", "train", perception="aruco-2cam")
+    env.reset(seed=0)
+    _look_away(env, True)
+    r = run_policy(env, ScriptedPolicy(env, "rotate-grasp-cup"), seed=0, reset=False, max_steps=40)
+    assert r.outcome.failure != "tracking_error"
+    assert np.linalg.norm(r.tool_path[-1] - r.tool_path[0]) > 0.02
+    assert not env.tracker.detectors[0].detect(env.tracker.cameras[0].rgb())  # the main camera saw nothing
+    assert env.tracker.age("cup") < 0.2  # the side camera did
+    env.tracker.close()
+
+
+def test_two_cameras_keep_each_objects_largest_marker():
+    from acpl.perception.tracking import TWO_CAMERAS, ArucoTracker
+
+    env = make_env("place-cup-on-saucer", "ood", perception="aruco")
+    env.reset(seed=1)
+    both = ArucoTracker(env.world, cameras=TWO_CAMERAS)
+    seen = [dict(d.detect_sized(c.rgb(), c.depth(), c.T_world_cam()[:3, :3].T @ np.array([0.0, 0.0, 1.0])))
+            for c, d in zip(both.cameras, both.detectors)]
+    poses = both.update()
+    assert set(poses) == set(seen[0]) | set(seen[1]) and len(poses) >= 2
+    for name, T_world_obj in poses.items():
+        k = int(np.argmax([s[name][1] if name in s else 0.0 for s in seen]))
+        np.testing.assert_allclose(T_world_obj, both.cameras[k].T_world_cam() @ seen[k][name][0], atol=1e-12)
+        mm, deg = pose_error(T_world_obj, env.world.object_pose(name))
+        assert mm < 8.0 and deg < 8.0, (name, mm, deg)
+    both.close()
+    with pytest.raises(InputError, match="no camera named 'overhead'"):
+        ArucoTracker(env.world, cameras=("perception", "overhead"))
+    env.tracker.close()

@@ -26,7 +26,15 @@ class ArucoDetector:
 
     def detect(self, rgb: np.ndarray, depth: np.ndarray | None = None,
                up: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """``T_cam_obj`` (OpenCV camera frame) of every object whose marker is seen.
+        """``T_cam_obj`` (OpenCV camera frame) of every object whose marker is seen
+        (:meth:`detect_sized` without the markers' sizes)."""
+        return {name: T for name, (T, _) in self.detect_sized(rgb, depth, up).items()}
+
+    def detect_sized(self, rgb: np.ndarray, depth: np.ndarray | None = None,
+                     up: np.ndarray | None = None) -> dict[str, tuple[np.ndarray, float]]:
+        """``(T_cam_obj, area)`` of every object whose marker is seen: its pose in the OpenCV
+        camera frame and the area of the marker it was posed from (pixels), the larger the nearer
+        and the more squarely seen.
 
         ``up``: world +z in the camera frame, to pick the upright one of PnP's two
         solutions for a square (without it, the one with the smaller error).
@@ -61,7 +69,7 @@ class ArucoDetector:
                 p = self._centre_from_depth(c.reshape(4, 2), depth)
                 if p is not None:
                     T_cam_marker[:3, 3] = p
-            out[name] = T_cam_marker @ invert_pose(make_pose(np.eye(3), s.centre))
+            out[name] = (T_cam_marker @ invert_pose(make_pose(np.eye(3), s.centre)), px)
             size[name] = px
         return out
 

@@ -5,6 +5,7 @@ and knows no tracker by name; this module, above both, maps the names:
 
 ``truth``          the simulator's own poses (no tracker)
 ``aruco``          stickers seen by the perception camera (the world is built with them)
+``aruco-2cam``     stickers seen by both perception cameras, in front and beside the table
 ``vision``         Grounding DINO + SAM masks, DINOv2 reference points, mesh registration
 ``vision-oracle``  mesh registration on the simulator's masks
 """
@@ -20,7 +21,7 @@ from acpl.sim.instances import check_instance, instance_objects
 from acpl.sim.scene import DEFAULT_ARM
 from acpl.sim.world import World
 
-PERCEPTION: tuple[str, ...] = ("truth", "aruco", "vision", "vision-oracle")
+PERCEPTION: tuple[str, ...] = ("truth", "aruco", "aruco-2cam", "vision", "vision-oracle")
 
 
 def check_perception(name: str) -> str:
@@ -31,7 +32,7 @@ def check_perception(name: str) -> str:
 
 def wants_markers(name: str) -> bool:
     """Whether perception ``name`` needs stickers on the objects (the world is built with them)."""
-    return check_perception(name) == "aruco"
+    return check_perception(name) in ("aruco", "aruco-2cam")
 
 
 def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
@@ -39,10 +40,10 @@ def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
     check_perception(name)
     if name == "truth":
         return None
-    if name == "aruco":
-        from acpl.perception.tracking import ArucoTracker
+    if name in ("aruco", "aruco-2cam"):
+        from acpl.perception.tracking import TWO_CAMERAS, ArucoTracker
 
-        return ArucoTracker
+        return ArucoTracker if name == "aruco" else (lambda world: ArucoTracker(world, cameras=TWO_CAMERAS))
     from acpl.perception.vision import make_tracker
 
     return lambda world: make_tracker(world, name, depth_noise)

@@ -19,6 +19,14 @@ from acpl.perception.camera import Camera
 from acpl.perception.markers import ArucoDetector
 from acpl.sim.world import body_of_site, site_in_object  # noqa: F401  (re-exported)
 
+#: The scene's two perception cameras: in front of the robot, and beside the table (``acpl.sim.scene``).
+TWO_CAMERAS = ("perception", "perception_side")
+#: The image size (width, height) :class:`ArucoTracker` renders each camera at. The side camera's wider view
+#: (60 deg, 0.6-0.7 m from the OOD region, looking 36 deg down) draws a 2 cm sticker about 7 pixels tall at
+#: 640x480, too few to decode: it saw the cup in 0-6% of the steps of three of four scripted OOD pushes there,
+#: and in 76-100% at 1280x960 (docs/chains, session 25). Any other camera: 640x480.
+ARUCO_IMAGE_SIZE = {"perception": (640, 480), "perception_side": (1280, 960)}
+
 
 class Tracker:
     """What every tracker keeps: the latest ``T_world_obj`` of each object and when it was seen."""
@@ -38,28 +46,55 @@ class Tracker:
 
 
 class ArucoTracker(Tracker):
-    """Object poses from ArUco stickers seen by one camera of a world built with markers."""
+    """Object poses from ArUco stickers seen by one or more cameras of a world built with markers.
+
+    Each update renders every camera in ``cameras`` and keeps, for each object seen, the pose
+    posed from its largest marker in any of them (the nearest and most squarely seen). With
+    both perception cameras (:data:`TWO_CAMERAS`) an object the arm hides from one is often
+    still seen by the other (docs/chains, session 25)."""
 
     name = "aruco"
 
-    def __init__(self, world, camera: str = "perception", width: int = 640, height: int = 480):
+    def __init__(self, world, cameras: tuple[str, ...] = ("perception",),
+                 sizes: dict[str, tuple[int, int]] | None = None):
         if not any("/marker" in world.model.geom(i).name for i in range(world.model.ngeom)):
             raise InputError("ArucoTracker needs a world built with markers=True (World(..., markers=True))")
+        if isinstance(cameras, str) or not cameras:
+            raise InputError(f"ArucoTracker needs a tuple of one or more camera names, got {cameras!r}")
+        known = [world.model.camera(i).name for i in range(world.model.ncam)]
+        unknown = [c for c in cameras if c not in known]
+        if unknown:
+            raise InputError(f"no camera named {', '.join(map(repr, unknown))} in the world; it has {', '.join(known)}")
+        sizes = {**ARUCO_IMAGE_SIZE, **(sizes or {})}
         self.world = world
-        self.camera = Camera(world.model, world.data, camera, width, height)
-        self.detector = ArucoDetector(world.objects, self.camera.K)
+        self.cameras = [Camera(world.model, world.data, c, *sizes.get(c, (640, 480))) for c in cameras]
+        self.detectors = [ArucoDetector(world.objects, cam.K) for cam in self.cameras]
         self.reset()
 
+    @property
+    def camera(self) -> Camera:
+        """The first (main) camera."""
+        return self.cameras[0]
+
+    @property
+    def detector(self) -> ArucoDetector:
+        """The first camera's detector."""
+        return self.detectors[0]
+
     def update(self) -> dict[str, np.ndarray]:
-        """Render, detect, and store the poses seen now (world frame)."""
-        T_world_cam = self.camera.T_world_cam()
-        up = T_world_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
-        seen = self.detector.detect(self.camera.rgb(), self.camera.depth(), up)
+        """Render, detect, and store the poses seen now (world frame); returns them."""
+        best: dict[str, tuple[np.ndarray, float]] = {}
+        for cam, detector in zip(self.cameras, self.detectors):
+            T_world_cam = cam.T_world_cam()
+            up = T_world_cam[:3, :3].T @ np.array([0.0, 0.0, 1.0])
+            for name, (T_cam_obj, area) in detector.detect_sized(cam.rgb(), cam.depth(), up).items():
+                if area > best.get(name, (None, 0.0))[1]:
+                    best[name] = (T_world_cam @ T_cam_obj, area)
         t = self.world.time
-        for name, T_cam_obj in seen.items():
-            self.T_world_obj[name] = T_world_cam @ T_cam_obj
+        for name, (T_world_obj, _) in best.items():
+            self.T_world_obj[name] = T_world_obj
             self.seen_at[name] = t
-        return seen
+        return {name: T for name, (T, _) in best.items()}
 
     def affordance(self, site: str) -> np.ndarray | None:
         """``T_world_afford`` of a site from its object's latest estimate (None: never seen)."""
@@ -69,7 +104,8 @@ class ArucoTracker(Tracker):
         return self.T_world_obj[obj] @ site_in_object(self.world.model, site)
 
     def close(self) -> None:
-        self.camera.close()
+        for cam in self.cameras:
+            cam.close()
 
 
 def object_sites(model, body: str) -> list[str]:

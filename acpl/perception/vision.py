@@ -39,9 +39,9 @@ from acpl.perception.camera import Camera
 from acpl.perception.features import Features
 from acpl.perception.meshes import object_mesh
 from acpl.perception.registration import MeshModel, back_project, detect_pose, sphere_roi, thin, track_pose
-from acpl.perception.tracking import Tracker, object_sites, site_in_object
+from acpl.perception.tracking import TWO_CAMERAS, Tracker, object_sites, site_in_object
 
-CAMERAS = ("perception", "perception_side")
+CAMERAS = TWO_CAMERAS
 #: What the segmenter is asked for, by object class.
 PROMPTS = {"Cup": "a tea cup", "Saucer": "a saucer", "Coaster": "a coaster", "Teapot": "a teapot",
            "SugarBasin": "a sugar bowl", "Teaspoon": "a teaspoon"}

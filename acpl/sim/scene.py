@@ -89,7 +89,7 @@ def _robot_xml(body_xml: str = "", with_scene: bool = True) -> str:
   <compiler meshdir="{d}/meshes" angle="radian"/>
   <option timestep="0.002" cone="elliptic" impratio="10" noslip_iterations="10"/>
   <size memory="64M"/>
-  <visual><global offwidth="640" offheight="480"/><quality shadowsize="0"/></visual>
+  <visual><global offwidth="1280" offheight="960"/><quality shadowsize="0"/></visual>
   <include file="{d}/actuator.xml"/>
   <worldbody>
     <include file="{d}/chain.xml"/>{scene}
