@@ -93,6 +93,9 @@ class RotateGraspDemo(Demonstrator):
     DONE_TOL = np.deg2rad(6.0)
     GOOD_ENOUGH = np.deg2rad(12.0)  # stop a push that has stalled this close (success allows 20)
     RETREAT = 0.25  # rad along the arc, away from the handle, before the hand rises (docs/generalisation)
+    #: s the hand stays where the push left it before it backs away (0: it backs away at once, the default;
+    #: docs/generalisation, session 25, measured 0.8 s: policies overshoot the stop, which lasts one step)
+    DWELL = 0.0
     flip = 0.0
 
     def tool_at(self, angle: float, radius: float, z: float) -> np.ndarray:
@@ -140,6 +143,9 @@ class RotateGraspDemo(Demonstrator):
                 goal = self.tool_at(self.handle_angle() + s * (beta - lead), r_push, push_z)
                 self.cmd = step_towards(self.cmd, goal, self.speed * STEP_DT, self.turn * STEP_DT)
                 yield self.cmd, 1.0
+            if self.DWELL > 0:  # stop where the tool is (the command leads it), and stay
+                self.cmd = self.world.robot.tool_pose()
+                yield from self.hold(1.0, self.DWELL)
             # Back away from the handle along the arc and outwards while rising, so that no
             # blend of the push's end with what follows sweeps the tool through the handle.
             away = lambda: self.tool_at(self.handle_angle() + s * (beta + self.RETREAT), r_push + 0.02, safe_z)
