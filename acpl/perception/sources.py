@@ -5,7 +5,8 @@ and knows no tracker by name; this module, above both, maps the names:
 
 ``truth``          the simulator's own poses (no tracker)
 ``aruco``          stickers seen by the perception camera (the world is built with them)
-``aruco-2cam``     stickers seen by both perception cameras, in front and beside the table
+``aruco-2cam``     stickers seen by two perception cameras, in front and at the table's left
+``aruco-3cam``     and by a third at its right
 ``vision``         Grounding DINO + SAM masks, DINOv2 reference points, mesh registration
 ``vision-oracle``  mesh registration on the simulator's masks
 """
@@ -18,10 +19,12 @@ from acpl.errors import InputError
 from acpl.sim.base import BaseSway
 from acpl.sim.env import TeaEnv
 from acpl.sim.instances import check_instance, instance_objects
-from acpl.sim.scene import DEFAULT_ARM
+from acpl.sim.scene import DEFAULT_ARM, PERCEPTION_CAMERAS
 from acpl.sim.world import World
 
-PERCEPTION: tuple[str, ...] = ("truth", "aruco", "aruco-2cam", "vision", "vision-oracle")
+#: The ArUco perceptions and the cameras each sees the stickers with (``acpl.sim.scene``).
+ARUCO_CAMERAS = {"aruco": PERCEPTION_CAMERAS[:1], "aruco-2cam": PERCEPTION_CAMERAS[:2], "aruco-3cam": PERCEPTION_CAMERAS}
+PERCEPTION: tuple[str, ...] = ("truth", "aruco", "aruco-2cam", "aruco-3cam", "vision", "vision-oracle")
 
 
 def check_perception(name: str) -> str:
@@ -32,7 +35,7 @@ def check_perception(name: str) -> str:
 
 def wants_markers(name: str) -> bool:
     """Whether perception ``name`` needs stickers on the objects (the world is built with them)."""
-    return check_perception(name) in ("aruco", "aruco-2cam")
+    return check_perception(name) in ARUCO_CAMERAS
 
 
 def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
@@ -40,10 +43,10 @@ def tracker_factory(name: str, depth_noise: float = 0.0) -> Callable | None:
     check_perception(name)
     if name == "truth":
         return None
-    if name in ("aruco", "aruco-2cam"):
-        from acpl.perception.tracking import TWO_CAMERAS, ArucoTracker
+    if name in ARUCO_CAMERAS:
+        from acpl.perception.tracking import ArucoTracker
 
-        return ArucoTracker if name == "aruco" else (lambda world: ArucoTracker(world, cameras=TWO_CAMERAS))
+        return lambda world: ArucoTracker(world, cameras=ARUCO_CAMERAS[name])
     from acpl.perception.vision import make_tracker
 
     return lambda world: make_tracker(world, name, depth_noise)

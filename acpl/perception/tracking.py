@@ -17,15 +17,16 @@ from acpl.errors import InputError
 from acpl.geometry import invert_pose, rotation_angle
 from acpl.perception.camera import Camera
 from acpl.perception.markers import ArucoDetector
+from acpl.sim.scene import PERCEPTION_CAMERAS
 from acpl.sim.world import body_of_site, site_in_object  # noqa: F401  (re-exported)
 
-#: The scene's two perception cameras: in front of the robot, and beside the table (``acpl.sim.scene``).
-TWO_CAMERAS = ("perception", "perception_side")
+#: Two of the scene's perception cameras: in front of the robot, and at the table's left.
+TWO_CAMERAS = PERCEPTION_CAMERAS[:2]
 #: The image size (width, height) :class:`ArucoTracker` renders each camera at. The side camera's wider view
 #: (60 deg, 0.6-0.7 m from the OOD region, looking 36 deg down) draws a 2 cm sticker about 7 pixels tall at
 #: 640x480, too few to decode: it saw the cup in 0-6% of the steps of three of four scripted OOD pushes there,
 #: and in 76-100% at 1280x960 (docs/chains, session 25). Any other camera: 640x480.
-ARUCO_IMAGE_SIZE = {"perception": (640, 480), "perception_side": (1280, 960)}
+ARUCO_IMAGE_SIZE = {"perception": (640, 480), "perception_side": (1280, 960), "perception_right": (1280, 960)}
 
 
 class Tracker:

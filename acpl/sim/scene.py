@@ -28,6 +28,8 @@ GRASP_SITE_Z = 0.226
 #: Datasheet limit of joint 4 (the kitchen model stops at -0.4). Joint 6 keeps the
 #: kitchen range, which is the datasheet range shifted by that model's link offset.
 JOINT4_RANGE = (-3.0718, -0.0698)
+#: The cameras that perceive (``acpl.perception``): in front of the robot, at the table's left, at its right.
+PERCEPTION_CAMERAS = ("perception", "perception_side", "perception_right")
 ARM_JOINTS = tuple(f"robot:panda0_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = ("robot:panda0_finger_joint1", "robot:panda0_finger_joint2")
 #: Finger position gain (N/m): about 18 N squeeze on a 1 cm handle, per DESIGN.md.
@@ -83,6 +85,7 @@ def _robot_xml(body_xml: str = "", with_scene: bool = True) -> str:
     <camera name="scene" pos="1.25 0 0.65" xyaxes="0 1 0 -0.45 0 0.89" fovy="50"/>
     <camera name="perception" pos="0.78 0 0.48" xyaxes="0 1 0 -0.829 0 0.559" fovy="45"/>
     <camera name="perception_side" pos="0.48 0.5 0.42" xyaxes="-0.999 -0.040 0 0.024 -0.594 0.804" fovy="60"/>
+    <camera name="perception_right" pos="0.48 -0.5 0.42" xyaxes="0.999 -0.040 0 0.024 0.594 0.804" fovy="60"/>
     {body_xml}"""
     return f"""<mujoco model="acpl_tea">
   <include file="{d}/assets.xml"/>
