@@ -95,16 +95,17 @@ def test_a_second_camera_keeps_tracking_when_the_first_sees_nothing():
     env.tracker.close()
 
 
-def test_two_cameras_keep_each_objects_largest_marker():
-    from acpl.perception.tracking import TWO_CAMERAS, ArucoTracker
+def test_several_cameras_keep_each_objects_largest_marker():
+    from acpl.perception.tracking import ArucoTracker
+    from acpl.sim.scene import PERCEPTION_CAMERAS
 
     env = make_env("place-cup-on-saucer", "ood", perception="aruco")
     env.reset(seed=1)
-    both = ArucoTracker(env.world, cameras=TWO_CAMERAS)
+    both = ArucoTracker(env.world, cameras=PERCEPTION_CAMERAS)
     seen = [dict(d.detect_sized(c.rgb(), c.depth(), c.T_world_cam()[:3, :3].T @ np.array([0.0, 0.0, 1.0])))
             for c, d in zip(both.cameras, both.detectors)]
     poses = both.update()
-    assert set(poses) == set(seen[0]) | set(seen[1]) and len(poses) >= 2
+    assert set(poses) == set().union(*seen) and len(poses) >= 2
     for name, T_world_obj in poses.items():
         k = int(np.argmax([s[name][1] if name in s else 0.0 for s in seen]))
         np.testing.assert_allclose(T_world_obj, both.cameras[k].T_world_cam() @ seen[k][name][0], atol=1e-12)
