@@ -94,7 +94,7 @@ class RotateGraspDemo(Demonstrator):
     GOOD_ENOUGH = np.deg2rad(12.0)  # stop a push that has stalled this close (success allows 20)
     RETREAT = 0.25  # rad along the arc, away from the handle, before the hand rises (docs/generalisation)
     #: s the hand stays where the push left it before it backs away (0: it backs away at once, the default;
-    #: docs/generalisation, session 25, measured 0.8 s: policies overshoot the stop, which lasts one step)
+    #: docs/generalisation, session 25: at 0.8 s the teapot's push lost 12 points at OOD, paired, and still overshot)
     DWELL = 0.0
     flip = 0.0
 
