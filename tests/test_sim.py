@@ -567,3 +567,21 @@ def test_a_collect_follows_the_sub_tasks_declared_grasps_and_held_site(tmp_path)
     (ep,) = load_store(str(tmp_path / "stir"))
     assert not any(k in one for k in ("held_turn_deg", "held_tilt_deg", "held_depth_mm"))
     assert ep.attrs["held_tilt_deg"] == 0.0 and ep.attrs["held_depth_mm"] == 0.0
+
+
+def test_a_push_that_dwells_stays_still_where_it_stopped_before_it_backs_away(monkeypatch):
+    """RotateGraspDemo.DWELL (session 25's still stop): the push's commands hold still DWELL s longer before
+    the fingers open for the grasp, and the demonstration still succeeds; by default (0) there is no such hold."""
+    from acpl.sim.demo import RotateGraspDemo
+
+    def still_before_the_grasp(ep):
+        p, g = ep["T_world_cmd"][:, :3, 3], ep["gripper_cmd"]
+        first_open = int(np.argmax(g < 0.5))
+        return int((np.linalg.norm(np.diff(p[:first_open + 1], axis=0), axis=1) < 1e-9).sum())
+
+    assert RotateGraspDemo.DWELL == 0.0
+    base = record_episode(TeaEnv("rotate-grasp-cup", "train"), seed=2, quantile=0.95)
+    monkeypatch.setattr(RotateGraspDemo, "DWELL", 0.8)
+    dwell = record_episode(TeaEnv("rotate-grasp-cup", "train"), seed=2, quantile=0.95)
+    assert base["attrs"]["success"] and dwell["attrs"]["success"]
+    assert still_before_the_grasp(dwell) - still_before_the_grasp(base) >= 7
