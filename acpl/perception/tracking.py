@@ -50,9 +50,10 @@ class ArucoTracker(Tracker):
     """Object poses from ArUco stickers seen by one or more cameras of a world built with markers.
 
     Each update renders every camera in ``cameras`` and keeps, for each object seen, the pose
-    posed from its largest marker in any of them (the nearest and most squarely seen). With
-    both perception cameras (:data:`TWO_CAMERAS`) an object the arm hides from one is often
-    still seen by the other (docs/chains, session 25)."""
+    posed from its largest marker in any of them (the nearest and most squarely seen). An object
+    the arm hides from one camera is often still seen by another: with the scene's three
+    (:data:`acpl.sim.scene.PERCEPTION_CAMERAS`) the cup's push at OOD lost no episode to tracking,
+    against 9 of 20 with the front camera alone (docs/chains, session 25)."""
 
     name = "aruco"
 
