@@ -180,7 +180,7 @@ def _add_eval(sub) -> None:
     p.add_argument("--seed", type=int, default=EVAL_SEED)
     p.add_argument("--perception", default="truth", choices=list(PERCEPTION),
                    help="affordance frames from the simulator, ArUco stickers (aruco: the front camera; aruco-2cam: "
-                        "it and the side camera), the foundation-model pipeline "
+                        "it and the left one; aruco-3cam: also the right one), the foundation-model pipeline "
                         "(needs its weights), or mesh registration on the simulator's masks")
     p.add_argument("--sampler", choices=["ddpm", "ddim", "flow"], help="default: the checkpoint's")
     p.add_argument("--inference-steps", type=_count, help="ddim or flow steps (default: the checkpoint's)")

@@ -44,7 +44,7 @@ class ArucoDetector:
         centimetres off along the ray, the depth camera to a few millimetres."""
         gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
         corners, ids, _ = self._detector.detectMarkers(gray)
-        out, size = {}, {}
+        out: dict[str, tuple[np.ndarray, float]] = {}
         if ids is None or len(ids) == 0:  # OpenCV 5 returns an empty array, older ones None
             return out
         for c, i in zip(corners, ids.ravel()):
@@ -52,7 +52,7 @@ class ArucoDetector:
                 continue
             name, s = self.by_id[int(i)]
             px = float(cv2.contourArea(c.reshape(4, 2).astype(np.float32)))
-            if px <= size.get(name, 0.0):  # an object seen twice: keep its larger marker
+            if px <= out.get(name, (None, 0.0))[1]:  # an object seen twice: keep its larger marker
                 continue
             h = s.side / 2
             square = np.array([[-h, h, 0], [h, h, 0], [h, -h, 0], [-h, -h, 0]], dtype=np.float64)
@@ -70,7 +70,6 @@ class ArucoDetector:
                 if p is not None:
                     T_cam_marker[:3, 3] = p
             out[name] = (T_cam_marker @ invert_pose(make_pose(np.eye(3), s.centre)), px)
-            size[name] = px
         return out
 
     def _centre_from_depth(self, corners: np.ndarray, depth: np.ndarray) -> np.ndarray | None:
