@@ -184,6 +184,10 @@ def _add_eval(sub) -> None:
                         "(needs its weights), or mesh registration on the simulator's masks")
     p.add_argument("--sampler", choices=["ddpm", "ddim", "flow"], help="default: the checkpoint's")
     p.add_argument("--inference-steps", type=_count, help="ddim or flow steps (default: the checkpoint's)")
+    p.add_argument("--temporal-ensemble", type=float, metavar="M",
+                   help="ACT's temporal ensembling: predict a chunk every step and execute the mean of every chunk's "
+                        "action for it, weights exp(-M i) from the oldest (ACT's M = 0.01; negative favours the newest). "
+                        "Default: the checkpoint's (Diffusion Policy's 8 actions a chunk, no ensembling)")
     p.add_argument("--instances", type=_count, default=0,
                    help="run episode j on held-out object instance 1 + j %% N (other cups, teapots, spoons, "
                         "saucers, coasters; acpl.sim.instances) at the nominal evaluation's starts; per-instance "
@@ -398,7 +402,7 @@ def _run_eval(args) -> int:
     res = evaluate_checkpoint(args.checkpoint, args.split, args.episodes, args.seed, args.out, task=args.task,
                               other_task=args.other_task, perception=args.perception, sampler=args.sampler, inference_steps=args.inference_steps,
                               instances=args.instances, base_speed=args.moving_base,
-                              base_compensation=args.base_compensation)
+                              base_compensation=args.base_compensation, temporal_ensemble=args.temporal_ensemble)
     print(f"success {res['success_rate']:.0%} [{res['ci_low']:.0%}, {res['ci_high']:.0%}] "
           f"failures {res['failures']}; wrote {os.path.join(args.out, 'results.json')}")
     if args.instances:

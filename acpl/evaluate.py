@@ -133,9 +133,11 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
 def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, out: str,
                         task: str | None = None, perception: str = "truth", sampler: str | None = None,
                         inference_steps: int | None = None, other_task: bool = False, instances: int = 0,
-                        base_speed: float = 0.0, base_compensation: bool = True) -> dict:
+                        base_speed: float = 0.0, base_compensation: bool = True,
+                        temporal_ensemble: float | None = None) -> dict:
     """Evaluate a checkpoint folder and write ``out/results.json``; ``sampler`` and
-    ``inference_steps`` override the checkpoint's; ``instances``, ``base_speed`` and
+    ``inference_steps`` override the checkpoint's; ``temporal_ensemble`` (ACT's m) predicts a
+    chunk every step and executes the ensemble (``PolicyConfig.temporal_ensemble``); ``instances``, ``base_speed`` and
     ``base_compensation`` as in :func:`evaluate`. ``task`` defaults to the checkpoint's
     own sub-task; another one is refused unless ``other_task`` (a transfer test)."""
     from acpl.policy import load
@@ -145,6 +147,8 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
         policy.cfg.sampler = policy.check_sampler(sampler)
     if inference_steps is not None:
         policy.cfg.inference_steps = inference_steps
+    if temporal_ensemble is not None:
+        policy.cfg.temporal_ensemble, policy.cfg.n_action_steps = temporal_ensemble, 1
     policy.cfg.validate()
     if task is None and policy.task is None:
         raise InputError(f"{checkpoint} does not record its task; pass --task")
@@ -154,7 +158,8 @@ def evaluate_checkpoint(checkpoint: str, split: str, episodes: int, seed: int, o
     task = task or policy.task
     res = evaluate(policy, task, split, episodes, seed, perception=perception, instances=instances,
                    base_speed=base_speed, base_compensation=base_compensation)
-    res.update({"checkpoint": checkpoint, "sampler": policy.cfg.sampler, "inference_steps": policy.cfg.inference_steps})
+    res.update({"checkpoint": checkpoint, "sampler": policy.cfg.sampler, "inference_steps": policy.cfg.inference_steps,
+                "n_action_steps": policy.cfg.n_action_steps, "temporal_ensemble": policy.cfg.temporal_ensemble})
     write_json(os.path.join(out, "results.json"), res)
     return res
 

@@ -212,6 +212,17 @@ def interpolate_pose(T_a: np.ndarray, T_b: np.ndarray, f: float) -> np.ndarray:
     return make_pose(R, (1.0 - f) * T_a[:3, 3] + f * T_b[:3, 3])
 
 
+def mean_pose(T: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """Weighted mean of poses ``T`` ``(n, 4, 4)``: the weighted mean of their positions and the
+    weighted chordal mean of their rotations (``scipy``'s ``Rotation.mean``). ``weights`` ``(n,)``
+    are >= 0 with a positive sum."""
+    w = np.asarray(weights, dtype=float)
+    if w.shape != (len(T),) or (w < 0).any() or not w.sum() > 0:
+        raise ValueError(f"weights must be {len(T)} numbers >= 0 with a positive sum, got {weights!r}")
+    R = Rotation.from_matrix(T[:, :3, :3]).mean(weights=w).as_matrix()
+    return make_pose(R, (w[:, None] * T[:, :3, 3]).sum(0) / w.sum())
+
+
 def step_towards(T_from: np.ndarray, T_to: np.ndarray, max_dist: float, max_angle: float) -> np.ndarray:
     """Pose at most ``max_dist`` (m) and ``max_angle`` (rad) from ``T_from`` towards ``T_to``."""
     dp = T_to[:3, 3] - T_from[:3, 3]

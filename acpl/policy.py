@@ -78,6 +78,12 @@ class PolicyConfig:
     n_obs: int = 3
     horizon: int = 16
     n_action_steps: int = 8
+    #: temporal ensembling (ACT, Zhao et al. 2023): a chunk is predicted every ``n_action_steps``
+    #: steps (1: every step, ACT's) and each executed action is the weighted mean of every stored
+    #: chunk's prediction for that step, weights ``exp(-m i)`` with i = 0 the oldest prediction
+    #: (ACT's m = 0.01; a negative m favours the newest). None: no ensembling, each chunk's first
+    #: ``n_action_steps`` actions are executed as predicted (Diffusion Policy's)
+    temporal_ensemble: float | None = None
     down_dims: tuple[int, ...] = (32, 64, 128)
     step_embed_dim: int = 32
     kernel: int = 5
@@ -163,6 +169,9 @@ class PolicyConfig:
                     "save_every"):
             if int(getattr(self, key)) < 1:
                 raise PolicyConfigError(f"{key} must be at least 1, got {getattr(self, key)}")
+        m = self.temporal_ensemble
+        if m is not None and (isinstance(m, bool) or not isinstance(m, (int, float)) or not np.isfinite(m)):
+            raise PolicyConfigError(f"temporal_ensemble must be null (off) or a finite number m (ACT's 0.01), got {m!r}")
         if self.n_action_steps > self.horizon:
             raise PolicyConfigError(f"n_action_steps ({self.n_action_steps}) exceeds the horizon ({self.horizon})")
         if self.sampler == "ddim" and self.inference_steps > self.train_timesteps:

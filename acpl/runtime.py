@@ -18,7 +18,7 @@ import numpy as np
 from acpl import frames as F
 from acpl.data import DECLARED, clocked
 from acpl.errors import InputError
-from acpl.geometry import invert_pose, rebase, step_towards
+from acpl.geometry import invert_pose, mean_pose, rebase, step_towards
 from acpl.interface import CONTROL_PERIOD, GRIPPER_CLOSED, Perception, Robot
 from acpl.outcome import Outcome, Reason
 from acpl.sim.env import SimPerception, SimRobot, TeaEnv
@@ -89,6 +89,32 @@ class _Seen(NamedTuple):
     T_world_held: np.ndarray | None  # the held site the state shows (PolicyConfig.held_site)
 
 
+class _Chunk(NamedTuple):
+    """A predicted chunk kept for temporal ensembling, decoded into the world (the base's frame)."""
+
+    step: int  # the executed step its first action is for
+    T_world_ee: np.ndarray  # (horizon, 4, 4) hand targets
+    gripper: np.ndarray  # (horizon,)
+    progress: np.ndarray  # (horizon,)
+    T_odom_base: np.ndarray | None  # where the base stood when it was predicted (a moving base)
+
+
+def _ensembled(stored: deque, step: int, m: float, odometry) -> tuple[np.ndarray, float, float]:
+    """ACT's temporal ensemble for executed step ``step``: the mean of every stored chunk's target for
+    it (their targets moved by the base's motion since each was predicted), weighted ``exp(-m i)``
+    with i = 0 the oldest; chunks whose horizon ended are dropped from ``stored``."""
+    while stored and step - stored[0].step >= len(stored[0].T_world_ee):
+        stored.popleft()
+    T, g, p = [], [], []
+    for c in stored:
+        T_target = c.T_world_ee[step - c.step]
+        T.append(T_target if c.T_odom_base is None else rebase(c.T_odom_base, odometry(), T_target))
+        g.append(c.gripper[step - c.step])
+        p.append(c.progress[step - c.step])
+    w = np.exp(-m * np.arange(len(T)))
+    return mean_pose(np.stack(T), w), float(w @ g / w.sum()), float(w @ p / w.sum())
+
+
 def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_start: np.ndarray,
           p_world_reference: np.ndarray, max_steps: int, safety: SafetyFilter | None = None,
           judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
@@ -123,6 +149,9 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     hist: deque = deque(maxlen=cfg.n_obs)
     T_world_afford_start = None  # the affordance when first seen, for a policy that holds its frame there
     queue: deque = deque()
+    ensemble = getattr(cfg, "temporal_ensemble", None)
+    stored: deque = deque()  # with ensembling: every chunk whose horizon still covers a step to come
+    since = cfg.n_action_steps  # steps executed since the last chunk was predicted
     path, progress, chunks = [robot.tool_pose()[:3, 3]], [], 0
     outcome = judge() if judge is not None else Outcome.running(0)
     grip = float(robot.gripper() >= GRIPPER_CLOSED)
@@ -157,6 +186,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                 or (held is not None and obs.T_world_held is None)
             if holding:  # tracking lost: hold still on the last command and wait for the object
                 queue.clear()
+                stored.clear()
+                since = cfg.n_action_steps
                 T_safe, prog = robot.last_command(), None
             else:
                 if not hist:
@@ -164,7 +195,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_world_afford_start = obs.T_world_afford if cfg.hold_frame else None
                     if tracker is not None:  # the detector's frame holds where the sub-task began
                         tracker.update(obs.T_world_tool, obs.T_world_afford, obs.gripper)
-                if not queue:
+                if (not queue) if ensemble is None else since >= cfg.n_action_steps:
                     T_tool = np.stack([h.T_world_tool for h in hist])
                     T_aff = np.stack([h.T_world_afford for h in hist])
                     grips = np.array([h.gripper for h in hist])
@@ -180,13 +211,22 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_tool_site = None if site is None else invert_pose(T_tool[-1]) @ T_shown[-1]
                     if on_chunk is not None:
                         on_chunk(_hand_targets(F.decode_action(T_frame, chunk)[0], T_tool_site), T_frame)
-                    T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
-                    queue.extend(zip(_hand_targets(T_world_ee, T_tool_site), g, p))
-                    chunks += 1
                     T_odom_base_chunk = odometry() if odometry is not None else None
-                T_target, g, prog = queue.popleft()
-                if T_odom_base_chunk is not None:  # the base moved since: T_base_now_target
-                    T_target = rebase(T_odom_base_chunk, odometry(), T_target)
+                    if ensemble is None:
+                        T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
+                        queue.extend(zip(_hand_targets(T_world_ee, T_tool_site), g, p))
+                    else:
+                        T_world_ee, g, p = F.decode_action(T_frame, chunk)
+                        stored.append(_Chunk(steps, _hand_targets(T_world_ee, T_tool_site), g, p, T_odom_base_chunk))
+                        since = 0
+                    chunks += 1
+                if ensemble is None:
+                    T_target, g, prog = queue.popleft()
+                    if T_odom_base_chunk is not None:  # the base moved since: T_base_now_target
+                        T_target = rebase(T_odom_base_chunk, odometry(), T_target)
+                else:
+                    T_target, g, prog = _ensembled(stored, steps, ensemble, odometry)
+                    since += 1
                 progress.append(float(prog))
                 T_safe, grip = safety(T_target, robot.last_command(), g)
             ok = robot.command(T_safe, grip)

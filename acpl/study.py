@@ -87,7 +87,7 @@ CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name", "swap", "perception")
 #: ``"round_afford": "task"`` (or ``"hold_frame"``, any key of ``acpl.policy.DECLARED_BY``) in a
 #: variant's policy: each sub-task's own declaration (``afford_round``, ``afford_grasped``)
 FROM_TASK = "task"
-INFERENCE_SETTINGS = ("sampler", "inference_steps", "n_action_steps")
+INFERENCE_SETTINGS = ("sampler", "inference_steps", "n_action_steps", "temporal_ensemble")
 
 
 class StudyConfigError(InputError):
@@ -573,7 +573,8 @@ def _cell_job(job: tuple) -> dict:
                        base_speed=v.base_speed, base_compensation=v.base_compensation)
         res.update({"variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
                     "train_seconds": train_s, "train_loss": train_loss, "checkpoint": ck, "sampler": policy.cfg.sampler,
-                    "inference_steps": policy.cfg.inference_steps, "machine": machine()})
+                    "inference_steps": policy.cfg.inference_steps, "n_action_steps": policy.cfg.n_action_steps,
+                    "temporal_ensemble": policy.cfg.temporal_ensemble, "machine": machine()})
         write_json(path, res)
         done[split] = res["success_rate"]
     return {"variant": v.name, "task": task, "seed": seed, "done": done}

@@ -360,3 +360,50 @@ def test_a_held_site_is_shown_beside_the_hand_and_the_targets_stay_the_hands():
     assert not np.allclose(policy.states[0][-1][k + 3:k + 9], policy.states[1][-1][k + 3:k + 9])  # the grasp turned
     with pytest.raises(InputError, match=r"state shows the held object's site 'pot/spout' \(PolicyConfig.held_site\)"):
         drive(hand, _LiftingHand(), policy, np.array([0.35, 0.0, 0.25]), np.zeros(3), max_steps=1)
+
+
+class _StillHand(_LiftingHand):
+    """A robot and its perception in one that goes wherever it is told, the affordance standing still."""
+
+    def command(self, T_world_target, gripper):
+        self.T_cmd = T_world_target
+        return True
+
+
+@pytest.mark.parametrize("m", [0.01, -0.5])
+def test_temporal_ensembling_executes_the_weighted_mean_of_every_chunk_for_the_step(m):
+    """PolicyConfig.temporal_ensemble (ACT's): a chunk every step, and each command is the mean of
+    every stored chunk's target for that step, weights exp(-m i) from the oldest; positions
+    linearly, rotations about one axis at the angle of their weighted (cos, sin)."""
+    from acpl import frames as F
+    from acpl.policy import PolicyConfig
+    from acpl.runtime import SafetyFilter, drive
+
+    horizon = 4
+
+    class KthChunk:  # chunk k: every action at x = 0.4 + 0.01 k, turned 0.1 k rad about z
+        cfg = PolicyConfig(frame="global", n_obs=2, horizon=horizon, n_action_steps=1, clock=False, held_site=None,
+                           temporal_ensemble=m)
+
+        def __init__(self):
+            self.k = 0
+
+        def predict(self, states, seed=None):
+            T = make_pose(rot_z(0.1 * self.k), np.array([0.4 + 0.01 * self.k, 0.0, 0.2]))
+            self.k += 1
+            return F.encode_action(np.eye(4), np.repeat(T[None], horizon, 0), np.ones(horizon), np.zeros(horizon))
+
+    hand, policy, sent = _StillHand(), KthChunk(), []
+    r = drive(hand, hand, policy, np.array([0.35, 0.0, 0.25]), np.zeros(3), max_steps=7,
+              safety=SafetyFilter(max_step=10.0, max_turn=np.pi), on_step=lambda: sent.append(hand.last_command()))
+    assert r.chunks == 7
+    for t, T in enumerate(sent):
+        k = np.arange(max(0, t - horizon + 1), t + 1)  # the chunks whose horizon covers step t, oldest first
+        w = np.exp(-m * np.arange(len(k)))
+        assert T[0, 3] == pytest.approx(0.4 + 0.01 * (w @ k) / w.sum(), abs=1e-12)
+        yaw = np.arctan2(w @ np.sin(0.1 * k), w @ np.cos(0.1 * k))
+        assert np.arctan2(T[1, 0], T[0, 0]) == pytest.approx(yaw, abs=1e-9)
+    assert sent[-1][0, 3] < 0.4 + 0.01 * 6 - 0.005  # not the newest chunk's target alone
+
+    with pytest.raises(Exception, match="temporal_ensemble must be null"):
+        PolicyConfig(temporal_ensemble="yes")
