@@ -47,7 +47,7 @@ STATE_NORMS = ("minmax", "bounded")
 #: first written, and the value a record that does not name them was made with.
 LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False,
                    "val_fraction": 0.2, "hold_frame": False, "tool_site": None,
-                   "clock_warp": 0.0, "held_site": None}
+                   "clock_warp": 0.0, "held_site": None, "temporal_ensemble": None}
 #: Settings that None leaves to the recording, and the episode attribute (``acpl.data.DECLARATIONS``,
 #: the :class:`acpl.sim.tasks.SubTask` field of the same name) each then follows.
 DECLARED_BY = {"round_afford": "afford_round", "hold_frame": "afford_grasped"}

@@ -40,7 +40,7 @@ TINY_POLICY = {"steps": 3, "down_dims": [8, 16], "step_embed_dim": 8, "groups": 
     ({"variants": [{"name": "a", "policy": {"round_afford": "yes"}}]}, "round_afford must be true, false or null"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "c"}]}, "checkpoints 'c' must name a variant of the config"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "policy": {"steps": 9}}]},
-     r"it may only change sampler, inference_steps, n_action_steps, not \['steps'\]"),
+     r"it may only change sampler, inference_steps, n_action_steps, temporal_ensemble, not \['steps'\]"),
     ({"variants": [{"name": "a"}, {"name": "b", "checkpoints": "a", "frame": "global"}]},
      "needs its frame 'oriented', start 'approach', arm 'kitchen'"),
     ({"variants": [{"name": "a"}, {"name": "b", "teacher": "a", "distil": {}}]},
