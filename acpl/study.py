@@ -844,9 +844,9 @@ def paired(cfg: StudyConfig, out: str, a: str, b: str) -> list[dict]:
     if a == b:
         raise StudyConfigError(f"--paired needs two different variants, got {a!r} twice")
     va, vb = (cfg.variants[names.index(n)] for n in (a, b))
-    rows = []
-    for task in dict.fromkeys(t for t, _ in va.cells(cfg)):
-        seeds = [s for t, s in va.cells(cfg) if t == task and (t, s) in set(vb.cells(cfg))]
+    rows, cells_a, cells_b = [], va.cells(cfg), set(vb.cells(cfg))
+    for task in dict.fromkeys(t for t, _ in cells_a):
+        seeds = [s for t, s in cells_a if t == task and (t, s) in cells_b]
         for split in (s for s in va.splits_in(cfg) if s in vb.splits_in(cfg)):
             counts = Counter()
             used = []
