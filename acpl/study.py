@@ -1218,7 +1218,7 @@ def study_markdown(summary: dict) -> str:
     keys = list(dict.fromkeys((r["variant"], r["task"]) for r in summary["rows"]))
     desc = {v["name"]: v for v in summary["config"]["variants"]}
     lines = ["| variant | frame | start | policy | sub-task | IND (95% CI) | IND per seed | OOD (95% CI) | "
-             "OOD per seed | OOD failures (jl/ood/te) | final train loss per seed | s / episode |",
+             "OOD per seed | OOD failures (jl/ood/te: why) | final train loss per seed | s / episode |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, task in keys:
         v = desc[name]
@@ -1233,6 +1233,9 @@ def study_markdown(summary: dict) -> str:
             parts.append(" / ".join(_pct(x) for x in r["per_seed"].values()))
         r = cells.get((name, task, "ood"))
         fl = "—" if r is None else "/".join(str(r["failures"][c]) for c in FAILURE_CLASSES)
+        if r is not None and r.get("reasons"):  # the paper's classes, then what ended the episodes (a tip is no OOD)
+            fl += ": " + ", ".join(f"{k.replace('_', ' ')} {n}" for k, n in
+                                   sorted(r["reasons"].items(), key=lambda kv: (-kv[1], kv[0])))
         pol = ", ".join(f"{k}={v2}" for k, v2 in v["policy"].items()) or "defaults"
         if v.get("checkpoints"):
             pol = f"{v['checkpoints']}'s policies, {pol}"

@@ -73,19 +73,21 @@ def test_round_afford_from_the_task_follows_each_sub_tasks_declaration():
     assert v.policy_config(0).round_afford is False
 
 
-def _cell(path, seed, outcomes, failure="out_of_distribution"):
+def _cell(path, seed, outcomes, failure="out_of_distribution", reasons=None):
     rows = [{"seed": 1000 + i, "success": ok, "failure": None if ok else failure, "steps": 10} for i, ok in enumerate(outcomes)]
     k = sum(outcomes)
     os.makedirs(os.path.dirname(path), exist_ok=True)
     with open(path, "w") as f:
         json.dump({"episodes": len(rows), "success_rate": k / len(rows), "train_seed": seed, "per_episode": rows,
-                   "failures": {"joint_limit": 0, "out_of_distribution": len(rows) - k, "tracking_error": 0}}, f)
+                   "failures": {"joint_limit": 0, "out_of_distribution": len(rows) - k, "tracking_error": 0},
+                   **({} if reasons is None else {"reasons": reasons})}, f)
 
 
 def test_summary_pools_seeds_with_a_wilson_interval(tmp_path):
     cfg = StudyConfig([Variant("v", "oriented")], tasks=("place-cup-on-saucer",), seeds=(0, 1, 2), splits=("ood",)).validate()
     for seed, outcomes in ((0, [True] * 10), (1, [True] * 5 + [False] * 5)):  # seed 2 not measured yet
-        _cell(cell_path(str(tmp_path), "v", "place-cup-on-saucer", seed, "ood"), seed, outcomes)
+        _cell(cell_path(str(tmp_path), "v", "place-cup-on-saucer", seed, "ood"), seed, outcomes,
+              reasons={"tipped": 2, "timed_out": 3} if seed == 1 else {})
     (row,) = summarise(cfg, str(tmp_path))["rows"]
     assert (row["successes"], row["episodes"]) == (15, 20)
     assert row["per_seed"] == {"0": 1.0, "1": 0.5}
@@ -93,6 +95,7 @@ def test_summary_pools_seeds_with_a_wilson_interval(tmp_path):
     assert row["failures"]["out_of_distribution"] == 5
     md = study_markdown(summarise(cfg, str(tmp_path)))
     assert "75% [53%, 89%] (15/20)" in md and "100% / 50%" in md
+    assert "| 0/5/0: timed out 3, tipped 2 |" in md  # the class, then what ended the failures, most first
     assert "| — / — |" in md  # no checkpoint, no training loss
 
 
