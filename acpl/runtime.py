@@ -195,7 +195,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_world_afford_start = obs.T_world_afford if cfg.hold_frame else None
                     if tracker is not None:  # the detector's frame holds where the sub-task began
                         tracker.update(obs.T_world_tool, obs.T_world_afford, obs.gripper)
-                if (not queue) if ensemble is None else since >= cfg.n_action_steps:
+                if since >= cfg.n_action_steps:  # a chunk every n_action_steps executed steps
                     T_tool = np.stack([h.T_world_tool for h in hist])
                     T_aff = np.stack([h.T_world_afford for h in hist])
                     grips = np.array([h.gripper for h in hist])
@@ -218,15 +218,14 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     else:
                         T_world_ee, g, p = F.decode_action(T_frame, chunk)
                         stored.append(_Chunk(steps, _hand_targets(T_world_ee, T_tool_site), g, p, T_odom_base_chunk))
-                        since = 0
-                    chunks += 1
+                    chunks, since = chunks + 1, 0
                 if ensemble is None:
                     T_target, g, prog = queue.popleft()
                     if T_odom_base_chunk is not None:  # the base moved since: T_base_now_target
                         T_target = rebase(T_odom_base_chunk, odometry(), T_target)
                 else:
                     T_target, g, prog = _ensembled(stored, steps, ensemble, odometry)
-                    since += 1
+                since += 1
                 progress.append(float(prog))
                 T_safe, grip = safety(T_target, robot.last_command(), g)
             ok = robot.command(T_safe, grip)
