@@ -364,6 +364,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
         "split": split,
         "handover": {"rule": handover.rule, "hold": handover.hold},
         "perception": perception,
+        "backend": sorted({p.network_backend(1) for p in policies if hasattr(p, "network_backend")}),
         "seed": seed,
         "episodes": episodes,
         "success_rate": k / episodes,

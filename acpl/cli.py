@@ -9,6 +9,7 @@ import sys
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
+from acpl.backend import BACKENDS, ENV as BACKEND_ENV  # noqa: E402
 from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS, DEFAULT_HOLD, HANDOVER_RULES, PAPER_HOLD  # noqa: E402
 from acpl.collect import DEFAULT_SPREAD, SPREADS  # noqa: E402
 from acpl.errors import AcplError, InputError  # noqa: E402
@@ -75,6 +76,13 @@ def _add_arm(p, what: str) -> None:
     p.add_argument("--arm", default=DEFAULT_ARM, choices=list(ARM_GAINS),
                    help=f"{what}: kitchen (the kitchen_franka model's, default) or stiff "
                         "(twice its kp on joints 1-4)")
+
+
+def _add_backend(p) -> None:
+    p.add_argument("--backend", choices=BACKENDS,
+                   help="where the policies' networks run (acpl.backend): onnx (ONNX Runtime, the onnx extra), jit "
+                        "(a TorchScript trace), eager (the module); default auto: ACPL_BACKEND, else onnx when "
+                        "installed, else jit. Sets ACPL_BACKEND for this run and its workers")
 
 
 def _add_handover(p) -> None:
@@ -199,6 +207,7 @@ def _add_eval(sub) -> None:
                    help="with --moving-base: the arm's controller holds each step's target where it is in the room "
                         "and the loop carries a chunk's queued actions along with the base (its odometry)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
+    _add_backend(p)
     p.add_argument("--out", required=True)
 
 
@@ -215,6 +224,7 @@ def _add_eval_task(sub) -> None:
                    help="where every sub-task's affordance frame comes from: the simulator's truth, or a tracker "
                         "following the composition's objects through the chain (acpl.perception.sources)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else 1)")
+    _add_backend(p)
     p.add_argument("--out", required=True)
 
 
@@ -258,6 +268,7 @@ def _add_reproduce(sub) -> None:
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                    help="run the jobs as Ray tasks: on a Ray started here (no ADDRESS; --jobs CPUs) or on the "
                         "cluster at ADDRESS ('auto', 'ray://HOST:10001'); needs pip install 'acpl[ray]'")
+    _add_backend(p)
     p.add_argument("--out", default="runs/reproduce", help="report folder")
 
 
@@ -285,6 +296,7 @@ def _add_study(sub) -> None:
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
                    help="run the jobs as Ray tasks: on a Ray started here (no ADDRESS; --jobs CPUs) or on the "
                         "cluster at ADDRESS ('auto', 'ray://HOST:10001'); needs pip install 'acpl[ray]'")
+    _add_backend(p)
     p.add_argument("--out", required=True, help="study folder (resumes: existing cells are reused)")
 
 
@@ -306,6 +318,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
+        if getattr(args, "backend", None):  # one backend for the run and every worker it starts
+            os.environ[BACKEND_ENV] = args.backend
         return _COMMANDS[args.command](args)
     except (AcplError, OSError) as e:  # bad input or an unusable path: one line; anything else is a bug
         if isinstance(e, OSError) and e.filename is not None:

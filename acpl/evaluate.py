@@ -126,7 +126,8 @@ def evaluate(policy, task: str, split: str, episodes: int, seed: int, progress: 
         out["instances"] = summarise_instances(rows, env.world.bodies)
     out.update({"task": task, "frame": policy.cfg.frame, "split": split, "seed": seed, "start_mode": env.start_mode,
                 "perception": "truth" if env.tracker is None else env.tracker.name, "instance_count": instances,
-                "base_speed": base_speed, "base_compensation": base_compensation})
+                "base_speed": base_speed, "base_compensation": base_compensation,
+                "backend": policy.network_backend(1) if hasattr(policy, "network_backend") else None})
     return out
 
 

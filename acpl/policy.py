@@ -20,7 +20,6 @@ import json
 import math
 import os
 import time
-import warnings
 from dataclasses import asdict, dataclass, field, fields, replace
 
 import numpy as np
@@ -33,6 +32,7 @@ from acpl.compute import machine, train_threads, use_threads
 from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
 from acpl.data import DECLARED, PROGRESS_LABELS, DatasetError, Episode, Normaliser, augment, declared_site, episode_windows
+from acpl.backend import build as build_network, weights_version
 from acpl.datasets import load_episodes
 from acpl.done import SETTINGS as DONE_SETTINGS, DoneConfig, DoneDetector, fit as fit_detector, load_detector
 from acpl.progress import progress_bar
@@ -342,36 +342,33 @@ class DiffusionPolicy:
         #: whether its sub-task is done, from the state history without the clock (acpl.done); None: not fitted
         self.done_detector: DoneDetector | None = None
         self._schedulers: dict = {}  # sampler -> diffusers scheduler, built once
-        #: predict through a TorchScript trace of the network (same numbers, less Python per step)
-        self.jit = True
-        self._traced: dict = {}  # (id(model), batch) -> traced network sharing the model's weights
+        #: where the network runs when it samples (:mod:`acpl.backend`: auto, onnx, jit, eager)
+        self.backend = "auto"
+        self._networks: dict = {}  # (id(model), batch, backend) -> (network, backend built, weights version)
 
     def network(self, batch: int):
-        """The network to sample with at ``batch``: a TorchScript trace of :attr:`model`
-        (benchmarks/bench_policy.py: a batch-1 step about 1.5x faster on the CPU than the
-        eager module, outputs equal to 1e-5). The trace shares the module's weights, so
-        it follows in-place updates; a new :attr:`model` is traced anew. Falls back to the
-        eager module when ``jit`` is off or tracing fails."""
-        if not self.jit:
-            return self.model
-        key = (id(self.model), batch)
-        net = self._traced.get(key)
-        if net is None:
+        """The network to sample with at ``batch``, built once on :attr:`backend` (:func:`acpl.backend.build`).
+        A trace shares the module's weights; an exported graph copies them, so it is built anew
+        when the module has changed in place since (:func:`acpl.backend.weights_version`), and a
+        new :attr:`model` is built anew on any backend."""
+        return self._network(batch)[0]
+
+    def network_backend(self, batch: int = 1) -> str:
+        """The backend :meth:`network` runs on at ``batch``: onnx, jit or eager (after any fall-back)."""
+        return self._network(batch)[1]
+
+    def _network(self, batch: int) -> tuple:
+        key = (id(self.model), batch, self.backend)
+        version = weights_version(self.model)
+        hit = self._networks.get(key)
+        if hit is None or (hit[1] == "onnx" and hit[2] != version):
             example = (torch.zeros(batch, self.cfg.horizon, F.ACTION_DIM), torch.zeros(batch),
                        torch.zeros(batch, self.cfg.n_obs * self.state_dim))
-            try:
-                with torch.inference_mode(False), torch.no_grad(), warnings.catch_warnings():
-                    # GroupNorm's batch-size check becomes a constant of the trace: right for this batch size.
-                    # torch.jit.trace is deprecated; measured faster than torch.compile and torch.export here
-                    # (benchmarks/bench_policy.py), and should it go the eager module is used instead.
-                    warnings.simplefilter("ignore", torch.jit.TracerWarning)
-                    warnings.simplefilter("ignore", DeprecationWarning)
-                    net = torch.jit.trace(self.model.eval(), example, check_trace=False)
-            except Exception:  # noqa: BLE001 - any tracing failure: the eager module is always right
-                net = self.model
-            self._traced = {k: v for k, v in self._traced.items() if k[0] == key[0]}
-            self._traced[key] = net
-        return net
+            net, built = build_network(self.model, example, self.backend)
+            hit = (net, built, weights_version(self.model))
+            self._networks = {k: v for k, v in self._networks.items() if k[0] == key[0]}
+            self._networks[key] = hit
+        return hit
 
     # ---- inference -----------------------------------------------------------------
     def check_sampler(self, sampler: str) -> str:
@@ -604,6 +601,7 @@ def _train_attempt(episodes, threshold_eps, cfg: PolicyConfig, out: str, progres
     seed = cfg.seed + RESTART_SEED_STEP * len(restarts)
     torch.manual_seed(seed)  # before the network is built, so its initial weights follow the seed
     policy = DiffusionPolicy(cfg, state_norm, action_norm)
+    policy.backend = "jit"  # its weights change every step and it samples only for the threshold: no export
     policy.task = episodes[0].attrs.get("task")
     for attr, default, what in (("start_mode", "home", "start modes"), ("arm", LEGACY_ARM, "arms")):
         values = {e.attrs.get(attr, default) for e in episodes}

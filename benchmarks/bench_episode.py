@@ -1,11 +1,12 @@
 """Where an evaluation episode's time goes, and evaluation throughput, per sampler.
 
-Usage: python benchmarks/bench_episode.py CKPT[:SAMPLER[-STEPS][:eager]] ... [--task T]
+Usage: python benchmarks/bench_episode.py CKPT[:SAMPLER[-STEPS]][:BACKEND] ... [--task T]
            [--split ood] [--episodes 5] [--out FILE]
 
 Each argument is a checkpoint folder, optionally with a sampler and step count to
 sample it with (``ckpt:ddpm-50``, ``ckpt:ddim-10``, ``flowckpt:flow-1``) and
-``:eager`` to run the network without its TorchScript trace (acpl before issue 13).
+a backend (acpl.backend): ``:eager`` runs the module itself (acpl before issue 13), ``:jit``
+its TorchScript trace, ``:onnx`` ONNX Runtime; without one, ``auto``.
 Every variant runs the same episodes (evaluation seeds 1000, 1001, ...) on one
 thread; wall time is split into the policy (``DiffusionPolicy.predict``), physics
 (``mujoco.mj_step``), IK (``Panda.solve_ik``: mink and its QP), frames (state and
@@ -26,6 +27,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from acpl import frames as F  # noqa: E402
+from acpl.backend import BACKENDS  # noqa: E402
 from acpl.compute import use_threads  # noqa: E402
 from acpl.policy import load  # noqa: E402
 from acpl.runtime import run_policy  # noqa: E402
@@ -63,28 +65,30 @@ class Timers:
         self._undo.clear()
 
 
-def parse_variant(arg: str) -> tuple[str, str | None, int | None, bool]:
-    """``CKPT[:SAMPLER[-STEPS]][:eager]`` -> (checkpoint, sampler, steps, eager)."""
+def parse_variant(arg: str) -> tuple[str, str | None, int | None, str]:
+    """``CKPT[:SAMPLER[-STEPS]][:BACKEND]`` -> (checkpoint, sampler, steps, backend); the backend
+    (acpl.backend: onnx, jit, eager) defaults to auto."""
     parts = arg.split(":")
     ck, rest = parts[0], parts[1:]
-    eager = "eager" in rest
-    rest = [r for r in rest if r != "eager"]
+    named = [r for r in rest if r in BACKENDS]
+    backend = named[-1] if named else "auto"
+    rest = [r for r in rest if r not in BACKENDS]
     sampler, steps = None, None
     if rest:
         name, _, n = rest[0].partition("-")
         sampler, steps = name, (int(n) if n else None)
-    return ck, sampler, steps, eager
+    return ck, sampler, steps, backend
 
 
 def measure(arg: str, task: str | None, split: str, episodes: int) -> dict:
-    ck, sampler, steps, eager = parse_variant(arg)
+    ck, sampler, steps, backend = parse_variant(arg)
     policy = load(ck)
     if sampler is not None:
         policy.cfg.sampler = policy.check_sampler(sampler)
     if steps is not None and policy.cfg.sampler != "ddpm":
         policy.cfg.inference_steps = steps
-    policy.jit = not eager
-    policy.predict(np.zeros((policy.cfg.n_obs, policy.state_dim)), seed=0)  # builds the trace outside the timing
+    policy.backend = backend
+    policy.predict(np.zeros((policy.cfg.n_obs, policy.state_dim)), seed=0)  # builds the network outside the timing
     task = task or policy.task
     env = TeaEnv(task, split, start=policy.start_mode)
     timers = Timers()
@@ -109,7 +113,7 @@ def measure(arg: str, task: str | None, split: str, episodes: int) -> dict:
     label = policy.cfg.sampler + ("" if policy.cfg.sampler == "ddpm" else f"-{policy.cfg.inference_steps}")
     if policy.cfg.sampler == "ddpm":
         label += f"-{policy.cfg.train_timesteps}"
-    label += " eager" if eager else ""
+    label += f" {policy.network_backend(1)}"
     steps_all = sum(r["steps"] for r in rows)
     out = {"variant": arg, "label": label, "task": task, "split": split, "episodes": episodes,
            "success": sum(r["success"] for r in rows), "seconds": total, "steps": steps_all,
@@ -136,7 +140,7 @@ def markdown(res: dict) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("variants", nargs="+", metavar="CKPT[:SAMPLER[-STEPS]][:eager]")
+    ap.add_argument("variants", nargs="+", metavar="CKPT[:SAMPLER[-STEPS]][:BACKEND]")
     ap.add_argument("--task", help="default: each checkpoint's own")
     ap.add_argument("--split", default="ood", choices=["ind", "ood", "train"])
     ap.add_argument("--episodes", type=int, default=5)

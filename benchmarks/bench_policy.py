@@ -3,10 +3,10 @@ Policy's low-dim default and acpl's, each sampler, at batch 1.
 
 Usage: python benchmarks/bench_policy.py [--repeats R] [--out FILE] [--no-contended]
 
-Rows: parameters, one network forward (eager and traced), one action chunk (16 x 11
-actions from 3 x 16-D states, through ``DiffusionPolicy.predict``) per sampler, one
-training step (batch 64), and the chunk's speed-up over the authors' setting (their
-network, DDPM-50, eager) measured in the same run. Then acpl's network on 1 and 2
+Rows: parameters, one network forward (eager, traced and on ONNX Runtime), one action chunk
+(16 x 11 actions from 3 x 16-D states, through ``DiffusionPolicy.predict``) per sampler on the
+trace and on ONNX Runtime (:mod:`acpl.backend`), one training step (batch 64), and the chunk's
+speed-up over the authors' setting (their network, DDPM-50, eager) measured in the same run. Then acpl's network on 1 and 2
 threads, on an idle machine and with one other busy process per core minus one
 ("contended": what a laptop running anything else sees). Medians; JSON and Markdown
 beside each other (``--out``, ``.md``). Success of each sampler: ``acpl study`` with
@@ -24,6 +24,7 @@ import time
 import numpy as np
 import torch
 
+from acpl.backend import onnx_available
 from acpl.compute import use_threads
 from acpl.data import Normaliser
 from acpl.policy import DiffusionPolicy, PolicyConfig, _loss, _scheduler
@@ -77,8 +78,8 @@ def _train_step_ms(pol: DiffusionPolicy, repeats: int) -> float:
     return ms
 
 
-def _chunk_ms(pol: DiffusionPolicy, sampler: str, steps: int, repeats: int, jit: bool = True) -> float:
-    pol.jit = jit
+def _chunk_ms(pol: DiffusionPolicy, sampler: str, steps: int, repeats: int, backend: str = "jit") -> float:
+    pol.backend = backend
     states = np.zeros((pol.cfg.n_obs, 16))
     seeds = iter(range(10**6))
     return _median_ms(lambda: pol.predict(states, seed=next(seeds), sampler=sampler, steps=steps), repeats)
@@ -104,18 +105,26 @@ def networks_table(repeats: int) -> list[dict]:
         x, t, c = torch.zeros(1, 16, 11), torch.zeros(1), torch.zeros(1, 48)
         with torch.inference_mode():
             fwd_eager = _median_ms(lambda: pol.model(x, t, c), 10 * r)
+            pol.backend = "jit"
             traced = pol.network(1)
             fwd_traced = _median_ms(lambda: traced(x, t, c), 10 * r)
+            fwd_onnx = None
+            if onnx_available():
+                pol.backend = "onnx"
+                exported = pol.network(1)
+                fwd_onnx = _median_ms(lambda: exported(x, t, c), 10 * r)
         row = {"network": name, "down_dims": list(dims), "params": params, "threads": 1,
-               "forward_ms": fwd_eager, "forward_traced_ms": fwd_traced,
+               "forward_ms": fwd_eager, "forward_traced_ms": fwd_traced, "forward_onnx_ms": fwd_onnx,
                "train_step_ms": _train_step_ms(pol, max(3, r // 2)), "chunk_ms": {}}
-        row["chunk_ms"]["ddpm-50 eager"] = _chunk_ms(pol, "ddpm", 50, max(3, r // 3), jit=False)
-        for label, sampler, steps in SAMPLERS:
-            p = flow if sampler == "flow" else pol
-            row["chunk_ms"][label] = _chunk_ms(p, sampler, steps, r if steps > 1 else 10 * r)
+        row["chunk_ms"]["ddpm-50 eager"] = _chunk_ms(pol, "ddpm", 50, max(3, r // 3), backend="eager")
+        for backend in ("jit", "onnx") if onnx_available() else ("jit",):
+            for label, sampler, steps in SAMPLERS:
+                p = flow if sampler == "flow" else pol
+                key = label if backend == "jit" else f"{label} onnx"
+                row["chunk_ms"][key] = _chunk_ms(p, sampler, steps, r if steps > 1 else 10 * r, backend=backend)
         rows.append(row)
-        print(f"  {name}: {params / 1e6:.2f} M parameters, forward {fwd_eager:.2f} ms "
-              f"(traced {fwd_traced:.2f}), flow-1 chunk {row['chunk_ms']['flow-1']:.2f} ms", flush=True)
+        print(f"  {name}: {params / 1e6:.2f} M parameters, forward {fwd_eager:.2f} ms (traced {fwd_traced:.2f}, "
+              f"onnx {fwd_onnx or float('nan'):.2f}), flow-1 chunk {row['chunk_ms']['flow-1']:.2f} ms", flush=True)
     ref = next(r for r in rows if r["network"] == "authors")["chunk_ms"]["ddpm-50 eager"]
     for r in rows:
         r["speedup_vs_authors"] = {k: ref / v for k, v in r["chunk_ms"].items()}
@@ -137,8 +146,8 @@ def threads_table(repeats: int, contended: bool) -> list[dict]:
         try:
             for threads in (1, 2):
                 use_threads(threads)
-                pol._traced.clear()
-                flow._traced.clear()
+                pol._networks.clear()
+                flow._networks.clear()
                 r = max(3, repeats // (3 if busy and threads > 1 else 1))
                 rows.append({"busy_processes": busy, "threads": threads,
                              "ddpm-50_chunk_ms": _chunk_ms(pol, "ddpm", 50, max(3, r // 3)),
@@ -166,6 +175,15 @@ def markdown(res: dict) -> str:
         cells = [f"{r['chunk_ms'][lab]:.1f} ({r['speedup_vs_authors'][lab]:.0f}x)" for lab in labels]
         lines.append(f"| {r['network']} | {r['down_dims']} | {r['params'] / 1e6:.2f} M | {r['forward_ms']:.2f} / "
                      f"{r['forward_traced_ms']:.2f} | {r['train_step_ms']:.0f} | " + " | ".join(cells) + " |")
+    if all(r.get("forward_onnx_ms") is not None for r in res["networks"]):
+        onnx = [s[0] for s in SAMPLERS]
+        lines += ["", "The same networks and samplers on ONNX Runtime (`backend: onnx`, acpl.backend; one thread); "
+                  "x against the same reference:", "",
+                  "| network | forward ms (onnx) | " + " | ".join(f"{lab} chunk ms (x)" for lab in onnx) + " |",
+                  "|---|---|" + "---|" * len(onnx)]
+        for r in res["networks"]:
+            cells = [f"{r['chunk_ms'][lab + ' onnx']:.1f} ({r['speedup_vs_authors'][lab + ' onnx']:.0f}x)" for lab in onnx]
+            lines.append(f"| {r['network']} | {r['forward_onnx_ms']:.2f} | " + " | ".join(cells) + " |")
     if res["threads"]:
         lines += ["", "acpl's network on 1 and 2 threads, idle and with busy processes on the other cores:", "",
                   "| busy processes | threads | DDPM-50 chunk ms | flow-1 chunk ms | train step ms |", "|---|---|---|---|---|"]

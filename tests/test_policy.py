@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 import torch
 
+from acpl.backend import onnx_available, resolve as resolve_backend
 from acpl.data import DatasetError, write_store
+from acpl.errors import InputError
 from acpl.geometry import make_pose, rot_z
 from acpl.policy import PolicyConfig, load, train
 from acpl.unet import ConditionalUnet1D
@@ -353,26 +355,37 @@ def test_thread_counts_honour_omp_num_threads(monkeypatch):
         compute.use_threads(0)
 
 
-def test_traced_network_samples_exactly_as_the_eager_module(dataset, tmp_path):
-    """predict runs a TorchScript trace for speed; it must give the module's actions, and
-    follow the module's weights when they change in place."""
+@pytest.mark.parametrize("backend", ["jit", "onnx"])
+def test_each_backend_samples_as_the_eager_module(dataset, tmp_path, backend):
+    """predict runs a TorchScript trace or an ONNX export for speed (acpl.backend); either must
+    give the module's actions, and follow the module's weights when they change in place."""
+    if backend == "onnx" and not onnx_available():
+        pytest.fail("the onnx extra is part of the dev install (scripts/setup.sh); install it to test this backend")
     ck = str(tmp_path / "ck")
     train(dataset, PolicyConfig(frame="global", steps=5, **TINY), ck, progress=False)
     policy = load(ck)
+    assert policy.backend == "auto"
+    if backend == "onnx":
+        assert policy.network_backend(2) == "onnx"  # auto: the dev install has onnxruntime
     states = np.random.default_rng(1).normal(size=(2, 3, policy.state_dim))
     for sampler, steps in (("ddpm", None), ("ddim", 3)):
-        policy.jit = True
+        policy.backend = backend
         fast = policy.predict(states, seed=2, sampler=sampler, steps=steps)
-        policy.jit = False
-        np.testing.assert_allclose(fast, policy.predict(states, seed=2, sampler=sampler, steps=steps), atol=1e-6)
-    policy.jit = True
-    assert policy.network(2) is not policy.model  # the trace is in use
+        policy.backend = "eager"
+        np.testing.assert_allclose(fast, policy.predict(states, seed=2, sampler=sampler, steps=steps), atol=1e-4)
+    policy.backend = backend
+    assert policy.network(2) is not policy.model and policy.network_backend(2) == backend
     with torch.no_grad():
         for p in policy.model.parameters():
             p.mul_(0.5)
     halved = policy.predict(states, seed=2)
-    policy.jit = False
-    np.testing.assert_allclose(halved, policy.predict(states, seed=2), atol=1e-6)
+    policy.backend = "eager"
+    np.testing.assert_allclose(halved, policy.predict(states, seed=2), atol=1e-4)
+
+
+def test_a_backend_that_is_not_one_is_named():
+    with pytest.raises(InputError, match="backend 'tensorrt' is not one of auto, onnx, jit, eager"):
+        resolve_backend("tensorrt")
 
 
 def test_no_validation_split_takes_the_threshold_from_the_training_episodes(dataset, tmp_path, monkeypatch):
