@@ -24,6 +24,7 @@ module changed in place since (an optimiser's step, an EMA update, ``load_state_
 from __future__ import annotations
 
 import importlib.util
+import logging
 import os
 import tempfile
 import warnings
@@ -90,22 +91,25 @@ class OnnxNetwork:
     def __init__(self, model: torch.nn.Module, example: tuple[torch.Tensor, ...], threads: int | None = None):
         import onnxruntime as ort
 
-        with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # the exporter's own deprecation notices
-            path = os.path.join(tmp, "network.onnx")
-            was_training = model.training
-            model.eval()
-            try:
+        quiet = logging.getLogger("torch.onnx._internal.exporter._registration")
+        level, was_training = quiet.level, model.training
+        quiet.setLevel(logging.ERROR)  # "torchvision is not installed": its ops are not in this network
+        model.eval()
+        try:
+            with tempfile.TemporaryDirectory() as tmp, warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # the exporter's own deprecation notices
+                path = os.path.join(tmp, "network.onnx")
                 torch.onnx.export(model, example, path, input_names=list(self.INPUTS), output_names=["out"],
                                   dynamo=True, verbose=False)
-            finally:
-                model.train(was_training)
-            options = ort.SessionOptions()
-            options.intra_op_num_threads = threads or torch.get_num_threads()
-            options.inter_op_num_threads = 1
-            options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-            options.log_severity_level = 3  # errors only
-            self.session = ort.InferenceSession(path, options, providers=["CPUExecutionProvider"])
+                options = ort.SessionOptions()
+                options.intra_op_num_threads = threads or torch.get_num_threads()
+                options.inter_op_num_threads = 1
+                options.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+                options.log_severity_level = 3  # errors only
+                self.session = ort.InferenceSession(path, options, providers=["CPUExecutionProvider"])
+        finally:
+            quiet.setLevel(level)
+            model.train(was_training)
         self.shapes = tuple(tuple(e.shape) for e in example)
 
     def __call__(self, x: torch.Tensor, t: torch.Tensor, cond: torch.Tensor) -> torch.Tensor:

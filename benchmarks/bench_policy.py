@@ -4,7 +4,7 @@ Policy's low-dim default and acpl's, each sampler, at batch 1.
 Usage: python benchmarks/bench_policy.py [--repeats R] [--out FILE] [--no-contended]
 
 Rows: parameters, one network forward (eager, traced and on ONNX Runtime), one action chunk
-(16 x 11 actions from 3 x 16-D states, through ``DiffusionPolicy.predict``) per sampler on the
+(16 x 11 actions from 3 x 17-D states, through ``DiffusionPolicy.predict``) per sampler on the
 trace and on ONNX Runtime (:mod:`acpl.backend`), one training step (batch 64), and the chunk's
 speed-up over the authors' setting (their network, DDPM-50, eager) measured in the same run. Then acpl's network on 1 and 2
 threads, on an idle machine and with one other busy process per core minus one
@@ -27,7 +27,7 @@ import torch
 from acpl.backend import onnx_available
 from acpl.compute import use_threads
 from acpl.data import Normaliser
-from acpl.policy import DiffusionPolicy, PolicyConfig, _loss, _scheduler
+from acpl.policy import DiffusionPolicy, PolicyConfig, _loss, _scheduler, state_dim
 from _results import write_results  # benchmarks/, beside this script
 
 #: (name, down_dims, step embedding) of the networks compared
@@ -53,16 +53,18 @@ def _median_ms(fn, repeats: int, warmup: int = 3) -> float:
 
 
 def _policy(down_dims, embed, sampler: str) -> DiffusionPolicy:
-    cfg = PolicyConfig(down_dims=tuple(down_dims), step_embed_dim=embed, sampler=sampler)
+    """A policy of acpl's default settings with no recording behind it (so no declared held site)."""
+    cfg = PolicyConfig(down_dims=tuple(down_dims), step_embed_dim=embed, sampler=sampler, held_site=None)
     torch.manual_seed(0)
-    return DiffusionPolicy(cfg, Normaliser(-np.ones(16), np.ones(16)), Normaliser(-np.ones(11), np.ones(11)))
+    d = state_dim(cfg)
+    return DiffusionPolicy(cfg, Normaliser(-np.ones(d), np.ones(d)), Normaliser(-np.ones(11), np.ones(11)))
 
 
 def _train_step_ms(pol: DiffusionPolicy, repeats: int) -> float:
     cfg, model = pol.cfg, pol.model
     sched = _scheduler(cfg, "ddpm")
     opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr)
-    S = torch.randn(cfg.batch_size, cfg.n_obs, 16)
+    S = torch.randn(cfg.batch_size, cfg.n_obs, pol.state_dim)
     A = torch.randn(cfg.batch_size, cfg.horizon, 11)
     gen = torch.Generator().manual_seed(0)
     model.train()
@@ -80,7 +82,7 @@ def _train_step_ms(pol: DiffusionPolicy, repeats: int) -> float:
 
 def _chunk_ms(pol: DiffusionPolicy, sampler: str, steps: int, repeats: int, backend: str = "jit") -> float:
     pol.backend = backend
-    states = np.zeros((pol.cfg.n_obs, 16))
+    states = np.zeros((pol.cfg.n_obs, pol.state_dim))
     seeds = iter(range(10**6))
     return _median_ms(lambda: pol.predict(states, seed=next(seeds), sampler=sampler, steps=steps), repeats)
 
@@ -102,7 +104,7 @@ def networks_table(repeats: int) -> list[dict]:
         params = sum(p.numel() for p in pol.model.parameters())
         big = params > 5e6
         r = max(3, repeats // (4 if big else 1))
-        x, t, c = torch.zeros(1, 16, 11), torch.zeros(1), torch.zeros(1, 48)
+        x, t, c = torch.zeros(1, 16, 11), torch.zeros(1), torch.zeros(1, pol.cfg.n_obs * pol.state_dim)
         with torch.inference_mode():
             fwd_eager = _median_ms(lambda: pol.model(x, t, c), 10 * r)
             pol.backend = "jit"
