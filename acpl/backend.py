@@ -13,7 +13,13 @@ module's tensors, so the samplers do not know which one runs:
 * ``"eager"``: the module itself;
 * ``"auto"`` (the default): ``ACPL_BACKEND`` when it is set (one backend for a whole process and
   the workers it starts; ``--backend`` on ``acpl eval``, ``eval-task``, ``study`` and ``reproduce``
-  sets it), else ``"onnx"`` when onnxruntime is installed, else ``"jit"``.
+  sets it), else ``"jit"``.
+
+Why ``auto`` is not ONNX Runtime yet (docs/sampling, session 28): the trace and the module give the
+same rollouts episode for episode, while ONNX Runtime's 1e-6 differences send about one OOD push in
+ten down another trajectory; paired on the teapot's push (3 networks x 20 + 20 starts) it had the
+same IND episodes and 46 OOD successes against the trace's 50 (p = 0.22). Until a larger paired
+check shows no loss, the faster backend is asked for by name.
 
 A backend that cannot build a network (an export or a trace that fails) falls back to the next
 one down (onnx -> jit -> eager), which is always right, and :func:`build` says which it built.
@@ -65,10 +71,10 @@ def env_backend() -> str | None:
 
 
 def resolve(name: str) -> str:
-    """The backend ``name`` stands for here: ``auto`` becomes ``ACPL_BACKEND``, else onnx or jit."""
+    """The backend ``name`` stands for here: ``auto`` becomes ``ACPL_BACKEND``, else jit."""
     check_backend(name)
     if name == "auto":
-        name = env_backend() or ("onnx" if onnx_available() else "jit")
+        name = env_backend() or "jit"
     if name == "onnx" and not onnx_available():
         raise InputError("backend 'onnx' needs onnxruntime and onnxscript (pip install 'acpl[onnx]'); "
                          "choose 'auto', 'jit' or 'eager' to run without them")

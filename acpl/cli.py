@@ -80,9 +80,9 @@ def _add_arm(p, what: str) -> None:
 
 def _add_backend(p) -> None:
     p.add_argument("--backend", choices=BACKENDS,
-                   help="where the policies' networks run (acpl.backend): onnx (ONNX Runtime, the onnx extra), jit "
-                        "(a TorchScript trace), eager (the module); default auto: ACPL_BACKEND, else onnx when "
-                        "installed, else jit. Sets ACPL_BACKEND for this run and its workers")
+                   help="where the policies' networks run (acpl.backend): onnx (ONNX Runtime, the onnx extra: a "
+                        "network call 2-2.5x faster), jit (a TorchScript trace), eager (the module); default auto: "
+                        "ACPL_BACKEND, else jit. Sets ACPL_BACKEND for this run and its workers")
 
 
 def _add_handover(p) -> None:

@@ -15,14 +15,15 @@ def _tiny():
     return model, example
 
 
-def test_auto_follows_the_environment_variable_then_the_installation(monkeypatch):
+def test_auto_follows_the_environment_variable_else_the_trace(monkeypatch):
     monkeypatch.delenv(B.ENV, raising=False)
-    assert B.resolve("auto") == ("onnx" if B.onnx_available() else "jit")
+    assert B.resolve("auto") == "jit"  # ONNX Runtime only by name (docs/sampling, session 28)
     monkeypatch.setenv(B.ENV, "eager")
     assert B.resolve("auto") == "eager"
     assert B.resolve("jit") == "jit"  # a backend named by the caller wins over the variable
+    monkeypatch.setenv(B.ENV, "onnx")
+    assert B.resolve("auto") == "onnx"
     monkeypatch.setenv(B.ENV, "auto")
-    monkeypatch.setattr(B, "onnx_available", lambda: False)
     assert B.resolve("auto") == "jit"
     monkeypatch.setenv(B.ENV, "gpu")
     with pytest.raises(InputError, match="ACPL_BACKEND='gpu' is not one of auto, onnx, jit, eager"):

@@ -356,7 +356,7 @@ def test_thread_counts_honour_omp_num_threads(monkeypatch):
 
 
 @pytest.mark.parametrize("backend", ["jit", "onnx"])
-def test_each_backend_samples_as_the_eager_module(dataset, tmp_path, backend):
+def test_each_backend_samples_as_the_eager_module(dataset, tmp_path, backend, monkeypatch):
     """predict runs a TorchScript trace or an ONNX export for speed (acpl.backend); either must
     give the module's actions, and follow the module's weights when they change in place."""
     if backend == "onnx" and not onnx_available():
@@ -364,9 +364,8 @@ def test_each_backend_samples_as_the_eager_module(dataset, tmp_path, backend):
     ck = str(tmp_path / "ck")
     train(dataset, PolicyConfig(frame="global", steps=5, **TINY), ck, progress=False)
     policy = load(ck)
-    assert policy.backend == "auto"
-    if backend == "onnx":
-        assert policy.network_backend(2) == "onnx"  # auto: the dev install has onnxruntime
+    monkeypatch.delenv("ACPL_BACKEND", raising=False)
+    assert policy.backend == "auto" and policy.network_backend(2) == "jit"  # ONNX Runtime only by name
     states = np.random.default_rng(1).normal(size=(2, 3, policy.state_dim))
     for sampler, steps in (("ddpm", None), ("ddim", 3)):
         policy.backend = backend
