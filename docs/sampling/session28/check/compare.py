@@ -3,7 +3,7 @@ import json
 
 from acpl.evaluate import sign_test
 
-for task in ("rotate-grasp-cup", "place-cup-on-saucer"):
+for task in ("rotate-grasp-cup", "place-cup-on-saucer", "pour-tea"):
     for split in ("ind", "ood"):
         jit = onnx = only_jit = only_onnx = steps_same = 0
         for s in range(3):
