@@ -359,9 +359,9 @@ class DiffusionPolicy:
 
     def _network(self, batch: int) -> tuple:
         key = (id(self.model), batch, self.backend)
-        version = weights_version(self.model)
         hit = self._networks.get(key)
-        if hit is None or (hit[1] == "onnx" and hit[2] != version):
+        # only an exported graph holds a copy of the weights: the trace and the module follow them
+        if hit is None or (hit[1] == "onnx" and hit[2] != weights_version(self.model)):
             example = (torch.zeros(batch, self.cfg.horizon, F.ACTION_DIM), torch.zeros(batch),
                        torch.zeros(batch, self.cfg.n_obs * self.state_dim))
             net, built = build_network(self.model, example, self.backend)
