@@ -82,7 +82,7 @@ def _add_backend(p) -> None:
     p.add_argument("--backend", choices=BACKENDS,
                    help="where the policies' networks run (acpl.backend): onnx (ONNX Runtime, the onnx extra: a "
                         "network call 2-2.5x faster), jit (a TorchScript trace), eager (the module); default auto: "
-                        "ACPL_BACKEND, else jit. Sets ACPL_BACKEND for this run and its workers")
+                        "ACPL_BACKEND, else onnx where the extra is installed, else jit. Sets ACPL_BACKEND for this run and its workers")
 
 
 def _add_handover(p) -> None:

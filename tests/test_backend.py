@@ -15,16 +15,20 @@ def _tiny():
     return model, example
 
 
-def test_auto_follows_the_environment_variable_else_the_trace(monkeypatch):
+def test_auto_follows_the_environment_variable_else_onnx_where_installed(monkeypatch):
     monkeypatch.delenv(B.ENV, raising=False)
-    assert B.resolve("auto") == "jit"  # ONNX Runtime only by name (docs/sampling, session 28)
+    monkeypatch.setattr(B, "onnx_available", lambda: True)
+    assert B.resolve("auto") == "onnx"  # the default since session 29 (docs/sampling)
+    monkeypatch.setattr(B, "onnx_available", lambda: False)
+    assert B.resolve("auto") == "jit"  # without the extra: the trace, never an error
+    monkeypatch.setattr(B, "onnx_available", lambda: True)
     monkeypatch.setenv(B.ENV, "eager")
     assert B.resolve("auto") == "eager"
     assert B.resolve("jit") == "jit"  # a backend named by the caller wins over the variable
     monkeypatch.setenv(B.ENV, "onnx")
     assert B.resolve("auto") == "onnx"
     monkeypatch.setenv(B.ENV, "auto")
-    assert B.resolve("auto") == "jit"
+    assert B.resolve("auto") == "onnx"
     monkeypatch.setenv(B.ENV, "gpu")
     with pytest.raises(InputError, match="ACPL_BACKEND='gpu' is not one of auto, onnx, jit, eager"):
         B.resolve("auto")

@@ -365,7 +365,7 @@ def test_each_backend_samples_as_the_eager_module(dataset, tmp_path, backend, mo
     train(dataset, PolicyConfig(frame="global", steps=5, **TINY), ck, progress=False)
     policy = load(ck)
     monkeypatch.delenv("ACPL_BACKEND", raising=False)
-    assert policy.backend == "auto" and policy.network_backend(2) == "jit"  # ONNX Runtime only by name
+    assert policy.backend == "auto" and policy.network_backend(2) == "onnx"  # the extra is in the dev install
     states = np.random.default_rng(1).normal(size=(2, 3, policy.state_dim))
     for sampler, steps in (("ddpm", None), ("ddim", 3)):
         policy.backend = backend
