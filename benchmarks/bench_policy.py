@@ -38,7 +38,7 @@ NETWORKS = (
 )
 #: (label, sampler, steps): DDPM-50 is the reference
 SAMPLERS = (("ddpm-50", "ddpm", 50), ("ddim-10", "ddim", 10), ("ddim-1", "ddim", 1),
-            ("flow-4", "flow", 4), ("flow-1", "flow", 1))
+            ("flow-4", "flow", 4), ("flow-2", "flow", 2), ("flow-1", "flow", 1))
 
 
 def _median_ms(fn, repeats: int, warmup: int = 3) -> float:
