@@ -217,6 +217,13 @@ def _demo_section(out: str, demo_rows: list[dict]) -> list[str]:
     return lines
 
 
+def _backends(rows: list[dict]) -> str:
+    """The backends the rows' evaluations ran on, in order of appearance (cells from before session
+    28 did not record theirs)."""
+    names = dict.fromkeys(r.get("backend") or "not recorded" for r in rows)
+    return ", ".join(names) or "none (no cells)"
+
+
 def _sub_policy_section(out: str, rows: list[dict], plan, paper: dict, seconds: float) -> list[str]:
     """Table 1, the coverage table, Fig. 8 and Fig. 3 (with their figures written to ``out``)."""
     plot_failures(rows, os.path.join(out, "fig8_failures.png"))
@@ -233,6 +240,7 @@ def _sub_policy_section(out: str, rows: list[dict], plan, paper: dict, seconds: 
         f"Plan: sub-tasks {', '.join(plan.tasks)}; frames {', '.join(plan.frames)}; {plan.demos} demonstrations "
         f"(train split); {plan.steps} training steps; {plan.episodes} evaluation episodes per cell.",
         f"Wall time this run: {seconds / 60:.1f} min (stages reused from an earlier run take no time).",
+        f"Policy networks ran on: {_backends(rows)} (acpl.backend).",
         "",
         "## Table 1: sub-policy success (simulation) beside the paper's real-robot numbers",
         "",

@@ -232,7 +232,8 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
                                                            train_episodes=load_store(data))
                     write_json(res_path, res)
                 rows.append({**{k: res[k] for k in ("task", "split", "episodes", "success_rate",
-                                                    "ci_low", "ci_high", "failures", "coverage")}, "frame": frame})
+                                                    "ci_low", "ci_high", "failures", "coverage")}, "frame": frame,
+                             "backend": res.get("backend")})
     write_json(os.path.join(out, "table1.json"), rows)
     demo_rows = demo_sweep(plan, out, timings, progress) if plan.demo_counts else []
     chain_rows = table2(plan, out, timings, progress) if plan.compositions else []

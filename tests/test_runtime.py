@@ -75,10 +75,12 @@ def test_report_writer_on_tiny_run(tmp_path):
         for split in ("ind", "ood"):
             s = summarise([{"seed": 0, "success": True, "failure": None, "steps": 1},
                            {"seed": 1, "success": rate == 1.0, "failure": None if rate == 1.0 else "joint_limit", "steps": 1}])
-            rows.append({"task": "place-cup-on-saucer", "frame": frame, "split": split, **s})
+            rows.append({"task": "place-cup-on-saucer", "frame": frame, "split": split, **s,
+                         "backend": "onnx" if frame == "oriented" else None})
     plan = Plan(("place-cup-on-saucer",), ("oriented", "global"), 1, 2, 1)
     write_report(str(tmp_path), rows, plan, PAPER_TABLE1, 1.0, {"x": 1.0})
     md = (tmp_path / "report.md").read_text()
+    assert "Policy networks ran on: onnx, not recorded (acpl.backend)." in md
     assert "| place-cup-on-saucer | global | 50% [9%, 91%] (n=2)" in md
     assert "| place-cup-on-saucer | oriented | 100%" in md and "| 9% | 0% |" in md
     for png in ("fig8_failures.png", "fig3_place-cup-on-saucer.png"):
