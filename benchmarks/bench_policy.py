@@ -134,12 +134,13 @@ def networks_table(repeats: int) -> list[dict]:
 
 
 def threads_table(repeats: int, contended: bool) -> list[dict]:
-    """acpl's network: DDPM-50 and flow-1 chunks and a training step on 1 and 2 threads,
-    idle and (optionally) with busy processes on the other cores."""
+    """acpl's network: DDPM-50, flow-2 and flow-1 chunks on each backend and a training step, on 1
+    and 2 threads, idle and (optionally) with busy processes on the other cores."""
     name, dims, embed = NETWORKS[-1]
     pol, flow = _policy(dims, embed, "ddpm"), _policy(dims, embed, "flow")
     rows = []
     loads = [0] + ([max(1, (os.cpu_count() or 2) - 1)] if contended else [])
+    backends = ("jit", "onnx") if onnx_available() else ("jit",)
     for busy in loads:
         stop = mp.Event()
         procs = [mp.Process(target=_spin, args=(stop,), daemon=True) for _ in range(busy)]
@@ -148,14 +149,17 @@ def threads_table(repeats: int, contended: bool) -> list[dict]:
         try:
             for threads in (1, 2):
                 use_threads(threads)
-                pol._networks.clear()
-                flow._networks.clear()
                 r = max(3, repeats // (3 if busy and threads > 1 else 1))
-                rows.append({"busy_processes": busy, "threads": threads,
-                             "ddpm-50_chunk_ms": _chunk_ms(pol, "ddpm", 50, max(3, r // 3)),
-                             "flow-1_chunk_ms": _chunk_ms(flow, "flow", 1, 5 * r),
-                             "train_step_ms": _train_step_ms(pol, r)})
-                print(f"  busy {busy}, {threads} thread(s): {rows[-1]}", flush=True)
+                train_ms = _train_step_ms(pol, r)
+                for backend in backends:
+                    pol._networks.clear()  # an exported graph keeps the thread count it was built with
+                    flow._networks.clear()
+                    rows.append({"busy_processes": busy, "threads": threads, "backend": backend,
+                                 "ddpm-50_chunk_ms": _chunk_ms(pol, "ddpm", 50, max(3, r // 3), backend),
+                                 "flow-2_chunk_ms": _chunk_ms(flow, "flow", 2, 5 * r, backend),
+                                 "flow-1_chunk_ms": _chunk_ms(flow, "flow", 1, 5 * r, backend),
+                                 "train_step_ms": train_ms})
+                    print(f"  busy {busy}, {threads} thread(s): {rows[-1]}", flush=True)
         finally:
             stop.set()
             for p in procs:
@@ -188,9 +192,11 @@ def markdown(res: dict) -> str:
             lines.append(f"| {r['network']} | {r['forward_onnx_ms']:.2f} | " + " | ".join(cells) + " |")
     if res["threads"]:
         lines += ["", "acpl's network on 1 and 2 threads, idle and with busy processes on the other cores:", "",
-                  "| busy processes | threads | DDPM-50 chunk ms | flow-1 chunk ms | train step ms |", "|---|---|---|---|---|"]
+                  "| busy processes | threads | backend | DDPM-50 chunk ms | flow-2 chunk ms | flow-1 chunk ms | "
+                  "train step ms |", "|---|---|---|---|---|---|---|"]
         for r in res["threads"]:
-            lines.append(f"| {r['busy_processes']} | {r['threads']} | {r['ddpm-50_chunk_ms']:.1f} | "
+            lines.append(f"| {r['busy_processes']} | {r['threads']} | {r.get('backend', 'jit')} | "
+                         f"{r['ddpm-50_chunk_ms']:.1f} | {r.get('flow-2_chunk_ms', float('nan')):.2f} | "
                          f"{r['flow-1_chunk_ms']:.2f} | {r['train_step_ms']:.0f} |")
     return "\n".join(lines)
 

@@ -31,9 +31,12 @@ def test_the_policy_benchmark_builds_its_table_from_default_policies(monkeypatch
         assert r["forward_onnx_ms"] > 0 and r["forward_traced_ms"] > 0
         assert set(r["chunk_ms"]) == {"ddpm-50 eager", "ddim-2", "flow-1", "ddim-2 onnx", "flow-1 onnx"}
         assert r["speedup_vs_authors"].keys() == r["chunk_ms"].keys()
-    text = bench.markdown({"networks": rows, "threads": [], "meta": {"machine": "m", "cpus": 2, "torch": "t",
-                                                                     "repeats": 1}})
-    assert "ONNX Runtime" in text and "| authors |" in text
+    threads = bench.threads_table(repeats=1, contended=False)
+    assert [(r["threads"], r["backend"]) for r in threads] == [(1, "jit"), (1, "onnx"), (2, "jit"), (2, "onnx")]
+    assert all(r["flow-2_chunk_ms"] > 0 and r["train_step_ms"] > 0 for r in threads)
+    text = bench.markdown({"networks": rows, "threads": threads, "meta": {"machine": "m", "cpus": 2, "torch": "t",
+                                                                          "repeats": 1}})
+    assert "ONNX Runtime" in text and "| authors |" in text and "| 0 | 2 | onnx |" in text
 
 
 @pytest.mark.parametrize("arg, parsed", [
