@@ -440,8 +440,12 @@ class DiffusionPolicy:
         os.replace(tmp, os.path.join(out, "model.safetensors"))
 
 
-def load(path: str) -> DiffusionPolicy:
-    """Load a checkpoint folder written by :func:`train` (safetensors + JSON only)."""
+def load(path: str, unfinished: bool = False) -> DiffusionPolicy:
+    """Load a checkpoint folder written by :func:`train` (safetensors + JSON only).
+
+    A training saves a loadable snapshot every ``save_every`` steps so that it can resume; a
+    folder whose training stopped before its last step is refused (its weights are that step's
+    and its progress threshold was never measured) unless ``unfinished`` is True."""
     cfg_path, w_path = os.path.join(path, "config.json"), os.path.join(path, "model.safetensors")
     if not (os.path.isfile(cfg_path) and os.path.isfile(w_path)):
         raise MissingError(f"no checkpoint at {path!r} (needs config.json and model.safetensors)")
@@ -460,6 +464,11 @@ def load(path: str) -> DiffusionPolicy:
         raise InputError(f"{cfg_path} is not an acpl policy config (format {fmt!r}; "
                          f"readable: acpl-policy-1, {CHECKPOINT_FORMAT})")
     cfg = PolicyConfig.from_json(meta["policy"])
+    done = _steps_done(path)
+    if not unfinished and done is not None and done < cfg.steps:
+        raise InputError(f"{path} holds a training stopped at step {done} of {cfg.steps}: its weights are step {done}'s "
+                         f"and its progress threshold was never measured. Run the same training again with this "
+                         f"--out to finish it (it resumes from step {done}), or load it with unfinished=True")
     if fmt == "acpl-policy-1" and cfg.frame == "oriented":
         cfg.frame = "oriented-alg1"  # format 1's "oriented" was Algorithm 1's minimal rotation
     policy = DiffusionPolicy(cfg, Normaliser.from_dict(meta["state_norm"]), Normaliser.from_dict(meta["action_norm"]))
@@ -475,6 +484,19 @@ def load(path: str) -> DiffusionPolicy:
     policy.done_detector = load_detector(path) if os.path.isfile(os.path.join(path, DONE_SETTINGS)) else None
     policy.model.eval()
     return policy
+
+
+def _steps_done(path: str) -> int | None:
+    """The steps a checkpoint folder's training had done at its last save (``train_state.json``),
+    None where the folder keeps no training state."""
+    state = os.path.join(path, "train_state.json")
+    if not os.path.isfile(state):
+        return None
+    try:
+        with open(state) as f:
+            return int(json.load(f)["step"])
+    except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, ValueError) as e:
+        raise InputError(f"{state} is not a readable training state: {e}") from None
 
 
 # ---- training ----------------------------------------------------------------------

@@ -124,7 +124,12 @@ def test_resumed_run_continues_from_saved_step(dataset, tmp_path):
         P._save_train_state = real
     with open(os.path.join(out, "train_state.json")) as f:
         assert json.load(f)["step"] == 20
+    # the snapshot that lets it resume is not a finished policy: refused, unless asked for by name
+    with pytest.raises(InputError, match="training stopped at step 20 of 40"):
+        load(out)
+    assert load(out, unfinished=True).cfg.steps == 40
     hist = train(dataset, short, out, progress=False)
+    assert load(out).cfg.steps == 40  # finished: it loads
     assert hist["step"][0] == 0 and hist["step"][-1] == 39  # history kept, run finished
     assert len([s for s in hist["step"] if s >= 20]) == 1 + 1  # steps 25 and 39 only logged after resume
     assert hist["resumed_at"] == 20
