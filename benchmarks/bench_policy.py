@@ -195,8 +195,8 @@ def markdown(res: dict) -> str:
                   "| busy processes | threads | backend | DDPM-50 chunk ms | flow-2 chunk ms | flow-1 chunk ms | "
                   "train step ms |", "|---|---|---|---|---|---|---|"]
         for r in res["threads"]:
-            lines.append(f"| {r['busy_processes']} | {r['threads']} | {r.get('backend', 'jit')} | "
-                         f"{r['ddpm-50_chunk_ms']:.1f} | {r.get('flow-2_chunk_ms', float('nan')):.2f} | "
+            lines.append(f"| {r['busy_processes']} | {r['threads']} | {r['backend']} | "
+                         f"{r['ddpm-50_chunk_ms']:.1f} | {r['flow-2_chunk_ms']:.2f} | "
                          f"{r['flow-1_chunk_ms']:.2f} | {r['train_step_ms']:.0f} |")
     return "\n".join(lines)
 
