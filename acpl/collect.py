@@ -21,8 +21,10 @@ from acpl.sim.scene import DEFAULT_ARM
 #: How the demonstrations' start yaws are chosen: ``random`` draws each (the paper's
 #: practice); ``even`` spreads them over the range, episode ``i`` of ``n`` at a random
 #: point of the ``i``-th of ``n`` equal parts (jittered stratification), so ten
-#: demonstrations leave no part of the range a test can produce without a neighbour.
-SPREADS = ("random", "even")
+#: demonstrations leave no part of the range a test can produce without a neighbour;
+#: ``ends`` puts episode ``i`` of ``n`` at ``i / (n - 1)`` of the closed range, so the first
+#: and last stand at its two ends (on a full turn, where the ends are one yaw, use ``even``).
+SPREADS = ("random", "even", "ends")
 #: acpl's default since session 14 (docs/generalisation: `even-all`); ``random`` is the paper's practice
 DEFAULT_SPREAD = "even"
 
@@ -33,6 +35,8 @@ def spread_quantiles(spread: str, episodes: int, seed: int) -> list[float | None
         raise InputError(f"unknown spread {spread!r}; choose one of {', '.join(SPREADS)}")
     if spread == "random":
         return [None] * episodes
+    if spread == "ends":
+        return [float(i / (episodes - 1)) if episodes > 1 else 0.5 for i in range(episodes)]
     jitter = np.random.default_rng([seed, 3]).uniform(0.0, 1.0, episodes)
     return [float((i + u) / episodes) for i, u in enumerate(jitter)]
 

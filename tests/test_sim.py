@@ -406,10 +406,28 @@ def test_even_spread_puts_one_demonstration_in_each_part_of_the_yaw_range(tmp_pa
     drawn = env.start
     env.reset(seed=5)
     assert drawn.objects == env.start.objects  # no quantile: the very draw of before
-    with pytest.raises(ValueError, match="unknown spread 'grid'; choose one of random, even"):
+    with pytest.raises(ValueError, match="unknown spread 'grid'; choose one of random, even, ends"):
         collect("rotate-grasp-cup", 2, "train", 0, str(tmp_path / "x"), progress=False, spread="grid")
-    with pytest.raises(ValueError, match=r"quantile must be in \[0, 1\), got 1.5"):
+    with pytest.raises(ValueError, match=r"quantile must be in \[0, 1\], got 1.5"):
         env.reset(seed=0, options={"quantile": 1.5})
+
+
+def test_ends_spread_puts_the_first_and_last_demonstration_at_the_range_ends():
+    """``--spread ends``: episode i of n at i / (n - 1) of the closed range, so three pushes
+    start with the handle at -90, 0 and +90 deg from facing the robot."""
+    from acpl.collect import spread_quantiles
+    from acpl.sim.env import TeaEnv
+    from acpl.sim.tasks import RotateGrasp
+
+    assert spread_quantiles("ends", 3, 0) == [0.0, 0.5, 1.0]
+    assert spread_quantiles("ends", 1, 0) == [0.5]
+    env = TeaEnv("rotate-grasp-cup", "train")
+    errors = []
+    for q in spread_quantiles("ends", 3, 7):
+        env.reset(seed=4, options={"quantile": q})
+        errors.append(env.task.handle_error(env.world) / RotateGrasp.YAW_RANGE)
+    np.testing.assert_allclose(np.abs(errors), [1.0, 0.0, 1.0], atol=0.02)
+    assert errors[0] * errors[2] < 0  # the two ends, not one twice
 
 
 def test_ood_place_keeps_its_distance_and_the_free_test_and_gives_up_after_its_tries():

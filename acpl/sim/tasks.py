@@ -98,11 +98,12 @@ def _place(split: str, nominal: np.ndarray, rng: np.random.Generator) -> np.ndar
 
 
 def _yaw_in(low: float, high: float, rng: np.random.Generator, quantile: float | None = None) -> float:
-    """A yaw (rad) in [low, high): drawn uniformly, or at ``quantile`` of the range."""
+    """A yaw (rad) in [low, high): drawn uniformly, or at ``quantile`` of the range (in [0, 1]:
+    1 is ``high`` itself, the range's far end, for ``acpl.collect``'s ``ends`` spread)."""
     if quantile is None:
         return float(rng.uniform(low, high))
-    if not 0.0 <= quantile < 1.0:
-        raise InputError(f"a start's quantile must be in [0, 1), got {quantile}")
+    if not 0.0 <= quantile <= 1.0:
+        raise InputError(f"a start's quantile must be in [0, 1], got {quantile}")
     return float(low + quantile * (high - low))
 
 
@@ -196,7 +197,7 @@ class SubTask:
         """Default for a task that starts holding something: ``obj`` on the table at
         its split's place with any yaw, ``held`` in the gripper at the tool's start.
 
-        ``quantile`` in [0, 1) (every task's ``sample_start`` takes it) puts the start's
+        ``quantile`` in [0, 1] (every task's ``sample_start`` takes it) puts the start's
         yaw at that point of its range instead of drawing it: demonstrations spread
         evenly over the range (``acpl.collect.SPREADS``)."""
         if self.held is None:
