@@ -52,7 +52,8 @@ def _add_collect(sub) -> None:
                         "(default); home: the demonstration starts at home (the paper's setting)")
     _add_arm(p, "the arm's joint gains")
     p.add_argument("--spread", default=DEFAULT_SPREAD, choices=SPREADS,
-                   help="start yaws: random draws (the paper's practice) or even, one in each equal part of the range")
+                   help="start yaws: random draws (the paper's practice), even (one in each equal part of the range) "
+                        "or ends (evenly spaced, the first and last at the range's two ends)")
     p.add_argument("--held-turn", type=float, nargs=2, metavar=("LOW", "HIGH"),
                    help="a sub-task that starts holding an object: its grasp turned in the fingers by LOW..HIGH "
                         "degrees about the fingers' axis, spread over the episodes (default: the sub-task's own "

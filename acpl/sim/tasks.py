@@ -98,8 +98,8 @@ def _place(split: str, nominal: np.ndarray, rng: np.random.Generator) -> np.ndar
 
 
 def _yaw_in(low: float, high: float, rng: np.random.Generator, quantile: float | None = None) -> float:
-    """A yaw (rad) in [low, high): drawn uniformly, or at ``quantile`` of the range (in [0, 1]:
-    1 is ``high`` itself, the range's far end, for ``acpl.collect``'s ``ends`` spread)."""
+    """A yaw (rad) in [low, high): drawn uniformly; or at ``quantile`` in [0, 1] of the range,
+    where 1 gives ``high`` itself, the range's far end (``acpl.collect``'s ``ends`` spread)."""
     if quantile is None:
         return float(rng.uniform(low, high))
     if not 0.0 <= quantile <= 1.0:
