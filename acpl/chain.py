@@ -11,7 +11,8 @@ under the ``oracle`` rule below).
 
 The hand-over rule (:class:`Handover`): the progress must pass the threshold on
 ``hold`` executed actions in a row, by default :data:`DEFAULT_HOLD` (one executed
-chunk); ``hold=PAPER_HOLD`` is the paper's rule, the first such action. ``oracle``
+chunk); ``hold=PAPER_HOLD`` is the paper's rule, the first such action; ``rest``
+also waits for the tool to come to rest. ``oracle``
 hands over when the simulator's success check holds, a
 diagnostic that measures the sub-policies as chained without the progress head (no
 robot has that check, so it is never a result of the method).
@@ -169,11 +170,15 @@ class Handover:
     """When a chain moves on from a sub-task. ``rule`` is one of :data:`HANDOVER_RULES`;
     with ``progress`` (or ``done``), ``hold`` executed actions in a row must pass the sub-policy's
     threshold (or its detector's) (:data:`PAPER_HOLD`, 1: the first one, the paper's rule; :data:`DEFAULT_HOLD`,
-    8: a whole executed chunk, when ``hold`` is not given). The ``oracle`` rule takes no hold
-    (it is stored as 1)."""
+    8: a whole executed chunk, when ``hold`` is not given). ``rest`` (m, optional): the hand-over
+    also waits until the tool has come to rest, its last ``hold`` executed targets within ``rest``
+    of each other's first with one gripper command (:func:`acpl.runtime.at_rest`), so that a
+    sub-policy running later than its demonstrations finishes its motion before the next one
+    takes over. The ``oracle`` rule takes no hold (it is stored as 1) and no rest."""
 
     rule: str = "progress"
     hold: int | None = None
+    rest: float | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in HANDOVER_RULES:
@@ -184,11 +189,18 @@ class Handover:
             raise InputError(f"hand-over hold must be a whole number of actions, at least 1, got {self.hold!r}")
         if self.rule == "oracle" and self.hold != 1:
             raise InputError("the oracle hand-over takes no hold (it hands over on the simulator's success)")
+        if self.rest is not None:
+            if isinstance(self.rest, bool) or not isinstance(self.rest, (int, float)) or not 0 < self.rest < 1:
+                raise InputError(f"hand-over rest must be a distance in metres, above 0 and below 1, got {self.rest!r}")
+            if self.rule == "oracle":
+                raise InputError("the oracle hand-over takes no rest (it hands over on the simulator's success)")
+            object.__setattr__(self, "rest", float(self.rest))
 
     def describe(self) -> str:
         if self.rule == "oracle":
             return "oracle"
-        return self.rule if self.hold == 1 else f"{self.rule} x{self.hold}"
+        rest = "" if self.rest is None else f" rest {self.rest * 1000:g} mm"
+        return (self.rule if self.hold == 1 else f"{self.rule} x{self.hold}") + rest
 
 
 @dataclass
@@ -284,7 +296,8 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
         detector = done_detector_of(policy, task_name) if handover.rule == "done" else None
         stop = None if oracle else float(detector.threshold if detector is not None else policy.progress_threshold)
         r = run_policy(env, policy, seed, safety=safety, reset=False, on_step=watch, progress_stop=stop,
-                       stop_on_success=last or oracle, progress_hold=handover.hold, done_detector=detector)
+                       stop_on_success=last or oracle, progress_hold=handover.hold, done_detector=detector,
+                       progress_rest=handover.rest)
         steps += r.outcome.steps
         progress.append((task_name, list(r.progress)))
         if detector is not None:
@@ -362,7 +375,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     return {
         "composition": name,
         "split": split,
-        "handover": {"rule": handover.rule, "hold": handover.hold},
+        "handover": {"rule": handover.rule, "hold": handover.hold, "rest": handover.rest},
         "perception": perception,
         "backend": sorted({p.network_backend(1) for p in policies if hasattr(p, "network_backend")}),
         "seed": seed,

@@ -94,13 +94,17 @@ def _add_handover(p) -> None:
     p.add_argument("--hold", type=_count, default=None,
                    help=f"with --handover progress or done: executed actions in a row past the threshold (default "
                         f"{DEFAULT_HOLD}, one executed chunk; {PAPER_HOLD}: the paper's rule)")
+    p.add_argument("--rest", type=float, default=None, metavar="M",
+                   help="with --handover progress or done: also wait until the tool has come to rest, its last "
+                        "--hold executed targets within M metres of each other's first with one gripper command "
+                        "(default: no wait)")
 
 
 def _handover(args):
-    """The hand-over rule of ``--handover`` and ``--hold``."""
+    """The hand-over rule of ``--handover``, ``--hold`` and ``--rest``."""
     from acpl.chain import Handover
 
-    return Handover(args.handover, args.hold)
+    return Handover(args.handover, args.hold, args.rest)
 
 
 def _add_render(sub) -> None:
@@ -354,8 +358,8 @@ def _run_render(args) -> int:
                          handover=_handover(args))
         print(f"wrote {args.out}: {'success' if r['success'] else r['reason']} after {r['steps']} steps")
         return 0
-    if args.handover != "progress" or args.hold is not None:
-        raise InputError("--handover and --hold choose how a chain hands over: give them with --composition")
+    if args.handover != "progress" or args.hold is not None or args.rest is not None:
+        raise InputError("--handover, --hold and --rest choose how a chain hands over: give them with --composition")
     if args.task is None:
         raise InputError("give a sub-task to draw, or --composition NAME --checkpoints DIR")
     render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,

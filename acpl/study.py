@@ -82,7 +82,7 @@ DEMO_SPLITS = ("train", "spread-fixed", "spread-any")
 WHERE_KEYS = ("tasks", "seeds", "splits")
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
 CHAIN_KEYS = ("compositions", "episodes", "runs")
-CHAIN_RUN_KEYS = ("variant", "handover", "hold", "name", "swap", "perception")
+CHAIN_RUN_KEYS = ("variant", "handover", "hold", "rest", "name", "swap", "perception")
 #: policy settings that change how a trained policy is run, not how it is trained
 #: ``"round_afford": "task"`` (or ``"hold_frame"``, any key of ``acpl.policy.DECLARED_BY``) in a
 #: variant's policy: each sub-task's own declaration (``afford_round``, ``afford_grasped``)
@@ -266,6 +266,8 @@ class ChainRun:
     swap: dict = field(default_factory=dict)
     #: where the affordance frames come from (``acpl.perception.sources.PERCEPTION``; ``acpl.chain.make_env``)
     perception: str = "truth"
+    #: m: the hand-over also waits for the tool to come to rest (``acpl.chain.Handover.rest``); None: it does not
+    rest: float | None = None
 
     def variant_of(self, task: str) -> str:
         """The variant whose policy of ``task`` this run chains."""
@@ -287,14 +289,14 @@ class ChainRun:
         if perception not in PERCEPTION:
             raise StudyConfigError(f"chains run {d!r}: unknown perception {perception!r}; choose from {', '.join(PERCEPTION)}")
         run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", cls.hold),
-                  swap=dict(swap), perception=perception)
+                  swap=dict(swap), perception=perception, rest=d.get("rest"))
         return replace(run, name=d.get("name") or run.default_name())
 
     def rule(self):
         from acpl.chain import Handover
 
         try:
-            return Handover(self.handover, self.hold)
+            return Handover(self.handover, self.hold, self.rest)
         except ValueError as e:
             raise StudyConfigError(f"chains run {self.name!r}: {e}") from None
 
@@ -304,7 +306,8 @@ class ChainRun:
             return f"{self.variant}+oracle{seen}"
         rule = "" if self.handover == "progress" else f"+{self.handover}"
         swapped = "".join(f"+{task}={v}" for task, v in sorted(self.swap.items()))
-        return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + swapped + seen
+        rest = "" if self.rest is None else f"+rest{self.rest * 1000:g}mm"
+        return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + rest + swapped + seen
 
 
 @dataclass(frozen=True)
@@ -614,7 +617,7 @@ def _chain_job(job: tuple) -> dict:
     policies = [_sampled_as(load(ck), c) for ck, c in zip(cks, chained)]
     t = time.perf_counter()
     res = evaluate_chain(composition, policies, split, episodes, eval_seed, progress=False,
-                         handover=Handover(run.handover, run.hold), perception=run.perception)
+                         handover=run.rule(), perception=run.perception)
     res.update({"run": run.name, "variant": v.name, "train_seed": seed, "eval_seconds": time.perf_counter() - t,
                 "checkpoints": cks, "thresholds": [float(p.progress_threshold) for p in policies], "machine": machine()})
     write_json(chain_cell_path(out, run.name, composition, seed, split), res)

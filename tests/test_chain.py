@@ -3,6 +3,8 @@
 import numpy as np
 import pytest
 
+from acpl import frames as F
+
 from acpl.chain import (COMPOSITIONS, FOOTPRINT, check_chain, composition_objects, evaluate_chain, load_chain, make_env,
                         run_chain, sample_start)
 from acpl.runtime import HoldPolicy, ScriptedPolicy
@@ -177,6 +179,50 @@ def test_a_hold_needs_that_many_actions_in_a_row_past_the_threshold(spike, hold,
         assert r.handed_over and len(r.progress) == handed_over_at  # executed actions
 
 
+class _SlowingPolicy(HoldPolicy):
+    """Predicts progress 1 throughout; for its first ``moving`` chunks each target steps 1 cm along x
+    from the last (the tool still on its way), then it holds still."""
+
+    def __init__(self, env, moving: int):
+        super().__init__(env, gripper=0.0)
+        self.moving, self.chunks = moving, 0
+
+    def predict(self, states, seed=None):
+        from acpl.frames import ActionLayout
+
+        T = np.repeat(self.env.cmd[None], self.cfg.horizon, axis=0)
+        if self.chunks < self.moving:
+            T[:, 0, 3] += 0.01 * np.arange(1, self.cfg.horizon + 1)
+        self.chunks += 1
+        chunk = F.encode_action(np.eye(4), T, np.zeros(self.cfg.horizon), np.ones(self.cfg.horizon))
+        assert chunk.shape[1] == ActionLayout.PROGRESS + 1
+        return chunk
+
+
+@pytest.mark.parametrize("rest, handed_over_at", [(None, 8), (0.005, 23), (0.2, 8)])
+def test_a_rest_makes_the_hand_over_wait_until_the_tool_stops(rest, handed_over_at):
+    """Past its threshold from the first action, a sub-policy that moves 1 cm a step for two
+    chunks hands over after one chunk by the hold alone, and with a 5 mm rest only once eight
+    executed targets in a row stand still (the moving chunk's last, where the still third chunk
+    holds, and seven of the third's); a rest wider than its motion does not wait."""
+    from acpl.runtime import run_policy
+
+    env = make_env("cup-rearrangement", "train")
+    env.reset(seed=0)
+    r = run_policy(env, _SlowingPolicy(env, moving=2), seed=0, reset=False, max_steps=40, progress_stop=0.9,
+                   progress_hold=8, stop_on_success=False, progress_rest=rest)
+    assert r.handed_over and len(r.progress) == handed_over_at
+
+
+def test_at_rest_needs_every_target_near_the_first_with_one_gripper_command():
+    from acpl.runtime import at_rest
+
+    still = [(np.array([0.5, 0.0, 0.2]) + [0.001 * i, 0, 0], 1.0) for i in range(8)]
+    assert at_rest(still, 0.008) and not at_rest(still, 0.005)
+    assert not at_rest(still[:-1] + [(still[-1][0], 0.0)], 0.01)  # the gripper changed
+    assert not at_rest([], 0.01)
+
+
 def test_oracle_hand_over_chains_sub_policies_whose_progress_never_passes():
     """A scripted chain whose thresholds cannot be reached hands over under the oracle rule
     (the simulator's success check) and stalls under the progress rule, naming the sub-task."""
@@ -202,6 +248,7 @@ def test_the_default_hand_over_holds_one_chunk_and_the_papers_rule_stays_availab
     assert Handover().hold == DEFAULT_HOLD == 8 and Handover().describe() == "progress x8"
     assert Handover(hold=PAPER_HOLD).describe() == "progress" and PAPER_HOLD == 1
     assert Handover("oracle").hold == 1  # the oracle takes no hold, so it is not given the default's
+    assert Handover(rest=0.005).describe() == "progress x8 rest 5 mm" and Handover().rest is None
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -209,6 +256,9 @@ def test_the_default_hand_over_holds_one_chunk_and_the_papers_rule_stays_availab
     (dict(hold=0), "at least 1, got 0"),
     (dict(hold=2.5), "whole number"),
     (dict(rule="oracle", hold=3), "oracle hand-over takes no hold"),
+    (dict(rest=0.0), "rest must be a distance in metres, above 0 and below 1, got 0.0"),
+    (dict(rest="5mm"), "got '5mm'"),
+    (dict(rule="oracle", rest=0.005), "oracle hand-over takes no rest"),
 ])
 def test_hand_over_rule_names_the_bad_setting(kw, match):
     from acpl.chain import Handover
