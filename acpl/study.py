@@ -302,10 +302,10 @@ class ChainRun:
 
     def default_name(self) -> str:
         seen = "" if self.perception == "truth" else f"+{self.perception}"
-        if self.handover == "oracle":
-            return f"{self.variant}+oracle{seen}"
-        rule = "" if self.handover == "progress" else f"+{self.handover}"
         swapped = "".join(f"+{task}={v}" for task, v in sorted(self.swap.items()))
+        if self.handover == "oracle":
+            return f"{self.variant}+oracle{swapped}{seen}"
+        rule = "" if self.handover == "progress" else f"+{self.handover}"
         rest = "" if self.rest is None else f"+rest{self.rest * 1000:g}mm"
         return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + rest + swapped + seen
 

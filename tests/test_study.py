@@ -620,6 +620,7 @@ def test_a_chains_run_is_named_by_its_hand_over():
     seen = ChainRun.from_json({"variant": "a", "hold": 8, "perception": "aruco"})
     assert seen.name == "a+hold8+aruco" and seen.perception == "aruco"
     assert ChainRun.from_json({"variant": "a", "handover": "oracle", "perception": "aruco"}).name == "a+oracle+aruco"
+    assert ChainRun.from_json({"variant": "a", "handover": "oracle", "swap": {"pour-tea": "b"}}).name == "a+oracle+pour-tea=b"
     with pytest.raises(StudyConfigError, match="unknown perception 'radar'; choose from truth, aruco"):
         ChainRun.from_json({"variant": "a", "perception": "radar"})
     for swap, match in (({"pour-tea": "c"}, "names no variant of the config: 'c'"),
