@@ -1,5 +1,6 @@
 """Probe: how far the demonstrator's commanded tool moves over 8 consecutive commands, near and at the end of
-every demonstration (calibrates a 'come to rest' condition on the chain hand-over). Usage: demo_rest.py STORE..."""
+every demonstration (calibrates a "come to rest" condition on the chain hand-over).
+Usage: demo_rest.py STORE... (session 31: the 20-demonstration stores of the cup sub-tasks, Fig. 6b's data/approach-even-n20)"""
 import sys
 import numpy as np
 from acpl.data import load_store
