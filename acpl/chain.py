@@ -12,7 +12,8 @@ under the ``oracle`` rule below).
 The hand-over rule (:class:`Handover`): the progress must pass the threshold on
 ``hold`` executed actions in a row, by default :data:`DEFAULT_HOLD` (one executed
 chunk); ``hold=PAPER_HOLD`` is the paper's rule, the first such action; ``rest``
-also waits for the tool to come to rest. ``oracle``
+also waits for the tool to come to rest; ``delay`` runs the sub-policy that many
+actions longer once the condition is met. ``oracle``
 hands over when the simulator's success check holds, a
 diagnostic that measures the sub-policies as chained without the progress head (no
 robot has that check, so it is never a result of the method).
@@ -174,11 +175,14 @@ class Handover:
     also waits until the tool has come to rest, its last ``hold`` executed targets within ``rest``
     of each other's first with one gripper command (:func:`acpl.runtime.at_rest`), so that a
     sub-policy running later than its demonstrations finishes its motion before the next one
-    takes over. The ``oracle`` rule takes no hold (it is stored as 1) and no rest."""
+    takes over. ``delay`` (executed actions, default 0): once that condition is met the sub-policy
+    runs this many more actions before the hand-over, whatever its progress does meanwhile. The
+    ``oracle`` rule takes no hold (it is stored as 1), no rest and no delay."""
 
     rule: str = "progress"
     hold: int | None = None
     rest: float | None = None
+    delay: int = 0
 
     def __post_init__(self) -> None:
         if self.rule not in HANDOVER_RULES:
@@ -195,12 +199,17 @@ class Handover:
             if self.rule == "oracle":
                 raise InputError("the oracle hand-over takes no rest (it hands over on the simulator's success)")
             object.__setattr__(self, "rest", float(self.rest))
+        if isinstance(self.delay, bool) or not isinstance(self.delay, int) or self.delay < 0:
+            raise InputError(f"hand-over delay must be a whole number of actions, 0 or more, got {self.delay!r}")
+        if self.rule == "oracle" and self.delay:
+            raise InputError("the oracle hand-over takes no delay (it hands over on the simulator's success)")
 
     def describe(self) -> str:
         if self.rule == "oracle":
             return "oracle"
         rest = "" if self.rest is None else f" rest {self.rest * 1000:g} mm"
-        return (self.rule if self.hold == 1 else f"{self.rule} x{self.hold}") + rest
+        delay = f" +{self.delay}" if self.delay else ""
+        return (self.rule if self.hold == 1 else f"{self.rule} x{self.hold}") + rest + delay
 
 
 @dataclass
@@ -297,7 +306,7 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
         stop = None if oracle else float(detector.threshold if detector is not None else policy.progress_threshold)
         r = run_policy(env, policy, seed, safety=safety, reset=False, on_step=watch, progress_stop=stop,
                        stop_on_success=last or oracle, progress_hold=handover.hold, done_detector=detector,
-                       progress_rest=handover.rest)
+                       progress_rest=handover.rest, progress_delay=handover.delay)
         steps += r.outcome.steps
         progress.append((task_name, list(r.progress)))
         if detector is not None:
@@ -375,7 +384,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     return {
         "composition": name,
         "split": split,
-        "handover": {"rule": handover.rule, "hold": handover.hold, "rest": handover.rest},
+        "handover": {"rule": handover.rule, "hold": handover.hold, "rest": handover.rest, "delay": handover.delay},
         "perception": perception,
         "backend": sorted({p.network_backend(1) for p in policies if hasattr(p, "network_backend")}),
         "seed": seed,

@@ -98,13 +98,16 @@ def _add_handover(p) -> None:
                    help="with --handover progress or done: also wait until the tool has come to rest, its last "
                         "--hold executed targets within M metres of each other's first with one gripper command "
                         "(default: no wait)")
+    p.add_argument("--delay", type=int, default=0, metavar="K",
+                   help="with --handover progress or done: once the hand-over's condition is met, run the sub-policy "
+                        "K more executed actions before handing over (default 0)")
 
 
 def _handover(args):
-    """The hand-over rule of ``--handover``, ``--hold`` and ``--rest``."""
+    """The hand-over rule of ``--handover``, ``--hold``, ``--rest`` and ``--delay``."""
     from acpl.chain import Handover
 
-    return Handover(args.handover, args.hold, args.rest)
+    return Handover(args.handover, args.hold, args.rest, args.delay)
 
 
 def _add_render(sub) -> None:
@@ -358,8 +361,9 @@ def _run_render(args) -> int:
                          handover=_handover(args))
         print(f"wrote {args.out}: {'success' if r['success'] else r['reason']} after {r['steps']} steps")
         return 0
-    if args.handover != "progress" or args.hold is not None or args.rest is not None:
-        raise InputError("--handover, --hold and --rest choose how a chain hands over: give them with --composition")
+    if args.handover != "progress" or args.hold is not None or args.rest is not None or args.delay:
+        raise InputError("--handover, --hold, --rest and --delay choose how a chain hands over: give them with "
+                         "--composition")
     if args.task is None:
         raise InputError("give a sub-task to draw, or --composition NAME --checkpoints DIR")
     render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,

@@ -120,7 +120,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
           judge: Callable[[], Outcome] | None = None, seed: int = 0, progress_stop: float | None = None,
           on_step: Callable[[], None] | None = None, stop_on_success: bool = True,
           on_chunk: Callable[[np.ndarray, np.ndarray], None] | None = None, progress_hold: int = 1,
-          base_compensation: bool = True, done_detector=None, progress_rest: float | None = None) -> Rollout:
+          base_compensation: bool = True, done_detector=None, progress_rest: float | None = None,
+          progress_delay: int = 0) -> Rollout:
     """Run ``policy`` on ``robot`` for at most ``max_steps`` control periods.
 
     ``p_world_tool_start`` is where the tool stood when the sub-task began and
@@ -131,7 +132,9 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     a row (1: the first that passes, the paper's rule), a refused command or the step
     budget end the loop; with ``progress_rest`` (m) the hand-over also waits until the
     tool has come to rest: the last ``progress_hold`` executed targets lie within
-    ``progress_rest`` of the first of them, with one gripper command (:func:`at_rest`).
+    ``progress_rest`` of the first of them, with one gripper command (:func:`at_rest`);
+    with ``progress_delay`` the policy runs that many more executed actions once the
+    hand-over's condition is met, and then hands over whatever its progress does meanwhile.
     ``seed`` seeds the sampler's noise; ``on_step()`` runs after
     every step; ``on_chunk(T_world_ee, T_world_frame)`` gets every predicted chunk, its whole
     horizon decoded into the world, and the frame it was predicted in. The robot is
@@ -160,6 +163,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     grip = float(robot.gripper() >= GRIPPER_CLOSED)
     steps, above = 0, 0  # above: executed actions in a row whose progress passed progress_stop
     recent: deque = deque(maxlen=progress_hold)  # the last executed targets (position, gripper), for progress_rest
+    due = None  # with progress_delay: the step at which the hand-over comes, once its condition was met
     odometry = getattr(robot, "base_odometry", None) if base_compensation else None
     T_odom_base_chunk = None  # where the base stood when the queued chunk was predicted
 
@@ -251,7 +255,9 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                 break
             signal = prog if tracker is None else (p_done if not holding else None)
             above = above + 1 if signal is not None and progress_stop is not None and signal >= progress_stop else 0
-            if above >= progress_hold and (progress_rest is None or at_rest(recent, progress_rest)):
+            if due is None and above >= progress_hold and (progress_rest is None or at_rest(recent, progress_rest)):
+                due = steps + progress_delay
+            if due is not None and steps >= due:
                 return Rollout(outcome, np.array(path), progress, chunks, handed_over=True, done=dones)
         if not outcome.success and outcome.failure is None:  # the step budget ran out
             outcome = Outcome.failed(Reason.TIMED_OUT, outcome.steps)
@@ -273,7 +279,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
                max_steps: int | None = None, progress_stop: float | None = None,
                reset: bool = True, on_step=None, stop_on_success: bool = True, on_chunk=None,
                progress_hold: int = 1, base_compensation: bool = True, done_detector=None,
-               progress_rest: float | None = None) -> Rollout:
+               progress_rest: float | None = None, progress_delay: int = 0) -> Rollout:
     """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out:
     :func:`drive` on the simulated robot, judged by the simulator.
 
@@ -283,7 +289,8 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     simulator's success check never ends the loop (a chain must hand over on the
     policy's own progress, not on the oracle's).
     ``on_step(env)`` is called after every executed step (rendering, logging);
-    ``on_chunk``, ``base_compensation``, ``done_detector`` and ``progress_rest`` as in :func:`drive`.
+    ``on_chunk``, ``base_compensation``, ``done_detector``, ``progress_rest`` and ``progress_delay`` as in
+    :func:`drive`.
     """
     if reset:
         env.reset(seed=seed)
@@ -292,7 +299,8 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
                  max_steps or int(env.task.time_limit / CONTROL_PERIOD), safety=safety, judge=lambda: robot.outcome,
                  seed=seed, progress_stop=progress_stop, on_step=None if on_step is None else (lambda: on_step(env)),
                  stop_on_success=stop_on_success, on_chunk=on_chunk, progress_hold=progress_hold,
-                 base_compensation=base_compensation, done_detector=done_detector, progress_rest=progress_rest)
+                 base_compensation=base_compensation, done_detector=done_detector, progress_rest=progress_rest,
+                 progress_delay=progress_delay)
 
 
 class ReplayPolicy:

@@ -214,6 +214,18 @@ def test_a_rest_makes_the_hand_over_wait_until_the_tool_stops(rest, handed_over_
     assert r.handed_over and len(r.progress) == handed_over_at
 
 
+def test_a_delay_runs_the_sub_policy_that_many_actions_past_the_hold():
+    """Past its threshold from the first action, a still sub-policy meets the hold of 8 at its
+    eighth action; with a delay of 5 it hands over at its thirteenth."""
+    from acpl.runtime import run_policy
+
+    env = make_env("cup-rearrangement", "train")
+    env.reset(seed=0)
+    r = run_policy(env, _SlowingPolicy(env, moving=0), seed=0, reset=False, max_steps=40, progress_stop=0.9,
+                   progress_hold=8, stop_on_success=False, progress_delay=5)
+    assert r.handed_over and len(r.progress) == 13
+
+
 def test_at_rest_needs_every_target_near_the_first_with_one_gripper_command():
     from acpl.runtime import at_rest
 
@@ -249,6 +261,7 @@ def test_the_default_hand_over_holds_one_chunk_and_the_papers_rule_stays_availab
     assert Handover(hold=PAPER_HOLD).describe() == "progress" and PAPER_HOLD == 1
     assert Handover("oracle").hold == 1  # the oracle takes no hold, so it is not given the default's
     assert Handover(rest=0.005).describe() == "progress x8 rest 5 mm" and Handover().rest is None
+    assert Handover(delay=16).describe() == "progress x8 +16" and Handover().delay == 0
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -259,6 +272,8 @@ def test_the_default_hand_over_holds_one_chunk_and_the_papers_rule_stays_availab
     (dict(rest=0.0), "rest must be a distance in metres, above 0 and below 1, got 0.0"),
     (dict(rest="5mm"), "got '5mm'"),
     (dict(rule="oracle", rest=0.005), "oracle hand-over takes no rest"),
+    (dict(delay=-1), "delay must be a whole number of actions, 0 or more, got -1"),
+    (dict(rule="oracle", delay=8), "oracle hand-over takes no delay"),
 ])
 def test_hand_over_rule_names_the_bad_setting(kw, match):
     from acpl.chain import Handover
