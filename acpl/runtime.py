@@ -134,7 +134,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     tool has come to rest: the last ``progress_hold`` executed targets lie within
     ``progress_rest`` of the first of them, with one gripper command (:func:`at_rest`);
     with ``progress_delay`` the policy runs that many more executed actions once the
-    hand-over's condition is met, and then hands over whatever its progress does meanwhile.
+    hand-over's condition is met, and then hands over whatever its progress does meanwhile
+    (at the step budget's end, if that comes first).
     ``seed`` seeds the sampler's noise; ``on_step()`` runs after
     every step; ``on_chunk(T_world_ee, T_world_frame)`` gets every predicted chunk, its whole
     horizon decoded into the world, and the frame it was predicted in. The robot is
@@ -259,6 +260,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                 due = steps + progress_delay
             if due is not None and steps >= due:
                 return Rollout(outcome, np.array(path), progress, chunks, handed_over=True, done=dones)
+        if due is not None and outcome.failure is None:  # the budget ended a delay: the condition was met
+            return Rollout(outcome, np.array(path), progress, chunks, handed_over=True, done=dones)
         if not outcome.success and outcome.failure is None:  # the step budget ran out
             outcome = Outcome.failed(Reason.TIMED_OUT, outcome.steps)
         return Rollout(outcome, np.array(path), progress, chunks, done=dones)

@@ -224,6 +224,10 @@ def test_a_delay_runs_the_sub_policy_that_many_actions_past_the_hold():
     r = run_policy(env, _SlowingPolicy(env, moving=0), seed=0, reset=False, max_steps=40, progress_stop=0.9,
                    progress_hold=8, stop_on_success=False, progress_delay=5)
     assert r.handed_over and len(r.progress) == 13
+    env.reset(seed=0)  # a delay that runs into the step budget still hands over: the condition was met
+    r = run_policy(env, _SlowingPolicy(env, moving=0), seed=0, reset=False, max_steps=10, progress_stop=0.9,
+                   progress_hold=8, stop_on_success=False, progress_delay=5)
+    assert r.handed_over and len(r.progress) == 10 and r.outcome.failure is None
 
 
 def test_at_rest_needs_every_target_near_the_first_with_one_gripper_command():
