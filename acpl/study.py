@@ -553,14 +553,14 @@ def _cell_job(job: tuple) -> dict:
     ck = os.path.join(out, "checkpoints", src.name, task, f"s{seed}")
     t = time.perf_counter()
     train_s = None
-    if not os.path.isfile(os.path.join(ck, "history.json")):
+    if not is_trained(ck):
         train(data, src.policy_config(seed, task), ck, progress=False, threads=1)
         train_s = time.perf_counter() - t
     if v.teacher is not None:  # src is the teacher; the student is this variant's own checkpoint
         from acpl.distil import DistilConfig, distil
 
         teacher_ck, ck = ck, os.path.join(out, "checkpoints", v.name, task, f"s{seed}")
-        if not os.path.isfile(os.path.join(ck, "history.json")):
+        if not is_trained(ck):
             t = time.perf_counter()
             distil(teacher_ck, data, ck, DistilConfig(**{"seed": seed, **v.distil}), progress=False, threads=1)
             train_s = time.perf_counter() - t
@@ -591,6 +591,12 @@ def _sampled_as(policy, v: Variant):
     policy.cfg.validate()
     policy.check_sampler(policy.cfg.sampler)
     return policy
+
+
+def is_trained(checkpoint: str) -> bool:
+    """Whether ``checkpoint`` holds a finished training: ``history.json`` is written at its end, where
+    ``config.json`` is also in every snapshot an interrupted training leaves to resume from."""
+    return os.path.isfile(os.path.join(checkpoint, "history.json"))
 
 
 def checkpoint_dir(out: str, v: Variant, task: str, seed: int) -> str:
@@ -656,8 +662,7 @@ def _chain_jobs(cfg: StudyConfig, out: str) -> tuple[list[tuple], list[str]]:
         for comp in cfg.chained():
             chained = [by_name[run.variant_of(t)] for t in get_composition(comp)]
             for seed in seeds:
-                missing = [t for c, t in zip(chained, get_composition(comp))
-                           if not os.path.isfile(os.path.join(checkpoint_dir(out, c, t, seed), "config.json"))]
+                missing = [t for c, t in zip(chained, get_composition(comp)) if not is_trained(checkpoint_dir(out, c, t, seed))]
                 if missing:
                     blocked.append(f"{run.name} {comp} s{seed}: no checkpoint for {', '.join(missing)}")
                     continue
@@ -708,8 +713,7 @@ def run_study(cfg: StudyConfig, out: str, progress: bool = True, ray: str | None
     for seed, _, task, v in sorted(cells, key=lambda c: (c[0], c[1])):  # seed-major: every first seed first
         missing = [s for s in v.splits_in(cfg) if not os.path.isfile(cell_path(out, v.name, task, seed, s))]
         # a variant measured on no split (splits ()) only trains, for the chains or a variant reusing its checkpoints
-        train_only = v.splits == () and v.trained_as == v.name and not os.path.isfile(
-            os.path.join(checkpoint_dir(out, v, task, seed), "config.json"))
+        train_only = v.splits == () and v.trained_as == v.name and not is_trained(checkpoint_dir(out, v, task, seed))
         if missing or train_only:
             src = by_name[v.trained_as]
             phases[v.checkpoints is not None or v.teacher is not None].append(

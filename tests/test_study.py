@@ -607,6 +607,15 @@ def test_choosing_chains_runs_alone_trains_only_what_they_chain_and_evaluates_no
     assert sorted(os.listdir(os.path.join(out, "chains"))) == ["tiny+oracle"]
     assert not os.path.exists(os.path.join(out, "cells"))  # trained for the chain, not evaluated
     assert sorted(os.listdir(os.path.join(out, "checkpoints"))) == ["tiny"]  # tiny-rim is not chained by this run
+    # A training stopped part way leaves config.json (its snapshot) but no history.json: the next run
+    # finishes it before chaining it, where it used to take the snapshot for a trained policy.
+    ck = os.path.join(out, "checkpoints", "tiny", "place-cup-on-saucer", "s0")
+    os.remove(os.path.join(ck, "history.json"))
+    os.remove(chain_cell_path(out, "tiny+oracle", "cup-rearrangement", 0, "ood"))
+    assert os.path.isfile(os.path.join(ck, "config.json"))
+    assert main(["study", str(path), "--runs", "tiny+oracle", "--compositions", "cup-rearrangement", "--out", out]) == 0
+    assert os.path.isfile(os.path.join(ck, "history.json"))
+    assert os.path.isfile(chain_cell_path(out, "tiny+oracle", "cup-rearrangement", 0, "ood"))
 
 
 def test_a_chains_run_is_named_by_its_hand_over():
