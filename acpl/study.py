@@ -82,7 +82,7 @@ DEMO_SPLITS = ("train", "spread-fixed", "spread-any")
 WHERE_KEYS = ("tasks", "seeds", "splits")
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
 CHAIN_KEYS = ("compositions", "episodes", "runs")
-CHAIN_RUN_KEYS = ("variant", "handover", "hold", "rest", "name", "swap", "perception")
+CHAIN_RUN_KEYS = ("variant", "handover", "hold", "rest", "delay", "name", "swap", "perception")
 #: policy settings that change how a trained policy is run, not how it is trained
 #: ``"round_afford": "task"`` (or ``"hold_frame"``, any key of ``acpl.policy.DECLARED_BY``) in a
 #: variant's policy: each sub-task's own declaration (``afford_round``, ``afford_grasped``)
@@ -268,6 +268,8 @@ class ChainRun:
     perception: str = "truth"
     #: m: the hand-over also waits for the tool to come to rest (``acpl.chain.Handover.rest``); None: it does not
     rest: float | None = None
+    #: executed actions the sub-policy runs on once the hand-over's condition is met (``acpl.chain.Handover.delay``)
+    delay: int = 0
 
     def variant_of(self, task: str) -> str:
         """The variant whose policy of ``task`` this run chains."""
@@ -289,14 +291,14 @@ class ChainRun:
         if perception not in PERCEPTION:
             raise StudyConfigError(f"chains run {d!r}: unknown perception {perception!r}; choose from {', '.join(PERCEPTION)}")
         run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", cls.hold),
-                  swap=dict(swap), perception=perception, rest=d.get("rest"))
+                  swap=dict(swap), perception=perception, rest=d.get("rest"), delay=d.get("delay", 0))
         return replace(run, name=d.get("name") or run.default_name())
 
     def rule(self):
         from acpl.chain import Handover
 
         try:
-            return Handover(self.handover, self.hold, self.rest)
+            return Handover(self.handover, self.hold, self.rest, self.delay)
         except ValueError as e:
             raise StudyConfigError(f"chains run {self.name!r}: {e}") from None
 
@@ -307,7 +309,9 @@ class ChainRun:
             return f"{self.variant}+oracle{swapped}{seen}"
         rule = "" if self.handover == "progress" else f"+{self.handover}"
         rest = "" if self.rest is None else f"+rest{self.rest * 1000:g}mm"
-        return f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + rest + swapped + seen
+        delay = f"+delay{self.delay}" if self.delay else ""
+        return (f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + rest + delay
+                + swapped + seen)
 
 
 @dataclass(frozen=True)

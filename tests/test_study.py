@@ -640,6 +640,8 @@ def test_a_chains_run_is_named_by_its_hand_over():
     assert ChainRun.from_json({"variant": "a"}).rule().hold == 1  # a run that names no hold is the paper's rule
     rest = ChainRun.from_json({"variant": "a", "hold": 8, "rest": 0.005, "swap": {"pour-tea": "b"}})
     assert rest.name == "a+hold8+rest5mm+pour-tea=b" and rest.rule().rest == 0.005
+    delay = ChainRun.from_json({"variant": "a", "hold": 8, "delay": 16})
+    assert delay.name == "a+hold8+delay16" and delay.rule().delay == 16
     with pytest.raises(StudyConfigError, match="chains run 'a\\+rest-1000mm': hand-over rest must be a distance"):
         ChainRun.from_json({"variant": "a", "rest": -1}).rule()
 
