@@ -11,9 +11,10 @@ under the ``oracle`` rule below).
 
 The hand-over rule (:class:`Handover`): the progress must pass the threshold on
 ``hold`` executed actions in a row, by default :data:`DEFAULT_HOLD` (one executed
-chunk); ``hold=PAPER_HOLD`` is the paper's rule, the first such action; ``rest``
-also waits for the tool to come to rest; ``delay`` runs the sub-policy that many
-actions longer once the condition is met. ``oracle``
+chunk); ``hold=PAPER_HOLD, delay=PAPER_DELAY`` is the paper's rule, the first such action;
+``rest`` also waits for the tool to come to rest; ``delay`` runs the sub-policy that
+many actions longer once the condition is met, by default :data:`DEFAULT_DELAY`;
+``margin`` lets the hold's later actions pass a lower level (hysteresis). ``oracle``
 hands over when the simulator's success check holds, a
 diagnostic that measures the sub-policies as chained without the progress head (no
 robot has that check, so it is never a result of the method).
@@ -164,6 +165,12 @@ PAPER_HOLD = 1
 #: the ``default`` sub-policies, 2 seeds x 25 chains, paired with the paper's rule (docs/chains, session 17):
 #: cup-rearrangement IND 80% / 80%, OOD 70% -> 82%; utilise-teapot IND 44% -> 58%, OOD 16% -> 28%.
 DEFAULT_HOLD = 8
+#: The default hand-over then runs the sub-policy two executed chunks (16 actions) longer: the oracle showed most
+#: hand-overs that come before the task is done come a few steps early. Measured with the default hold on the
+#: library's sub-policies, training seeds 0-2, 25 fresh chains a cell (seeds 1100-1124), paired (docs/chains,
+#: sessions 31-32). The paper's rule runs no delay (:data:`PAPER_DELAY`).
+DEFAULT_DELAY = 16
+PAPER_DELAY = 0
 
 
 @dataclass(frozen=True)
@@ -175,14 +182,19 @@ class Handover:
     also waits until the tool has come to rest, its last ``hold`` executed targets within ``rest``
     of each other's first with one gripper command (:func:`acpl.runtime.at_rest`), so that a
     sub-policy running later than its demonstrations finishes its motion before the next one
-    takes over. ``delay`` (executed actions, default 0): once that condition is met the sub-policy
-    runs this many more actions before the hand-over, whatever its progress does meanwhile. The
-    ``oracle`` rule takes no hold (it is stored as 1), no rest and no delay."""
+    takes over. ``delay`` (executed actions; :data:`DEFAULT_DELAY` when not given, :data:`PAPER_DELAY`, 0,
+    for the paper's rule): once that condition is met the sub-policy runs this many more actions
+    before the hand-over, whatever its progress does meanwhile. ``margin`` (progress, default 0):
+    hysteresis, the hold starts on an action past the threshold and its following actions need
+    only pass the threshold less ``margin`` (within an executed chunk the predicted progress rises
+    from its first action to its last). The ``oracle`` rule takes no hold (it is stored as 1), no
+    rest, no delay (stored as 0) and no margin."""
 
     rule: str = "progress"
     hold: int | None = None
     rest: float | None = None
-    delay: int = 0
+    delay: int | None = None
+    margin: float = 0.0
 
     def __post_init__(self) -> None:
         if self.rule not in HANDOVER_RULES:
@@ -199,17 +211,25 @@ class Handover:
             if self.rule == "oracle":
                 raise InputError("the oracle hand-over takes no rest (it hands over on the simulator's success)")
             object.__setattr__(self, "rest", float(self.rest))
+        if self.delay is None:
+            object.__setattr__(self, "delay", 0 if self.rule == "oracle" else DEFAULT_DELAY)
         if isinstance(self.delay, bool) or not isinstance(self.delay, int) or self.delay < 0:
             raise InputError(f"hand-over delay must be a whole number of actions, 0 or more, got {self.delay!r}")
         if self.rule == "oracle" and self.delay:
             raise InputError("the oracle hand-over takes no delay (it hands over on the simulator's success)")
+        if isinstance(self.margin, bool) or not isinstance(self.margin, (int, float)) or not 0 <= self.margin < 1:
+            raise InputError(f"hand-over margin must be a progress level, 0 or more and below 1, got {self.margin!r}")
+        if self.rule == "oracle" and self.margin:
+            raise InputError("the oracle hand-over takes no margin (it hands over on the simulator's success)")
+        object.__setattr__(self, "margin", float(self.margin))
 
     def describe(self) -> str:
         if self.rule == "oracle":
             return "oracle"
         rest = "" if self.rest is None else f" rest {self.rest * 1000:g} mm"
         delay = f" +{self.delay}" if self.delay else ""
-        return (self.rule if self.hold == 1 else f"{self.rule} x{self.hold}") + rest + delay
+        margin = f" margin {self.margin:g}" if self.margin else ""
+        return (self.rule if self.hold == 1 else f"{self.rule} x{self.hold}") + margin + rest + delay
 
 
 @dataclass
@@ -306,7 +326,8 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
         stop = None if oracle else float(detector.threshold if detector is not None else policy.progress_threshold)
         r = run_policy(env, policy, seed, safety=safety, reset=False, on_step=watch, progress_stop=stop,
                        stop_on_success=last or oracle, progress_hold=handover.hold, done_detector=detector,
-                       progress_rest=handover.rest, progress_delay=handover.delay)
+                       progress_rest=handover.rest, progress_delay=handover.delay,
+                       progress_margin=handover.margin)
         steps += r.outcome.steps
         progress.append((task_name, list(r.progress)))
         if detector is not None:
@@ -384,7 +405,8 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
     return {
         "composition": name,
         "split": split,
-        "handover": {"rule": handover.rule, "hold": handover.hold, "rest": handover.rest, "delay": handover.delay},
+        "handover": {"rule": handover.rule, "hold": handover.hold, "rest": handover.rest, "delay": handover.delay,
+                     "margin": handover.margin},
         "perception": perception,
         "backend": sorted({p.network_backend(1) for p in policies if hasattr(p, "network_backend")}),
         "seed": seed,

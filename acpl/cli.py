@@ -10,7 +10,8 @@ import sys
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
 from acpl.backend import BACKENDS, ENV as BACKEND_ENV  # noqa: E402
-from acpl.chain import COMPOSITION_SPLITS, COMPOSITIONS, DEFAULT_HOLD, HANDOVER_RULES, PAPER_HOLD  # noqa: E402
+from acpl.chain import (COMPOSITION_SPLITS, COMPOSITIONS, DEFAULT_DELAY, DEFAULT_HOLD, HANDOVER_RULES,  # noqa: E402
+                        PAPER_DELAY, PAPER_HOLD)
 from acpl.collect import DEFAULT_SPREAD, SPREADS  # noqa: E402
 from acpl.errors import AcplError, InputError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
@@ -98,16 +99,20 @@ def _add_handover(p) -> None:
                    help="with --handover progress or done: also wait until the tool has come to rest, its last "
                         "--hold executed targets within M metres of each other's first with one gripper command "
                         "(default: no wait)")
-    p.add_argument("--delay", type=int, default=0, metavar="K",
+    p.add_argument("--delay", type=int, default=None, metavar="K",
                    help="with --handover progress or done: once the hand-over's condition is met, run the sub-policy "
-                        "K more executed actions before handing over (default 0)")
+                        f"K more executed actions before handing over (default {DEFAULT_DELAY}, two executed chunks; "
+                        f"{PAPER_DELAY} with --hold {PAPER_HOLD}: the paper's rule)")
+    p.add_argument("--margin", type=float, default=None, metavar="P",
+                   help="with --handover progress or done: once an executed action passes the threshold, the hold's "
+                        "following actions need only pass the threshold less P (hysteresis; default 0)")
 
 
 def _handover(args):
-    """The hand-over rule of ``--handover``, ``--hold``, ``--rest`` and ``--delay``."""
+    """The hand-over rule of ``--handover``, ``--hold``, ``--rest``, ``--delay`` and ``--margin``."""
     from acpl.chain import Handover
 
-    return Handover(args.handover, args.hold, args.rest, args.delay)
+    return Handover(args.handover, args.hold, args.rest, args.delay, 0.0 if args.margin is None else args.margin)
 
 
 def _add_render(sub) -> None:
@@ -361,9 +366,9 @@ def _run_render(args) -> int:
                          handover=_handover(args))
         print(f"wrote {args.out}: {'success' if r['success'] else r['reason']} after {r['steps']} steps")
         return 0
-    if args.handover != "progress" or args.hold is not None or args.rest is not None or args.delay:
-        raise InputError("--handover, --hold, --rest and --delay choose how a chain hands over: give them with "
-                         "--composition")
+    if args.handover != "progress" or any(v is not None for v in (args.hold, args.rest, args.delay, args.margin)):
+        raise InputError("--handover, --hold, --rest, --delay and --margin choose how a chain hands over: give them "
+                         "with --composition")
     if args.task is None:
         raise InputError("give a sub-task to draw, or --composition NAME --checkpoints DIR")
     render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,

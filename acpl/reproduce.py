@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
 def _run_job(job: tuple) -> tuple[str, float]:
     """One job in a worker process: ``("train", data, policy_config_json, ck, threads)``,
     ``("eval", ck, task, split, episodes, path, perception)`` or
-    ``("chain", ck_root, name, frame, split, episodes, path, hold)``. Writes its checkpoint or JSON."""
+    ``("chain", ck_root, name, frame, split, episodes, path, (hold, delay))``. Writes its checkpoint or JSON."""
     from acpl.compute import inference_threads, use_threads
 
     use_threads(inference_threads())  # batch 1 is as fast on one thread; cells run side by side
@@ -165,9 +165,9 @@ def _run_job(job: tuple) -> tuple[str, float]:
     else:
         from acpl.chain import Handover, evaluate_chain, load_chain
 
-        _, ck_root, name, frame, split, episodes, path, hold = job
+        _, ck_root, name, frame, split, episodes, path, (hold, delay) = job
         res = evaluate_chain(name, load_chain(ck_root, name, frame), split, episodes, seed=EVAL_SEED, progress=False,
-                             handover=Handover("progress", hold))
+                             handover=Handover("progress", hold, delay=delay))
         res["frame"] = frame
         key = f"eval-task {name}/{frame}/{split}"
     write_json(path, res)
@@ -274,17 +274,17 @@ def perception_ablation(plan: Plan, out: str, timings: dict, progress: bool = Tr
 
 def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
     """Table 2: each composition chained by self-progress, in each frame, IND and OOD: the
-    paper's setting hands over by the paper's rule, every other frame by the default hold.
+    paper's setting hands over by the paper's rule, every other frame by the default hold and delay.
     Writes results/compositions/NAME/FRAME/SPLIT.json (reused on rerun) and table2.json."""
-    from acpl.chain import DEFAULT_HOLD, PAPER_HOLD, get_composition
+    from acpl.chain import DEFAULT_DELAY, DEFAULT_HOLD, PAPER_DELAY, PAPER_HOLD, get_composition
     from acpl.policy import PolicyConfig, state_dim
 
     names = [n for n in plan.compositions if set(get_composition(n)) <= set(plan.tasks)]
     frames = plan.composition_frames or plan.frames
     path = lambda n, f, s: os.path.join(out, "results", "compositions", n, f, f"{s}.json")  # noqa: E731
-    hold = lambda f: PAPER_HOLD if f == PAPER_SETTING else DEFAULT_HOLD  # noqa: E731
-    jobs = [("chain", os.path.join(out, "checkpoints"), n, f, s, plan.episodes, path(n, f, s), hold(f))
-            for n in names for f in frames for s in ("ind", "ood") if _chain_hold(path(n, f, s)) != hold(f)]
+    rule = lambda f: (PAPER_HOLD, PAPER_DELAY) if f == PAPER_SETTING else (DEFAULT_HOLD, DEFAULT_DELAY)  # noqa: E731
+    jobs = [("chain", os.path.join(out, "checkpoints"), n, f, s, plan.episodes, path(n, f, s), rule(f))
+            for n in names for f in frames for s in ("ind", "ood") if _chain_rule(path(n, f, s)) != rule(f)]
     run_jobs(jobs, plan.jobs, timings, progress, desc="compositions", ray=plan.ray)
     rows = []
     for n in names:
@@ -294,19 +294,21 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
                     res = json.load(fh)
                 rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0], held_site=None)),
                              "hold": res.get("handover", {}).get("hold", PAPER_HOLD),
+                             "delay": res.get("handover", {}).get("delay", PAPER_DELAY),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})
     write_json(os.path.join(out, "table2.json"), rows)
     return rows
 
 
-def _chain_hold(path: str) -> int | None:
-    """The hand-over hold a stored Table 2 cell was measured with (None: no cell yet), so a
-    cell of an older default is measured again rather than reused under the new one."""
+def _chain_rule(path: str) -> tuple[int, int] | None:
+    """The hand-over (hold, delay) a stored Table 2 cell was measured with (None: no cell yet), so
+    a cell of an older default is measured again rather than reused under the new one."""
     if not os.path.isfile(path):
         return None
     with open(path) as fh:
-        return json.load(fh).get("handover", {}).get("hold", 1)
+        handover = json.load(fh).get("handover", {})
+    return handover.get("hold", 1), handover.get("delay", 0)
 
 
 def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:

@@ -121,7 +121,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
           on_step: Callable[[], None] | None = None, stop_on_success: bool = True,
           on_chunk: Callable[[np.ndarray, np.ndarray], None] | None = None, progress_hold: int = 1,
           base_compensation: bool = True, done_detector=None, progress_rest: float | None = None,
-          progress_delay: int = 0) -> Rollout:
+          progress_delay: int = 0, progress_margin: float = 0.0) -> Rollout:
     """Run ``policy`` on ``robot`` for at most ``max_steps`` control periods.
 
     ``p_world_tool_start`` is where the tool stood when the sub-task began and
@@ -135,7 +135,11 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     ``progress_rest`` of the first of them, with one gripper command (:func:`at_rest`);
     with ``progress_delay`` the policy runs that many more executed actions once the
     hand-over's condition is met, and then hands over whatever its progress does meanwhile
-    (at the step budget's end, if that comes first).
+    (at the step budget's end, if that comes first); with ``progress_margin`` the hold starts
+    on an action past ``progress_stop`` and its following actions need only pass
+    ``progress_stop - progress_margin`` (hysteresis: within an executed chunk the predicted
+    progress rises from its first action to its last, so without it a hold of one chunk asks
+    the chunk's first, lowest, action to pass).
     ``seed`` seeds the sampler's noise; ``on_step()`` runs after
     every step; ``on_chunk(T_world_ee, T_world_frame)`` gets every predicted chunk, its whole
     horizon decoded into the world, and the frame it was predicted in. The robot is
@@ -255,7 +259,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             if outcome.failure is not None or (outcome.success and stop_on_success):
                 break
             signal = prog if tracker is None else (p_done if not holding else None)
-            above = above + 1 if signal is not None and progress_stop is not None and signal >= progress_stop else 0
+            level = None if progress_stop is None else progress_stop - (progress_margin if above else 0.0)
+            above = above + 1 if signal is not None and level is not None and signal >= level else 0
             if due is None and above >= progress_hold and (progress_rest is None or at_rest(recent, progress_rest)):
                 due = steps + progress_delay
             if due is not None and steps >= due:
@@ -282,7 +287,8 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
                max_steps: int | None = None, progress_stop: float | None = None,
                reset: bool = True, on_step=None, stop_on_success: bool = True, on_chunk=None,
                progress_hold: int = 1, base_compensation: bool = True, done_detector=None,
-               progress_rest: float | None = None, progress_delay: int = 0) -> Rollout:
+               progress_rest: float | None = None, progress_delay: int = 0,
+               progress_margin: float = 0.0) -> Rollout:
     """Run ``policy`` in ``env`` from ``reset(seed)`` until success, failure or time out:
     :func:`drive` on the simulated robot, judged by the simulator.
 
@@ -292,8 +298,8 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
     simulator's success check never ends the loop (a chain must hand over on the
     policy's own progress, not on the oracle's).
     ``on_step(env)`` is called after every executed step (rendering, logging);
-    ``on_chunk``, ``base_compensation``, ``done_detector``, ``progress_rest`` and ``progress_delay`` as in
-    :func:`drive`.
+    ``on_chunk``, ``base_compensation``, ``done_detector``, ``progress_rest``, ``progress_delay`` and
+    ``progress_margin`` as in :func:`drive`.
     """
     if reset:
         env.reset(seed=seed)
@@ -303,7 +309,7 @@ def run_policy(env: TeaEnv, policy: Policy, seed: int, safety: SafetyFilter | No
                  seed=seed, progress_stop=progress_stop, on_step=None if on_step is None else (lambda: on_step(env)),
                  stop_on_success=stop_on_success, on_chunk=on_chunk, progress_hold=progress_hold,
                  base_compensation=base_compensation, done_detector=done_detector, progress_rest=progress_rest,
-                 progress_delay=progress_delay)
+                 progress_delay=progress_delay, progress_margin=progress_margin)
 
 
 class ReplayPolicy:

@@ -82,7 +82,7 @@ DEMO_SPLITS = ("train", "spread-fixed", "spread-any")
 WHERE_KEYS = ("tasks", "seeds", "splits")
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
 CHAIN_KEYS = ("compositions", "episodes", "runs")
-CHAIN_RUN_KEYS = ("variant", "handover", "hold", "rest", "delay", "name", "swap", "perception")
+CHAIN_RUN_KEYS = ("variant", "handover", "hold", "rest", "delay", "margin", "name", "swap", "perception")
 #: policy settings that change how a trained policy is run, not how it is trained
 #: ``"round_afford": "task"`` (or ``"hold_frame"``, any key of ``acpl.policy.DECLARED_BY``) in a
 #: variant's policy: each sub-task's own declaration (``afford_round``, ``afford_grasped``)
@@ -270,6 +270,8 @@ class ChainRun:
     rest: float | None = None
     #: executed actions the sub-policy runs on once the hand-over's condition is met (``acpl.chain.Handover.delay``)
     delay: int = 0
+    #: progress: the hold's actions after its first need only pass the threshold less this (``Handover.margin``)
+    margin: float = 0.0
 
     def variant_of(self, task: str) -> str:
         """The variant whose policy of ``task`` this run chains."""
@@ -291,14 +293,15 @@ class ChainRun:
         if perception not in PERCEPTION:
             raise StudyConfigError(f"chains run {d!r}: unknown perception {perception!r}; choose from {', '.join(PERCEPTION)}")
         run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", cls.hold),
-                  swap=dict(swap), perception=perception, rest=d.get("rest"), delay=d.get("delay", 0))
+                  swap=dict(swap), perception=perception, rest=d.get("rest"), delay=d.get("delay", 0),
+                  margin=d.get("margin", 0.0))
         return replace(run, name=d.get("name") or run.default_name())
 
     def rule(self):
         from acpl.chain import Handover
 
         try:
-            return Handover(self.handover, self.hold, self.rest, self.delay)
+            return Handover(self.handover, self.hold, self.rest, self.delay, self.margin)
         except ValueError as e:
             raise StudyConfigError(f"chains run {self.name!r}: {e}") from None
 
@@ -310,7 +313,8 @@ class ChainRun:
         rule = "" if self.handover == "progress" else f"+{self.handover}"
         rest = "" if self.rest is None else f"+rest{self.rest * 1000:g}mm"
         delay = f"+delay{self.delay}" if self.delay else ""
-        return (f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + rest + delay
+        margin = f"+margin{self.margin:g}" if self.margin else ""
+        return (f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + margin + rest + delay
                 + swapped + seen)
 
 

@@ -230,6 +230,32 @@ def test_a_delay_runs_the_sub_policy_that_many_actions_past_the_hold():
     assert r.handed_over and len(r.progress) == 10 and r.outcome.failure is None
 
 
+class _SawtoothPolicy(HoldPolicy):
+    """Holds still; each chunk's predicted progress rises 0.01 an action from 0.88 (executed: 0.88 ... 0.95),
+    as a learnt chunk's does once its sub-task is done."""
+
+    def predict(self, states, seed=None):
+        T = np.repeat(self.env.cmd[None], self.cfg.horizon, axis=0)
+        return F.encode_action(np.eye(4), T, np.zeros(self.cfg.horizon), 0.88 + 0.01 * np.arange(self.cfg.horizon))
+
+
+@pytest.mark.parametrize("margin, handed_over_at", [(0.0, None), (0.05, 10), (0.01, None)])
+def test_a_margin_lets_the_hold_ride_a_chunks_sawtooth(margin, handed_over_at):
+    """Against a threshold of 0.9, no eight executed actions in a row of the sawtooth pass (each chunk
+    starts at 0.88); with a margin of 0.05 the hold starts at the chunk's third action (0.90) and its
+    next seven need only 0.85, met at the tenth; a margin of 0.01 still drops at each chunk's first."""
+    from acpl.runtime import run_policy
+
+    env = make_env("cup-rearrangement", "train")
+    env.reset(seed=0)
+    policy = _SawtoothPolicy(env, gripper=0.0)
+    assert policy.cfg.n_action_steps == 8
+    r = run_policy(env, policy, seed=0, reset=False, max_steps=40, progress_stop=0.9, progress_hold=8,
+                   stop_on_success=False, progress_margin=margin)
+    assert r.handed_over == (handed_over_at is not None)
+    assert len(r.progress) == (handed_over_at or 40)
+
+
 def test_at_rest_needs_every_target_near_the_first_with_one_gripper_command():
     from acpl.runtime import at_rest
 
@@ -258,14 +284,18 @@ def test_oracle_hand_over_chains_sub_policies_whose_progress_never_passes():
     assert not r.success and r.reason == "no_hand_over@rotate-grasp-cup"  # done, never said so
 
 
-def test_the_default_hand_over_holds_one_chunk_and_the_papers_rule_stays_available():
-    from acpl.chain import DEFAULT_HOLD, PAPER_HOLD, Handover
+def test_the_default_hand_over_holds_one_chunk_then_two_more_and_the_papers_rule_stays_available():
+    from acpl.chain import DEFAULT_DELAY, DEFAULT_HOLD, PAPER_DELAY, PAPER_HOLD, Handover
 
-    assert Handover().hold == DEFAULT_HOLD == 8 and Handover().describe() == "progress x8"
-    assert Handover(hold=PAPER_HOLD).describe() == "progress" and PAPER_HOLD == 1
-    assert Handover("oracle").hold == 1  # the oracle takes no hold, so it is not given the default's
-    assert Handover(rest=0.005).describe() == "progress x8 rest 5 mm" and Handover().rest is None
-    assert Handover(delay=16).describe() == "progress x8 +16" and Handover().delay == 0
+    assert Handover().hold == DEFAULT_HOLD == 8 and Handover().delay == DEFAULT_DELAY == 16
+    assert Handover().describe() == "progress x8 +16"
+    assert Handover(hold=PAPER_HOLD, delay=PAPER_DELAY).describe() == "progress" and (PAPER_HOLD, PAPER_DELAY) == (1, 0)
+    assert Handover(hold=PAPER_HOLD).delay == DEFAULT_DELAY  # only the delay given is the delay run
+    # the oracle takes no hold and no delay, so it is not given the default's
+    assert (Handover("oracle").hold, Handover("oracle").delay) == (1, 0)
+    assert Handover(rest=0.005, delay=0).describe() == "progress x8 rest 5 mm" and Handover().rest is None
+    assert Handover("done").delay == DEFAULT_DELAY
+    assert Handover(margin=0.05).describe() == "progress x8 margin 0.05 +16" and Handover().margin == 0.0
 
 
 @pytest.mark.parametrize("kw, match", [
@@ -278,6 +308,9 @@ def test_the_default_hand_over_holds_one_chunk_and_the_papers_rule_stays_availab
     (dict(rule="oracle", rest=0.005), "oracle hand-over takes no rest"),
     (dict(delay=-1), "delay must be a whole number of actions, 0 or more, got -1"),
     (dict(rule="oracle", delay=8), "oracle hand-over takes no delay"),
+    (dict(margin=1.0), "margin must be a progress level, 0 or more and below 1, got 1.0"),
+    (dict(margin="0.05"), "got '0.05'"),
+    (dict(rule="oracle", margin=0.05), "oracle hand-over takes no margin"),
 ])
 def test_hand_over_rule_names_the_bad_setting(kw, match):
     from acpl.chain import Handover

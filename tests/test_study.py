@@ -491,7 +491,9 @@ def test_a_chained_episode_is_drawn_with_its_sub_task_and_progress(chained_study
     assert main(["render", "pick-spoon", "--composition", "cup-rearrangement", "--checkpoints", pattern]) == 2
     assert "give --checkpoints and --out, and no task" in capsys.readouterr().err
     assert main(["render", "pick-spoon", "--hold", "8", "--out", str(tmp_path / "d.gif")]) == 2
-    assert "give them with --composition" in capsys.readouterr().err
+    assert "with --composition" in capsys.readouterr().err
+    assert main(["render", "pick-spoon", "--delay", "0", "--out", str(tmp_path / "d.gif")]) == 2  # 0 is given too
+    assert "with --composition" in capsys.readouterr().err
     with pytest.raises(InputError, match="must end in .mp4 or .gif"):
         render_chain("cup-rearrangement", "ood", 1000, pattern, str(tmp_path / "c.avi"))
 
@@ -637,11 +639,14 @@ def test_a_chains_run_is_named_by_its_hand_over():
         cfg = {"variants": [{"name": "a"}, {"name": "b"}], "chains": {"runs": [{"variant": "a", "swap": swap}]}}
         with pytest.raises(StudyConfigError, match=match):
             StudyConfig.from_json(cfg).validate()
-    assert ChainRun.from_json({"variant": "a"}).rule().hold == 1  # a run that names no hold is the paper's rule
+    paper = ChainRun.from_json({"variant": "a"}).rule()  # a run that names no hold or delay is the paper's rule
+    assert (paper.hold, paper.delay, paper.margin) == (1, 0, 0.0)
     rest = ChainRun.from_json({"variant": "a", "hold": 8, "rest": 0.005, "swap": {"pour-tea": "b"}})
     assert rest.name == "a+hold8+rest5mm+pour-tea=b" and rest.rule().rest == 0.005
     delay = ChainRun.from_json({"variant": "a", "hold": 8, "delay": 16})
     assert delay.name == "a+hold8+delay16" and delay.rule().delay == 16
+    margin = ChainRun.from_json({"variant": "a", "hold": 8, "margin": 0.05, "delay": 16})
+    assert margin.name == "a+hold8+margin0.05+delay16" and margin.rule().margin == 0.05
     with pytest.raises(StudyConfigError, match="chains run 'a\\+rest-1000mm': hand-over rest must be a distance"):
         ChainRun.from_json({"variant": "a", "rest": -1}).rule()
 
