@@ -5,7 +5,8 @@ A rule: the threshold (the policy's, or a lower level), ``hold`` executed action
 ``margin``, the hold starts at the threshold and then only needs threshold - margin: hysteresis), then ``delay`` more.
 Classes of the first segment: handed over done (the chain goes on), handed over unfinished, done but never handed
 over (no_hand_over), neither (a time-out or a failure).
-Run: python replay_rules.py TRACES.json"""
+Run: python replay_rules.py ../push_traces.json > replay_rules.txt (progress rounded to 3 decimals there; the
+same table as the unrounded traces)"""
 import json
 import sys
 from collections import Counter
