@@ -293,12 +293,20 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
                 with open(path(n, f, s)) as fh:
                     res = json.load(fh)
                 rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0], held_site=None)),
-                             "hold": res.get("handover", {}).get("hold", PAPER_HOLD),
-                             "delay": res.get("handover", {}).get("delay", PAPER_DELAY),
+                             **dict(zip(("hold", "delay"), _handover_of(res))),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})
     write_json(os.path.join(out, "table2.json"), rows)
     return rows
+
+
+def _handover_of(res: dict) -> tuple[int, int]:
+    """The hand-over (hold, delay) a chain result was measured with; a result that records
+    neither was measured by the paper's rule (written before either was stored)."""
+    from acpl.chain import PAPER_DELAY, PAPER_HOLD
+
+    handover = res.get("handover", {})
+    return handover.get("hold", PAPER_HOLD), handover.get("delay", PAPER_DELAY)
 
 
 def _chain_rule(path: str) -> tuple[int, int] | None:
@@ -307,8 +315,7 @@ def _chain_rule(path: str) -> tuple[int, int] | None:
     if not os.path.isfile(path):
         return None
     with open(path) as fh:
-        handover = json.load(fh).get("handover", {})
-    return handover.get("hold", 1), handover.get("delay", 0)
+        return _handover_of(json.load(fh))
 
 
 def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
