@@ -14,7 +14,8 @@ The hand-over rule (:class:`Handover`): the progress must pass the threshold on
 chunk); ``hold=PAPER_HOLD, delay=PAPER_DELAY`` is the paper's rule, the first such action;
 ``rest`` also waits for the tool to come to rest; ``delay`` runs the sub-policy that
 many actions longer once the condition is met, by default :data:`DEFAULT_DELAY`;
-``margin`` lets the hold's later actions pass a lower level (hysteresis). ``oracle``
+``margin`` lets the hold's later actions pass a lower level (hysteresis), by default
+:data:`DEFAULT_MARGIN`. ``oracle``
 hands over when the simulator's success check holds, a
 diagnostic that measures the sub-policies as chained without the progress head (no
 robot has that check, so it is never a result of the method).
@@ -171,6 +172,14 @@ DEFAULT_HOLD = 8
 #: sessions 31-32). The paper's rule runs no delay (:data:`PAPER_DELAY`).
 DEFAULT_DELAY = 16
 PAPER_DELAY = 0
+#: The default hold's actions after its first need only pass the threshold less 0.05: within an executed chunk the
+#: predicted progress rises about 0.01 an action and each new chunk starts lower, so a sub-task done since long
+#: could pass the threshold on a chunk's later actions and never on 8 in a row. Measured with the default hold and
+#: delay on the library's sub-policies, training seeds 0-2, cup-rearrangement on chain seeds 1100-1124 and
+#: 1200-1224, utilise-teapot on 1200-1224 (seed 0), paired (docs/chains, sessions 32-33). With a hold of 1 (the
+#: paper's rule) a margin has nothing to act on; it is stored as :data:`PAPER_MARGIN`.
+DEFAULT_MARGIN = 0.05
+PAPER_MARGIN = 0.0
 
 
 @dataclass(frozen=True)
@@ -184,17 +193,18 @@ class Handover:
     sub-policy running later than its demonstrations finishes its motion before the next one
     takes over. ``delay`` (executed actions; :data:`DEFAULT_DELAY` when not given, :data:`PAPER_DELAY`, 0,
     for the paper's rule): once that condition is met the sub-policy runs this many more actions
-    before the hand-over, whatever its progress does meanwhile. ``margin`` (progress, default 0):
-    hysteresis, the hold starts on an action past the threshold and its following actions need
-    only pass the threshold less ``margin`` (within an executed chunk the predicted progress rises
-    from its first action to its last). The ``oracle`` rule takes no hold (it is stored as 1), no
-    rest, no delay (stored as 0) and no margin."""
+    before the hand-over, whatever its progress does meanwhile. ``margin`` (progress;
+    :data:`DEFAULT_MARGIN` when not given, :data:`PAPER_MARGIN`, 0, with a hold of 1): hysteresis, the
+    hold starts on an action past the threshold and its following actions need only pass the
+    threshold less ``margin`` (within an executed chunk the predicted progress rises from its first
+    action to its last). The ``oracle`` rule takes no hold (it is stored as 1), no rest, no delay
+    (stored as 0) and no margin (stored as 0)."""
 
     rule: str = "progress"
     hold: int | None = None
     rest: float | None = None
     delay: int | None = None
-    margin: float = 0.0
+    margin: float | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in HANDOVER_RULES:
@@ -217,6 +227,8 @@ class Handover:
             raise InputError(f"hand-over delay must be a whole number of actions, 0 or more, got {self.delay!r}")
         if self.rule == "oracle" and self.delay:
             raise InputError("the oracle hand-over takes no delay (it hands over on the simulator's success)")
+        if self.margin is None:
+            object.__setattr__(self, "margin", PAPER_MARGIN if self.rule == "oracle" or self.hold == 1 else DEFAULT_MARGIN)
         if isinstance(self.margin, bool) or not isinstance(self.margin, (int, float)) or not 0 <= self.margin < 1:
             raise InputError(f"hand-over margin must be a progress level, 0 or more and below 1, got {self.margin!r}")
         if self.rule == "oracle" and self.margin:

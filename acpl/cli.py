@@ -10,8 +10,8 @@ import sys
 os.environ.setdefault("MUJOCO_GL", "egl")  # offscreen rendering; must precede `import mujoco`
 
 from acpl.backend import BACKENDS, ENV as BACKEND_ENV  # noqa: E402
-from acpl.chain import (COMPOSITION_SPLITS, COMPOSITIONS, DEFAULT_DELAY, DEFAULT_HOLD, HANDOVER_RULES,  # noqa: E402
-                        PAPER_DELAY, PAPER_HOLD)
+from acpl.chain import (COMPOSITION_SPLITS, COMPOSITIONS, DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN,  # noqa: E402
+                        HANDOVER_RULES, PAPER_DELAY, PAPER_HOLD)
 from acpl.collect import DEFAULT_SPREAD, SPREADS  # noqa: E402
 from acpl.errors import AcplError, InputError  # noqa: E402
 from acpl.frames import FRAMES  # noqa: E402
@@ -105,14 +105,15 @@ def _add_handover(p) -> None:
                         f"{PAPER_DELAY} with --hold {PAPER_HOLD}: the paper's rule)")
     p.add_argument("--margin", type=float, default=None, metavar="P",
                    help="with --handover progress or done: once an executed action passes the threshold, the hold's "
-                        "following actions need only pass the threshold less P (hysteresis; default 0)")
+                        f"following actions need only pass the threshold less P (hysteresis; default {DEFAULT_MARGIN:g}; "
+                        f"none with --hold {PAPER_HOLD}, where it has nothing to act on)")
 
 
 def _handover(args):
     """The hand-over rule of ``--handover``, ``--hold``, ``--rest``, ``--delay`` and ``--margin``."""
     from acpl.chain import Handover
 
-    return Handover(args.handover, args.hold, args.rest, args.delay, 0.0 if args.margin is None else args.margin)
+    return Handover(args.handover, args.hold, args.rest, args.delay, args.margin)
 
 
 def _add_render(sub) -> None:

@@ -285,17 +285,19 @@ def test_oracle_hand_over_chains_sub_policies_whose_progress_never_passes():
 
 
 def test_the_default_hand_over_holds_one_chunk_then_two_more_and_the_papers_rule_stays_available():
-    from acpl.chain import DEFAULT_DELAY, DEFAULT_HOLD, PAPER_DELAY, PAPER_HOLD, Handover
+    from acpl.chain import DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN, PAPER_DELAY, PAPER_HOLD, PAPER_MARGIN, Handover
 
     assert Handover().hold == DEFAULT_HOLD == 8 and Handover().delay == DEFAULT_DELAY == 16
-    assert Handover().describe() == "progress x8 +16"
-    assert Handover(hold=PAPER_HOLD, delay=PAPER_DELAY).describe() == "progress" and (PAPER_HOLD, PAPER_DELAY) == (1, 0)
+    assert Handover().margin == DEFAULT_MARGIN == 0.05 and Handover().describe() == "progress x8 margin 0.05 +16"
+    paper = Handover(hold=PAPER_HOLD, delay=PAPER_DELAY)
+    assert paper.describe() == "progress" and (PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN) == (1, 0, 0.0)
+    assert paper.margin == PAPER_MARGIN  # a hold of one action leaves a margin nothing to act on
     assert Handover(hold=PAPER_HOLD).delay == DEFAULT_DELAY  # only the delay given is the delay run
-    # the oracle takes no hold and no delay, so it is not given the default's
-    assert (Handover("oracle").hold, Handover("oracle").delay) == (1, 0)
-    assert Handover(rest=0.005, delay=0).describe() == "progress x8 rest 5 mm" and Handover().rest is None
-    assert Handover("done").delay == DEFAULT_DELAY
-    assert Handover(margin=0.05).describe() == "progress x8 margin 0.05 +16" and Handover().margin == 0.0
+    # the oracle takes no hold, no delay and no margin, so it is not given the default's
+    assert (Handover("oracle").hold, Handover("oracle").delay, Handover("oracle").margin) == (1, 0, 0.0)
+    assert Handover(rest=0.005, delay=0, margin=0).describe() == "progress x8 rest 5 mm" and Handover().rest is None
+    assert Handover("done").delay == DEFAULT_DELAY and Handover("done").margin == DEFAULT_MARGIN
+    assert Handover(margin=0.1).describe() == "progress x8 margin 0.1 +16" and Handover(margin=0).margin == 0.0
 
 
 @pytest.mark.parametrize("kw, match", [
