@@ -176,8 +176,8 @@ PAPER_DELAY = 0
 #: predicted progress rises about 0.01 an action and each new chunk starts lower, so a sub-task done since long
 #: could pass the threshold on a chunk's later actions and never on 8 in a row. Measured with the default hold and
 #: delay on the library's sub-policies, training seeds 0-2, cup-rearrangement on chain seeds 1100-1124 and
-#: 1200-1224, utilise-teapot on 1200-1224 (seed 0), paired (docs/chains, sessions 32-33). With a hold of 1 (the
-#: paper's rule) a margin has nothing to act on; it is stored as :data:`PAPER_MARGIN`.
+#: 1200-1224, paired: +13 / -2 chains (docs/chains, sessions 32-33; utilise-teapot and add-sugar at seed 0: 0 / -1,
+#: 0 / 0). With a hold of 1 (the paper's rule) a margin has nothing to act on; it is stored as :data:`PAPER_MARGIN`.
 DEFAULT_MARGIN = 0.05
 PAPER_MARGIN = 0.0
 
