@@ -180,6 +180,13 @@ PAPER_DELAY = 0
 #: 0 / 0). With a hold of 1 (the paper's rule) a margin has nothing to act on; it is stored as :data:`PAPER_MARGIN`.
 DEFAULT_MARGIN = 0.05
 PAPER_MARGIN = 0.0
+#: The default hand-over to a sub-task that starts with an empty gripper ends its approach by bringing the arm, in
+#: joint space, to the posture a start from the episode's home has at the pre-pose (``TeaEnv.repose``): that is
+#: where such a sub-task's demonstrations begin, and the 7-joint arm leaves the sub-tasks before it in other
+#: postures for the same tool pose (docs/chains, session 34). The paper's rule (a hold of 1) starts each
+#: sub-policy as the last one left the arm: :data:`PAPER_REPOSE`.
+DEFAULT_REPOSE = True
+PAPER_REPOSE = False
 
 
 @dataclass(frozen=True)
@@ -197,14 +204,18 @@ class Handover:
     :data:`DEFAULT_MARGIN` when not given, :data:`PAPER_MARGIN`, 0, with a hold of 1): hysteresis, the
     hold starts on an action past the threshold and its following actions need only pass the
     threshold less ``margin`` (within an executed chunk the predicted progress rises from its first
-    action to its last). The ``oracle`` rule takes no hold (it is stored as 1), no rest, no delay
-    (stored as 0) and no margin (stored as 0)."""
+    action to its last). ``repose`` (:data:`DEFAULT_REPOSE` when not given, :data:`PAPER_REPOSE` with the
+    paper's hold of 1): a sub-task after the first that starts with an empty gripper ends its approach
+    with the arm in the posture of a start from home (``TeaEnv.repose``). The ``oracle`` rule takes no hold
+    (it is stored as 1), no rest, no delay (stored as 0) and no margin (stored as 0); it reposes unless told
+    not to (the repose is how a sub-task starts, not when the last one ends)."""
 
     rule: str = "progress"
     hold: int | None = None
     rest: float | None = None
     delay: int | None = None
     margin: float | None = None
+    repose: bool | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in HANDOVER_RULES:
@@ -234,14 +245,20 @@ class Handover:
         if self.rule == "oracle" and self.margin:
             raise InputError("the oracle hand-over takes no margin (it hands over on the simulator's success)")
         object.__setattr__(self, "margin", float(self.margin))
+        if self.repose is None:
+            object.__setattr__(self, "repose", PAPER_REPOSE if self.rule != "oracle" and self.hold == PAPER_HOLD
+                               else DEFAULT_REPOSE)
+        if not isinstance(self.repose, bool):
+            raise InputError(f"hand-over repose must be true or false, got {self.repose!r}")
 
     def describe(self) -> str:
+        repose = " repose" if self.repose else ""
         if self.rule == "oracle":
-            return "oracle"
+            return "oracle" + repose
         rest = "" if self.rest is None else f" rest {self.rest * 1000:g} mm"
         delay = f" +{self.delay}" if self.delay else ""
         margin = f" margin {self.margin:g}" if self.margin else ""
-        return (self.rule if self.hold == 1 else f"{self.rule} x{self.hold}") + margin + rest + delay
+        return (self.rule if self.hold == 1 else f"{self.rule} x{self.hold}") + margin + rest + delay + repose
 
 
 @dataclass
@@ -259,6 +276,9 @@ class ChainResult:
     #: per segment of a sub-task that starts holding an object: (sub-task, ``T_tool_grasp``, where the object's
     #: grasp site sits in the tool frame as the sub-policy takes over; compare with its training starts)
     in_hand: list[tuple[str, np.ndarray]] = field(default_factory=list)
+    #: per segment after the first that starts with an empty gripper, under ``Handover.repose``: (sub-task, the
+    #: repose's largest joint move in rad, or None where none was made: see ``TeaEnv.repose``)
+    reposed: list[tuple[str, float | None]] = field(default_factory=list)
 
 
 def in_hand_pose(env: TeaEnv, obj: str) -> np.ndarray:
@@ -316,12 +336,15 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
     rng = np.random.default_rng([seed, 17])
     env.task = get_task(tasks[0])
     env.reset(seed=seed, options={"start": sample_start(name, env.split, rng)})
-    reached, done, steps, progress, done_signal, in_hand = [], [], 0, [], [], []
+    reached, done, steps, progress, done_signal, in_hand, reposed = [], [], 0, [], [], [], []
     for i, (task_name, policy) in enumerate(zip(tasks, policies)):
         last = i == len(tasks) - 1
         task = get_task(task_name)
         if i:  # the reset began the first one
-            env.begin(task)
+            repose = handover.repose and task.held is None
+            env.begin(task, repose=repose)
+            if repose:
+                reposed.append((task_name, env.reposed))
         reached.append(task_name)
         if i and task.held is not None:
             in_hand.append((task_name, in_hand_pose(env, task.held)))
@@ -358,8 +381,10 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
             else:
                 outcome = r.outcome
             return ChainResult(False, f"{outcome.failure}@{task_name}", reached, done, steps,
-                               reason=f"{outcome.reason}@{task_name}", progress=progress, done_signal=done_signal, in_hand=in_hand)
-    return ChainResult(True, None, reached, done, steps, progress=progress, done_signal=done_signal, in_hand=in_hand)
+                               reason=f"{outcome.reason}@{task_name}", progress=progress, done_signal=done_signal, in_hand=in_hand,
+                               reposed=reposed)
+    return ChainResult(True, None, reached, done, steps, progress=progress, done_signal=done_signal, in_hand=in_hand,
+                       reposed=reposed)
 
 
 def in_hand_summary(T_tool_grasp: np.ndarray) -> dict:
@@ -409,7 +434,8 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
         r = run_chain(env, name, policies, s, handover=handover)
         rows.append({"seed": s, "success": r.success, "failure": r.failure, "reason": r.reason, "reached": r.reached,
                      "done": r.done, "steps": r.steps, "segment_steps": [len(p) for _, p in r.progress],
-                     "in_hand": {t: in_hand_summary(T) for t, T in r.in_hand}})
+                     "in_hand": {t: in_hand_summary(T) for t, T in r.in_hand},
+                     "reposed_deg": {t: None if a is None else round(float(np.rad2deg(a)), 1) for t, a in r.reposed}})
         bar.set_postfix(success=f"{np.mean([x['success'] for x in rows]):.0%}")
     k = sum(x["success"] for x in rows)
     lo, hi = wilson_interval(k, episodes)
@@ -418,7 +444,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
         "composition": name,
         "split": split,
         "handover": {"rule": handover.rule, "hold": handover.hold, "rest": handover.rest, "delay": handover.delay,
-                     "margin": handover.margin},
+                     "margin": handover.margin, "repose": handover.repose},
         "perception": perception,
         "backend": sorted({p.network_backend(1) for p in policies if hasattr(p, "network_backend")}),
         "seed": seed,

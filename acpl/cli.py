@@ -107,13 +107,17 @@ def _add_handover(p) -> None:
                    help="with --handover progress or done: once an executed action passes the threshold, the hold's "
                         f"following actions need only pass the threshold less P (hysteresis; default {DEFAULT_MARGIN:g}; "
                         f"none with --hold {PAPER_HOLD}, where it has nothing to act on)")
+    p.add_argument("--repose", action=argparse.BooleanOptionalAction, default=None,
+                   help="a sub-task after the first that starts with an empty gripper ends its approach with the arm, "
+                        "moved in joint space, in the posture a start from home has there (where its demonstrations "
+                        f"begin) (default: on; off with --hold {PAPER_HOLD}, the paper's rule)")
 
 
 def _handover(args):
-    """The hand-over rule of ``--handover``, ``--hold``, ``--rest``, ``--delay`` and ``--margin``."""
+    """The hand-over rule of ``--handover``, ``--hold``, ``--rest``, ``--delay``, ``--margin`` and ``--repose``."""
     from acpl.chain import Handover
 
-    return Handover(args.handover, args.hold, args.rest, args.delay, args.margin)
+    return Handover(args.handover, args.hold, args.rest, args.delay, args.margin, args.repose)
 
 
 def _add_render(sub) -> None:
@@ -367,9 +371,10 @@ def _run_render(args) -> int:
                          handover=_handover(args))
         print(f"wrote {args.out}: {'success' if r['success'] else r['reason']} after {r['steps']} steps")
         return 0
-    if args.handover != "progress" or any(v is not None for v in (args.hold, args.rest, args.delay, args.margin)):
-        raise InputError("--handover, --hold, --rest, --delay and --margin choose how a chain hands over: give them "
-                         "with --composition")
+    if args.handover != "progress" or any(v is not None for v in (args.hold, args.rest, args.delay, args.margin,
+                                                                  args.repose)):
+        raise InputError("--handover, --hold, --rest, --delay, --margin and --repose choose how a chain hands over: "
+                         "give them with --composition")
     if args.task is None:
         raise InputError("give a sub-task to draw, or --composition NAME --checkpoints DIR")
     render(args.task, args.split, args.seed, args.out, policy=args.policy, camera=args.camera, start=args.start,

@@ -167,16 +167,17 @@ def plot_demo_sweep(rows: list[dict], path: str) -> None:
 
 
 def _handover_cell(row: dict) -> str:
-    """A Table 2 row's hand-over: its hold, ``+K`` for a delay of K executed actions, and the margin
-    below the threshold that the hold's later actions may pass."""
+    """A Table 2 row's hand-over: its hold, ``+K`` for a delay of K executed actions, the margin
+    below the threshold that the hold's later actions may pass, and whether the next sub-task reposes."""
     delay, margin = row.get("delay", 0), row.get("margin", 0.0)
-    return f"{row.get('hold', 1)}" + (f" +{delay}" if delay else "") + (f", margin {margin:g}" if margin else "")
+    return (f"{row.get('hold', 1)}" + (f" +{delay}" if delay else "") + (f", margin {margin:g}" if margin else "")
+            + (", repose" if row.get("repose") else ""))
 
 
 def table2_markdown(rows: list[dict], paper: dict) -> str:
     """Compositions: state dimension, IND and OOD per frame, beside the paper's Table 2."""
     cells = {(r["composition"], r["frame"], r["split"]): r for r in rows}
-    lines = ["| composition | frame | state dim | hand-over hold (+ delay, margin) | IND (95% CI) | OOD (95% CI) | paper IND | paper OOD "
+    lines = ["| composition | frame | state dim | hand-over hold (+ delay, margin, repose) | IND (95% CI) | OOD (95% CI) | paper IND | paper OOD "
              "| OOD sub-tasks done |",
              "|---|---|---|---|---|---|---|---|---|"]
     for name, frame in dict.fromkeys((r["composition"], r["frame"]) for r in rows):
@@ -196,8 +197,9 @@ def _chain_section(chain_rows: list[dict], paper2: dict) -> list[str]:
             "Each sub-policy hands over when its predicted progress passes the threshold stored with its",
             "checkpoint on `hand-over hold` executed actions in a row (after the first, the threshold less `margin`),",
             "then runs `+ delay` actions more: 8 +16, margin 0.05 (one executed chunk, then two more: acpl's default) or 1",
-            "(the paper's rule, for the paper's setting); a sub-task counts as done when its success predicate held",
-            "during its segment.",
+            "(the paper's rule, for the paper's setting); with `repose`, a sub-task after the first that starts with an",
+            "empty gripper starts with the arm in the posture a start from home has (acpl's default). A sub-task counts",
+            "as done when its success predicate held during its segment.",
             "Failure classes name the sub-task where the chain stopped (see results/compositions/)."]
 
 

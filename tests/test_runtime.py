@@ -106,10 +106,11 @@ def test_report_has_table2_beside_the_paper(tmp_path):
     from acpl.reproduce import PAPER_TABLE2
 
     chain_rows = [{"composition": "cup-rearrangement", "frame": f, "split": s, "state_dim": d, "hold": h, "delay": dl,
-                   "margin": m, "episodes": 10,
+                   "margin": m, "repose": rp, "episodes": 10,
                    "success_rate": k / 10, **dict(zip(("ci_low", "ci_high"), wilson_interval(k, 10))),
                    "failures": {}, "reach_rate": {}, "done_rate": {"rotate-grasp-cup": k / 10, "place-cup-on-saucer": 0.0}}
-                  for f, d, h, dl, m, ks in (("oriented", 16, 8, 16, 0.05, (8, 7)), ("global", 19, 1, 0, 0.0, (4, 0)))
+                  for f, d, h, dl, m, rp, ks in (("oriented", 16, 8, 16, 0.05, True, (8, 7)),
+                                                 ("global", 19, 1, 0, 0.0, False, (4, 0)))
                   for s, k in zip(("ind", "ood"), ks)]
     summary = summarise([{"seed": 0, "success": True, "failure": None, "steps": 1}])
     table = [{"task": "rotate-grasp-cup", "frame": "global", "split": "ind", **summary}]
@@ -117,30 +118,35 @@ def test_report_has_table2_beside_the_paper(tmp_path):
     write_report(str(tmp_path), table, plan, PAPER_TABLE1, 1.0, {}, chain_rows=chain_rows, paper2=PAPER_TABLE2)
     md = (tmp_path / "report.md").read_text()
     assert "## Table 2" in md
-    assert "| cup-rearrangement | oriented | 16 | 8 +16, margin 0.05 | 80% [49%, 94%] (n=10) | 70%" in md
+    assert "| cup-rearrangement | oriented | 16 | 8 +16, margin 0.05, repose | 80% [49%, 94%] (n=10) | 70%" in md
     assert "| cup-rearrangement | global | 19 | 1 | 40%" in md and "| 36% | 0% |" in md
 
 
 def test_table2_hands_over_by_the_default_hold_and_the_paper_setting_by_the_papers_rule(tmp_path, monkeypatch):
-    """Table 2 chains every frame with the default hold, delay and margin and the paper's setting with
-    the paper's rule; a stored cell measured with another rule is measured again, not reused."""
+    """Table 2 chains every frame with the default hold, delay, margin and repose and the paper's setting
+    with the paper's rule; a stored cell measured with another rule is measured again, not reused."""
     import json
 
     import acpl.reproduce as R
-    from acpl.chain import DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN, PAPER_DELAY, PAPER_HOLD, PAPER_MARGIN
+    from acpl.chain import (DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN, DEFAULT_REPOSE, PAPER_DELAY, PAPER_HOLD,
+                            PAPER_MARGIN, PAPER_REPOSE)
     from acpl.jsonio import write_json
 
     def cell(rule):
-        hold, delay, margin = rule
-        return {"handover": {"rule": "progress", "hold": hold, "delay": delay, "margin": margin}, "episodes": 1,
-                "success_rate": 1.0, "ci_low": 0.2, "ci_high": 1.0, "failures": {}, "reach_rate": {}, "done_rate": {}}
+        hold, delay, margin, repose = rule
+        return {"handover": {"rule": "progress", "hold": hold, "delay": delay, "margin": margin, "repose": repose},
+                "episodes": 1, "success_rate": 1.0, "ci_low": 0.2, "ci_high": 1.0, "failures": {}, "reach_rate": {},
+                "done_rate": {}}
 
-    default, paper = (DEFAULT_HOLD, DEFAULT_DELAY, DEFAULT_MARGIN), (PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN)
+    default = (DEFAULT_HOLD, DEFAULT_DELAY, DEFAULT_MARGIN, DEFAULT_REPOSE)
+    paper = (PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN, PAPER_REPOSE)
     comp = tmp_path / "results/compositions/cup-rearrangement"
-    write_json(str(comp / "oriented/ind.json"), cell((DEFAULT_HOLD, DEFAULT_DELAY, 0.0)))  # an older default's (no margin)
+    older = cell(default)
+    del older["handover"]["repose"]  # an older default's (written before the repose existed)
+    write_json(str(comp / "oriented/ind.json"), older)
     write_json(str(comp / "oriented/ood.json"), cell(default))
     paper_cell = cell(paper)
-    del paper_cell["handover"]["margin"]  # written before the margin was stored: the paper's rule's none
+    del paper_cell["handover"]["margin"], paper_cell["handover"]["repose"]  # written before either was stored
     write_json(str(comp / "paper/ind.json"), paper_cell)
     ran = []
 
@@ -154,10 +160,10 @@ def test_table2_hands_over_by_the_default_hold_and_the_paper_setting_by_the_pape
                 compositions=("cup-rearrangement",))
     rows = R.table2(plan, str(tmp_path), {}, progress=False)
     assert sorted(ran) == [("oriented", "ind", default), ("paper", "ood", paper)]
-    assert {(r["frame"], r["hold"], r["delay"], r["margin"]) for r in rows} == {("oriented", *default),
-                                                                               ("paper", *paper)}
+    assert {(r["frame"], r["hold"], r["delay"], r["margin"], r["repose"]) for r in rows} == {("oriented", *default),
+                                                                                            ("paper", *paper)}
     with open(comp / "oriented/ind.json") as f:
-        assert json.load(f)["handover"]["margin"] == DEFAULT_MARGIN
+        assert json.load(f)["handover"]["repose"] is DEFAULT_REPOSE is True
 
 
 def test_report_has_the_perception_ablation(tmp_path):

@@ -603,3 +603,47 @@ def test_a_push_that_dwells_stays_still_where_it_stopped_before_it_backs_away(mo
     dwell = record_episode(TeaEnv("rotate-grasp-cup", "train"), seed=2, quantile=0.95)
     assert base["attrs"]["success"] and dwell["attrs"]["success"]
     assert still_before_the_grasp(dwell) - still_before_the_grasp(base) >= 7
+
+
+def test_repose_brings_the_arm_to_the_posture_of_a_start_from_home():
+    """The 7-joint arm reaches the pre-pose in many postures. From another one (joints 1 and 3
+    turned 15 deg, the tool where it was), an approach with ``repose`` ends in the posture a
+    start from home has there, the tool kept at the pre-pose; without, the arm stays as it was;
+    a repose whose joint path would move the tool too far is not made."""
+    import mujoco
+
+    import acpl.sim.env as E
+
+    env = TeaEnv("rotate-grasp-teapot", "ood")
+    env.reset(seed=200000)
+    robot = env.world.robot
+    T_pre = robot.tool_pose()
+    q_home = robot.home_posture(T_pre)
+    q_other = robot.solve_ik(T_pre, q_home + np.array([0.5, 0.0, -0.5, 0.0, 0.0, 0.0, 0.0]), 300)
+
+    def put(q):
+        robot.data.qpos[robot.qadr] = q
+        robot.data.qvel[:] = 0.0
+        robot.data.ctrl[:7] = q
+        mujoco.mj_forward(robot.model, robot.data)
+        env.cmd = robot.tool_pose()
+
+    put(q_other)
+    assert np.linalg.norm(robot.tool_pose()[:3, 3] - T_pre[:3, 3]) < 1e-4
+    assert np.max(np.abs(np.rad2deg(q_other - q_home))) > 10.0
+    assert robot.joint_path_deviation(q_home, T_pre) < 0.01
+    env.begin(env.task, repose=True)
+    assert env.reposed == pytest.approx(np.max(np.abs(q_other - q_home)), abs=0.01)
+    assert np.max(np.abs(np.rad2deg(robot.q - q_home))) < 4.0
+    assert np.linalg.norm(robot.tool_pose()[:3, 3] - T_pre[:3, 3]) < 0.003
+    assert env.steps == env.approach_steps > E.APPROACH_SETTLE
+    put(q_other)
+    env.begin(env.task)
+    assert env.reposed is None and np.max(np.abs(np.rad2deg(robot.q - q_other))) < 1.0
+    put(q_other)
+    E.REPOSE_MAX_DEVIATION, kept = 0.0, E.REPOSE_MAX_DEVIATION
+    try:
+        env.begin(env.task, repose=True)
+    finally:
+        E.REPOSE_MAX_DEVIATION = kept
+    assert env.reposed is None and np.max(np.abs(np.rad2deg(robot.q - q_other))) < 1.0

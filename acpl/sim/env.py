@@ -30,6 +30,10 @@ APPROACH_TIMEOUT = 10.0  # s
 APPROACH_TOL = 0.005  # m between the tool and the pre-pose when the approach is done
 APPROACH_SETTLE = 3  # steps held at the pre-pose (a held object stops swinging)
 APPROACH_WAIT = 1.5  # s the approach waits for an affordance not seen yet
+REPOSE_SPEED = 0.5  # rad/s, the fastest joint of the repose's joint-space move
+#: m: a repose whose straight joint-space path would take the tool further than this from the pre-pose
+#: is not made (the two postures lie on different branches of the arm; the path would sweep the tool about)
+REPOSE_MAX_DEVIATION = 0.05
 
 
 
@@ -107,18 +111,21 @@ class TeaEnv(gym.Env):
         self.begin(self.task)
         return self.observation(), {}
 
-    def begin(self, task: SubTask) -> None:
+    def begin(self, task: SubTask, repose: bool = False) -> None:
         """Hand over to ``task`` in the world as it stands (chaining): its own clock and
         memory, the approach to its pre-pose (start mode ``approach``), then its anchors
-        (the tool's position now and the task's reference point)."""
+        (the tool's position now and the task's reference point). ``repose``: the approach
+        ends by bringing the arm, in joint space, to the posture it has at the pre-pose when
+        it came there from the episode's start (:meth:`repose`)."""
         self.task = task
         self.steps = 0
         self.approach_steps = 0
         self.approach_failure: Reason | None = None
+        self.reposed: float | None = None  # rad the repose moved the furthest joint; None: none made
         self.memo: dict = {}  # what the task remembers during this episode
         self.t_begin = self.world.time
         if self.start_mode == "approach":
-            self.approach()
+            self.approach(repose)
         self.p_world_tool_start = self.world.robot.tool_pose()[:3, 3].copy()
         self.p_world_reference = self.task.reference_point(self.world)
 
@@ -133,13 +140,14 @@ class TeaEnv(gym.Env):
         home = self.start.meta.get("T_world_home", self.start.T_world_tool)
         return approach_pose(T_world_obj[:3, 3], offset=home[:3, 3] - TOOL_HOME)
 
-    def approach(self) -> None:
+    def approach(self, repose: bool = False) -> None:
         """Move the tool to the sub-task's pre-pose at ``APPROACH_SPEED``, the gripper as
         it is. The pre-pose is computed once, from the first observation of the
         affordance (held still while it is not seen yet, at most ``APPROACH_WAIT``), or
         every step while the base moves (the object drifts in the base's frame). A
         joint limit on the way is kept as the episode's failure; an affordance never
-        seen ends the approach where the tool is (the policy's tracking rules apply)."""
+        seen ends the approach where the tool is (the policy's tracking rules apply).
+        With ``repose``, a pre-pose reached is followed by :meth:`repose`."""
         grip = float(self.world.robot.gripper_state() >= GRIPPER_CLOSED)
         T_pre = None
         for _ in range(int(APPROACH_TIMEOUT / STEP_DT)):
@@ -150,6 +158,8 @@ class TeaEnv(gym.Env):
                     break
                 T = self.cmd  # wait for the object to be seen
             elif self._reached(T_pre):
+                if repose:
+                    self.repose(T_pre, grip)
                 break
             else:
                 T = step_towards(self.cmd, T_pre, APPROACH_SPEED * STEP_DT, APPROACH_TURN * STEP_DT)
@@ -158,6 +168,32 @@ class TeaEnv(gym.Env):
         for _ in range(APPROACH_SETTLE if self.approach_steps else 0):
             if not self._approach_step(self.cmd, grip):
                 return
+
+    def repose(self, T_pre: np.ndarray, gripper: float) -> None:
+        """At the pre-pose ``T_pre``, move the arm in joint space to the posture it has there when it came
+        from the episode's start (``Panda.home_posture``), the tool staying put, at ``REPOSE_SPEED`` for the
+        fastest joint; its steps count as the approach's. A chain's earlier sub-tasks leave the 7-joint arm
+        in other postures for the same tool pose (docs/chains, session 34: at serve-tea's teapot push the
+        first joints differ by 10-100 deg from a start at home), where the demonstrated motion runs a joint
+        into its limit. Not made on a moving base (the pre-pose drifts) or when the straight joint path
+        would take the tool more than ``REPOSE_MAX_DEVIATION`` from the pre-pose; ``self.reposed`` records
+        the largest joint move (rad), None when none was made."""
+        robot = self.world.robot
+        if self.world.base_motion is not None:
+            return
+        q_from, q_to = robot.q, robot.home_posture(T_pre)
+        if robot.joint_path_deviation(q_to, T_pre) > REPOSE_MAX_DEVIATION:
+            return
+        span = float(np.max(np.abs(q_to - q_from)))
+        ticks = max(1, int(np.ceil(span / (REPOSE_SPEED * STEP_DT)))) * TICKS_PER_STEP
+        for k in range(1, ticks + 1):
+            robot.act_joints(q_from + (k / ticks) * (q_to - q_from), gripper)
+            if k % TICKS_PER_STEP == 0:
+                self.steps += 1
+                self.approach_steps += 1
+                if self.tracker is not None:
+                    self.tracker.update()
+        self.reposed = span
 
     def _reached(self, T_pre: np.ndarray) -> bool:
         """The command is at the pre-pose and the tool within ``APPROACH_TOL`` of it. On a

@@ -82,6 +82,7 @@ class Panda:
         q_ik = np.zeros(self.ik_model.nq)
         q_ik[:7] = q_arm
         self.posture.set_target(q_ik)
+        self.q_home = np.array(q_arm, dtype=np.float64)  # the episode's start: the IK's posture target
         self.reset_monitor()
 
     def reset_monitor(self) -> None:
@@ -149,3 +150,34 @@ class Panda:
     def settle_ik(self, T_world_target: np.ndarray, iterations: int = 300) -> np.ndarray:
         """Joint configuration reaching ``T_world_target`` from the current one (no physics)."""
         return self.solve_ik(T_world_target, self.q, iterations)
+
+    def home_posture(self, T_world_target: np.ndarray, iterations: int = 300) -> np.ndarray:
+        """Joint configuration (7,) reaching ``T_world_target`` from the episode's start configuration
+        (no physics): the posture the arm has there when it came from its start, as every sub-task's
+        demonstrations that begin with an empty gripper do. The 7-joint arm reaches one tool pose in
+        many postures; a chain that ran other sub-tasks before leaves it in another one."""
+        return self.solve_ik(T_world_target, self.q_home, iterations)
+
+    def joint_path_deviation(self, q_to: np.ndarray, T_world_target: np.ndarray, samples: int = 21) -> float:
+        """The largest distance (m) of the tool from ``T_world_target``'s position along the straight
+        joint-space path from the current configuration to ``q_to`` (kinematics only, on a scratch copy:
+        the simulation is not touched)."""
+        data = mujoco.MjData(self.model)
+        data.qpos[:] = self.data.qpos
+        q_from, worst = self.q, 0.0
+        for a in np.linspace(0.0, 1.0, samples):
+            data.qpos[self.qadr] = (1.0 - a) * q_from + a * np.asarray(q_to)
+            mujoco.mj_kinematics(self.model, data)
+            p = self.in_base(site_pose(self.model, data, "grasp"))[:3, 3]
+            worst = max(worst, float(np.linalg.norm(p - T_world_target[:3, 3])))
+        return worst
+
+    def act_joints(self, q_target: np.ndarray, gripper: float) -> None:
+        """One control tick towards joint position targets ``q_target`` (7,) (rad), without IK: a
+        joint-space move. The caller keeps the targets inside the joint ranges."""
+        self.data.ctrl[:7] = q_target
+        self.data.ctrl[7:9] = 0.0 if gripper >= GRIPPER_CLOSED else FINGER_OPEN
+        if self.base_motion is not None:
+            self.data.ctrl[self.base_act] = self.base_motion.offset(self.data.time + CONTROL_DT)
+        mujoco.mj_step(self.model, self.data, self.substeps)
+        self.reset_monitor()
