@@ -180,12 +180,14 @@ PAPER_DELAY = 0
 #: 0 / 0). With a hold of 1 (the paper's rule) a margin has nothing to act on; it is stored as :data:`PAPER_MARGIN`.
 DEFAULT_MARGIN = 0.05
 PAPER_MARGIN = 0.0
-#: The default hand-over to a sub-task that starts with an empty gripper ends its approach by bringing the arm, in
-#: joint space, to the posture a start from the episode's home has at the pre-pose (``TeaEnv.repose``): that is
+#: With ``repose``, a sub-task after the first that starts with an empty gripper ends its approach by bringing the arm,
+#: in joint space, to the posture a start from the episode's home has at the pre-pose (``TeaEnv.repose``): that is
 #: where such a sub-task's demonstrations begin, and the 7-joint arm leaves the sub-tasks before it in other
-#: postures for the same tool pose (docs/chains, session 34). The paper's rule (a hold of 1) starts each
-#: sub-policy as the last one left the arm: :data:`PAPER_REPOSE`.
-DEFAULT_REPOSE = True
+#: postures for the same tool pose. It removes the probed joint limits of serve-tea's teapot push, but over
+#: serve-tea OOD at training seeds 0-2 (75 chains, paired) it finished 22 chains against 25 without (3 / 6), with as
+#: many joint limits at the sub-tasks it reposes (5 / 5), and 38 of 98 reposes were not made (the postures on
+#: different branches of the arm): off by default (docs/chains, session 34). The paper's rule never reposes.
+DEFAULT_REPOSE = False
 PAPER_REPOSE = False
 
 
@@ -204,11 +206,11 @@ class Handover:
     :data:`DEFAULT_MARGIN` when not given, :data:`PAPER_MARGIN`, 0, with a hold of 1): hysteresis, the
     hold starts on an action past the threshold and its following actions need only pass the
     threshold less ``margin`` (within an executed chunk the predicted progress rises from its first
-    action to its last). ``repose`` (:data:`DEFAULT_REPOSE` when not given, :data:`PAPER_REPOSE` with the
+    action to its last). ``repose`` (:data:`DEFAULT_REPOSE`, off, when not given; :data:`PAPER_REPOSE` with the
     paper's hold of 1): a sub-task after the first that starts with an empty gripper ends its approach
     with the arm in the posture of a start from home (``TeaEnv.repose``). The ``oracle`` rule takes no hold
-    (it is stored as 1), no rest, no delay (stored as 0) and no margin (stored as 0); it reposes unless told
-    not to (the repose is how a sub-task starts, not when the last one ends)."""
+    (it is stored as 1), no rest, no delay (stored as 0) and no margin (stored as 0); it reposes as the default
+    does (the repose is how a sub-task starts, not when the last one ends)."""
 
     rule: str = "progress"
     hold: int | None = None

@@ -110,7 +110,7 @@ def _add_handover(p) -> None:
     p.add_argument("--repose", action=argparse.BooleanOptionalAction, default=None,
                    help="a sub-task after the first that starts with an empty gripper ends its approach with the arm, "
                         "moved in joint space, in the posture a start from home has there (where its demonstrations "
-                        f"begin) (default: on; off with --hold {PAPER_HOLD}, the paper's rule)")
+                        "begin) (default: off; measured in docs/chains, session 34)")
 
 
 def _handover(args):

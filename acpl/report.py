@@ -198,7 +198,7 @@ def _chain_section(chain_rows: list[dict], paper2: dict) -> list[str]:
             "checkpoint on `hand-over hold` executed actions in a row (after the first, the threshold less `margin`),",
             "then runs `+ delay` actions more: 8 +16, margin 0.05 (one executed chunk, then two more: acpl's default) or 1",
             "(the paper's rule, for the paper's setting); with `repose`, a sub-task after the first that starts with an",
-            "empty gripper starts with the arm in the posture a start from home has (acpl's default). A sub-task counts",
+            "empty gripper starts with the arm in the posture a start from home has (an option). A sub-task counts",
             "as done when its success predicate held during its segment.",
             "Failure classes name the sub-task where the chain stopped (see results/compositions/)."]
 

@@ -288,7 +288,7 @@ def test_the_default_hand_over_holds_one_chunk_then_two_more_and_the_papers_rule
     from acpl.chain import DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN, PAPER_DELAY, PAPER_HOLD, PAPER_MARGIN, Handover
 
     assert Handover().hold == DEFAULT_HOLD == 8 and Handover().delay == DEFAULT_DELAY == 16
-    assert Handover().margin == DEFAULT_MARGIN == 0.05 and Handover().describe() == "progress x8 margin 0.05 +16 repose"
+    assert Handover().margin == DEFAULT_MARGIN == 0.05 and Handover().describe() == "progress x8 margin 0.05 +16"
     paper = Handover(hold=PAPER_HOLD, delay=PAPER_DELAY)
     assert paper.describe() == "progress" and (PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN) == (1, 0, 0.0)
     assert paper.margin == PAPER_MARGIN  # a hold of one action leaves a margin nothing to act on
@@ -298,16 +298,17 @@ def test_the_default_hand_over_holds_one_chunk_then_two_more_and_the_papers_rule
     assert Handover(rest=0.005, delay=0, margin=0, repose=False).describe() == "progress x8 rest 5 mm"
     assert Handover().rest is None
     assert Handover("done").delay == DEFAULT_DELAY and Handover("done").margin == DEFAULT_MARGIN
-    assert Handover(margin=0.1).describe() == "progress x8 margin 0.1 +16 repose" and Handover(margin=0).margin == 0.0
+    assert Handover(margin=0.1).describe() == "progress x8 margin 0.1 +16" and Handover(margin=0).margin == 0.0
 
 
-def test_the_default_hand_over_reposes_and_the_papers_rule_does_not():
+def test_the_repose_is_an_option_and_never_the_papers_rule():
     from acpl.chain import DEFAULT_REPOSE, PAPER_REPOSE, Handover
 
-    assert Handover().repose is DEFAULT_REPOSE is True and Handover("done").repose is True
+    assert Handover().repose is DEFAULT_REPOSE is False and Handover("done").repose is False
     assert Handover(hold=1, delay=0).repose is PAPER_REPOSE is False
+    assert Handover(repose=True).describe() == "progress x8 margin 0.05 +16 repose"
     assert Handover(hold=1, delay=0, repose=True).describe() == "progress repose"  # only where asked
-    assert Handover("oracle").describe() == "oracle repose" and Handover("oracle", repose=False).describe() == "oracle"
+    assert Handover("oracle", repose=True).describe() == "oracle repose" and Handover("oracle").describe() == "oracle"
     with pytest.raises(ValueError, match="hand-over repose must be true or false, got 'yes'"):
         Handover(repose="yes")
 

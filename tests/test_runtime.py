@@ -141,10 +141,10 @@ def test_table2_hands_over_by_the_default_hold_and_the_paper_setting_by_the_pape
     default = (DEFAULT_HOLD, DEFAULT_DELAY, DEFAULT_MARGIN, DEFAULT_REPOSE)
     paper = (PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN, PAPER_REPOSE)
     comp = tmp_path / "results/compositions/cup-rearrangement"
-    older = cell(default)
-    del older["handover"]["repose"]  # an older default's (written before the repose existed)
-    write_json(str(comp / "oriented/ind.json"), older)
-    write_json(str(comp / "oriented/ood.json"), cell(default))
+    write_json(str(comp / "oriented/ind.json"), cell((DEFAULT_HOLD, DEFAULT_DELAY, 0.0, DEFAULT_REPOSE)))  # no margin
+    before_repose = cell(default)
+    del before_repose["handover"]["repose"]  # written before the repose existed: measured without it, the default
+    write_json(str(comp / "oriented/ood.json"), before_repose)
     paper_cell = cell(paper)
     del paper_cell["handover"]["margin"], paper_cell["handover"]["repose"]  # written before either was stored
     write_json(str(comp / "paper/ind.json"), paper_cell)
@@ -163,7 +163,7 @@ def test_table2_hands_over_by_the_default_hold_and_the_paper_setting_by_the_pape
     assert {(r["frame"], r["hold"], r["delay"], r["margin"], r["repose"]) for r in rows} == {("oriented", *default),
                                                                                             ("paper", *paper)}
     with open(comp / "oriented/ind.json") as f:
-        assert json.load(f)["handover"]["repose"] is DEFAULT_REPOSE is True
+        assert json.load(f)["handover"]["margin"] == DEFAULT_MARGIN
 
 
 def test_report_has_the_perception_ablation(tmp_path):
