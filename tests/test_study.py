@@ -647,6 +647,11 @@ def test_a_chains_run_is_named_by_its_hand_over():
     assert delay.name == "a+hold8+delay16" and delay.rule().delay == 16
     margin = ChainRun.from_json({"variant": "a", "hold": 8, "margin": 0.05, "delay": 16})
     assert margin.name == "a+hold8+margin0.05+delay16" and margin.rule().margin == 0.05
+    assert not margin.rule().repose  # a run that names no repose keeps the arm as the last sub-task left it
+    repose = ChainRun.from_json({"variant": "a", "hold": 8, "delay": 16, "repose": True})
+    assert repose.name == "a+hold8+delay16+repose" and repose.rule().repose is True
+    with pytest.raises(StudyConfigError, match="hand-over repose must be true or false, got 'yes'"):
+        ChainRun.from_json({"variant": "a", "repose": "yes"}).rule()
     with pytest.raises(StudyConfigError, match="chains run 'a\\+rest-1000mm': hand-over rest must be a distance"):
         ChainRun.from_json({"variant": "a", "rest": -1}).rule()
 
