@@ -249,7 +249,8 @@ def _sub_policy_section(out: str, rows: list[dict], plan, paper: dict, seconds: 
         "",
         f"Plan: sub-tasks {', '.join(plan.tasks)}; frames {', '.join(plan.frames)}; {plan.demos} demonstrations "
         f"(train split); {plan.steps} training steps; {plan.episodes} evaluation episodes per cell.",
-        f"Wall time this run: {seconds / 60:.1f} min (stages reused from an earlier run take no time).",
+        f"Wall time this run: {seconds / 60:.1f} min (stages reused from an earlier run take no time; the stage "
+        "timings below are from the run that measured each).",
         f"Policy networks ran on: {_backends(rows)} (acpl.backend).",
         "",
         "## Table 1: sub-policy success (simulation) beside the paper's real-robot numbers",

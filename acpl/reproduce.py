@@ -12,6 +12,7 @@ Layout of ``--out DIR``::
     results/TASK/FRAME/SPLIT.json    evaluation of each cell (reused on rerun)
     results/compositions/NAME/FRAME/SPLIT.json   chained compositions (Table 2)
     table1.json  table2.json  report.md  fig3_*.png  fig8_failures.png
+    timings.json                     seconds of every stage measured here, by this run or an earlier one
 
 Every stage skips work whose output already exists, so an interrupted run resumes.
 """
@@ -174,6 +175,25 @@ def _run_job(job: tuple) -> tuple[str, float]:
     return key, time.perf_counter() - t
 
 
+class StageTimings(dict):
+    """Stage name -> seconds, kept in ``path`` (written atomically after every stage), so that the report of a
+    run that resumed still shows what each stage reused from an earlier run took when it ran."""
+
+    def __init__(self, path: str):
+        super().__init__()
+        self.path = path
+        if os.path.isfile(path):
+            with open(path) as f:
+                stored = json.load(f)
+            if not isinstance(stored, dict) or not all(isinstance(v, (int, float)) for v in stored.values()):
+                raise InputError(f"{path} is not a stage-timings file (stage name -> seconds); remove it to start afresh")
+            self.update(stored)
+
+    def __setitem__(self, stage: str, seconds: float) -> None:
+        super().__setitem__(stage, float(seconds))
+        write_json(self.path, dict(self))
+
+
 def run_jobs(jobs: list[tuple], n_jobs: int, timings: dict, progress: bool = True, desc: str = "evaluate",
              ray: str | None = None) -> None:
     """Run independent jobs (:func:`_run_job`), ``n_jobs`` at a time (``compute.run_parallel``)."""
@@ -190,7 +210,7 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     from acpl.policy import PolicyConfig, load
 
     t0 = time.perf_counter()
-    timings: dict[str, float] = {}
+    timings = StageTimings(os.path.join(out, "timings.json"))
     for task in plan.tasks:
         for start in dict.fromkeys(cell_setting(c)[1] for c in plan.frames):
             data = data_dir(out, task, start)

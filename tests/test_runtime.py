@@ -421,3 +421,21 @@ def test_temporal_ensembling_executes_the_weighted_mean_of_every_chunk_for_the_s
 
     with pytest.raises(Exception, match="temporal_ensemble must be null"):
         PolicyConfig(temporal_ensemble="yes")
+
+
+def test_stage_timings_survive_a_resumed_run(tmp_path):
+    """A reproduction that resumes reuses earlier stages at no time; their timings stay in
+    OUT/timings.json, so the report still says what each took when it ran."""
+    from acpl.reproduce import StageTimings
+
+    path = str(tmp_path / "out" / "timings.json")
+    first = StageTimings(path)
+    first["train rotate-grasp-cup/oriented"] = 375.4
+    again = StageTimings(path)
+    assert again == {"train rotate-grasp-cup/oriented": 375.4}
+    again["eval rotate-grasp-cup/oriented/ind"] = 33
+    assert StageTimings(path) == {"train rotate-grasp-cup/oriented": 375.4, "eval rotate-grasp-cup/oriented/ind": 33.0}
+    bad = tmp_path / "bad.json"
+    bad.write_text('["not", "timings"]')
+    with pytest.raises(ValueError, match="bad.json is not a stage-timings file"):
+        StageTimings(str(bad))
