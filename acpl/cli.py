@@ -174,6 +174,9 @@ def _add_train(sub) -> None:
     p.add_argument("--clock-warp", type=float, default=PolicyConfig.clock_warp,
                    help="the noisy copies' clocks run up to this much slower or faster (0.5: x0.67 to x1.5), so "
                         "the phase is read from the poses too (default: 0, none)")
+    p.add_argument("--mirror", action=argparse.BooleanOptionalAction, default=PolicyConfig.mirror,
+                   help="also learn every training window reflected through the frame's x-z plane (a task the same "
+                        "in a mirror, such as a handle turned either way from facing; oriented frames only)")
     p.add_argument("--lr", type=float, default=PolicyConfig.lr, help="peak learning rate")
     p.add_argument("--plateau-restarts", type=int, default=PolicyConfig.plateau_restarts,
                    help="times a run still on the loss plateau at 3/4 of its steps starts again from a new "
@@ -406,7 +409,7 @@ def _run_train(args) -> int:
     cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr,
                        plateau_restarts=args.plateau_restarts, round_afford=args.round_afford,
                        hold_frame=args.hold_frame, tool_site=args.tool_site, clock_warp=args.clock_warp,
-                       held_site=args.held_site)
+                       held_site=args.held_site, mirror=args.mirror)
     if args.steps is not None:
         cfg.steps = args.steps
     if args.inference_steps is not None:

@@ -99,6 +99,43 @@ COINCIDENT_TOL = 1e-6
 PARALLEL_TOL = 1e-9
 
 
+#: Frames whose x-z plane is vertical and holds the direction they face: a task that is the same
+#: seen in a mirror through that plane (a handle turned +a or -a from facing) may be learnt from
+#: its demonstrations and their reflections (:func:`mirrored`, ``PolicyConfig.mirror``).
+MIRROR_FRAMES: tuple[str, ...] = ("oriented", "oriented-yaw")
+#: Entries of a 3-vector and of a 6-D rotation (first column, then second) that the reflection
+#: y -> -y through the frame's x-z plane negates: a vector's y; for R' = M R M with
+#: M = diag(1, -1, 1), the first column's y and the second column's x and z.
+_MIRROR_VECTOR = np.array([1.0, -1.0, 1.0])
+_MIRROR_6D = np.array([1.0, -1.0, 1.0, -1.0, 1.0, -1.0])
+
+
+def mirrored(x: np.ndarray, kind: Literal["state", "action"], frame: str, held: bool = False) -> np.ndarray:
+    """States (``kind="state"``, :class:`StateLayout` of ``frame``, with ``held`` entries) or actions
+    (:class:`ActionLayout`) ``(..., D)`` as they are in a world reflected through the frame's x-z
+    plane: every pose ``T`` becomes ``M T M`` with ``M = diag(1, -1, 1, 1)``; the gripper, the
+    progress and the clock stay. For a frame in ``MIRROR_FRAMES`` that is the frame the mirrored
+    world builds (its origin, its z-axis and the point it faces lie in the plane)."""
+    if check_frame(frame) not in MIRROR_FRAMES:
+        raise InputError(f"frame {frame!r} has no vertical x-z plane facing its anchor to mirror through; "
+                         f"mirror only in {', '.join(MIRROR_FRAMES)}")
+    x = np.array(x, dtype=np.float64, copy=True)
+    if kind == "action":
+        x[..., ActionLayout.POSITION] *= _MIRROR_VECTOR
+        x[..., ActionLayout.ROTATION] *= _MIRROR_6D
+        return x
+    if kind != "state":
+        raise InputError(f"mirrored takes kind 'state' or 'action', got {kind!r}")
+    x[..., StateLayout.TOOL_POSITION] *= _MIRROR_VECTOR
+    x[..., StateLayout.TOOL_ROTATION] *= _MIRROR_6D
+    x[..., StateLayout.AFFORD_ROTATION] *= _MIRROR_6D  # every mirror frame is centred on the affordance
+    if held:
+        h = held_offset(frame)
+        x[..., h:h + 3] *= _MIRROR_VECTOR
+        x[..., h + 3:h + StateLayout.HELD_DIM] *= _MIRROR_6D
+    return x
+
+
 def state_dim(frame: str, held: bool = False) -> int:
     """State size per observation for ``frame``: 16 for affordance frames, else 19, and
     ``StateLayout.HELD_DIM`` more with a ``held`` site."""

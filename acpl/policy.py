@@ -47,7 +47,7 @@ STATE_NORMS = ("minmax", "bounded")
 #: first written, and the value a record that does not name them was made with.
 LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plateau_restarts": 0, "round_afford": False,
                    "val_fraction": 0.2, "hold_frame": False, "tool_site": None,
-                   "clock_warp": 0.0, "held_site": None, "temporal_ensemble": None}
+                   "clock_warp": 0.0, "held_site": None, "temporal_ensemble": None, "mirror": False}
 #: Settings that None leaves to the recording, and the episode attribute (``acpl.data.DECLARATIONS``,
 #: the :class:`acpl.sim.tasks.SubTask` field of the same name) each then follows.
 DECLARED_BY = {"round_afford": "afford_round", "hold_frame": "afford_grasped"}
@@ -108,6 +108,11 @@ class PolicyConfig:
     #: behind its demonstrations (a long push) otherwise acts as if the sub-task were further on
     #: (docs/generalisation, session 19). 0: none
     clock_warp: float = 0.0
+    #: the training windows are learnt twice: as recorded and reflected through the frame's x-z plane
+    #: (:func:`acpl.frames.mirrored`; y -> -y), for a task that is the same seen in that mirror, as a
+    #: handle turned +a or -a from facing the robot is: the ten demonstrations then stand for twenty
+    #: (docs/generalisation, session 35). Only in ``acpl.frames.MIRROR_FRAMES``
+    mirror: bool = False
     #: what the action's self-progress entry learns (``acpl.data.PROGRESS_LABELS``): ``linear``,
     #: the paper's elapsed fraction of the demonstration, or ``done``, whether its success
     #: predicate has held yet (the hand-over then waits for the task, not the time)
@@ -188,6 +193,11 @@ class PolicyConfig:
         if self.clock_warp > 0 and not (self.clock and self.noise_copies > 0):
             raise PolicyConfigError(f"clock_warp={self.clock_warp} warps the noisy copies' clocks: it needs clock true "
                                     f"and noise_copies >= 1 (got clock={self.clock}, noise_copies={self.noise_copies})")
+        if not isinstance(self.mirror, bool):
+            raise PolicyConfigError(f"mirror must be true or false, got {self.mirror!r}")
+        if self.mirror and self.frame not in F.MIRROR_FRAMES:
+            raise PolicyConfigError(f"mirror reflects through the x-z plane of a frame that faces its anchor upright; "
+                                    f"frame {self.frame!r} has none (choose one of {', '.join(F.MIRROR_FRAMES)})")
         for key in DECLARED_BY:
             if getattr(self, key) is not None and not isinstance(getattr(self, key), bool):
                 raise PolicyConfigError(f"{key} must be true, false or null (the recording's own), "
@@ -313,6 +323,10 @@ def training_data(dataset: str | list[Episode], cfg: PolicyConfig):
         raise DatasetError("the dataset holds no successful episodes to learn from")
     train_eps, val_eps = split_episodes(episodes, cfg.val_fraction, cfg.seed)
     s_tr, a_tr = build_windows(train_eps, cfg)
+    if cfg.mirror:
+        held = cfg.held_site is not None
+        s_tr = np.concatenate([s_tr, F.mirrored(s_tr, "state", cfg.frame, held=held)])
+        a_tr = np.concatenate([a_tr, F.mirrored(a_tr, "action", cfg.frame)])
     s_aug = augment(s_tr, cfg.noise_copies, cfg.noise_sigma, np.random.default_rng(cfg.seed), clock_warp=cfg.clock_warp)
     a_aug = np.concatenate([a_tr] * (cfg.noise_copies + 1))
     return episodes, train_eps, val_eps, s_aug, a_aug

@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 from acpl import frames as F
 from acpl import geometry as g
+from acpl.errors import InputError
 
 coords = st.floats(-2.0, 2.0, allow_nan=False)
 points = st.tuples(coords, coords, coords).map(np.array)
@@ -333,3 +334,62 @@ def test_a_held_sites_targets_turn_back_into_the_hands(seed):
     T_world_site = F.site_targets(T_world_ee[None], T_tool_site[None])[0]
     np.testing.assert_allclose(T_world_site[2], T_world_ee[2] @ T_tool_site, atol=1e-12)
     np.testing.assert_allclose(F.ee_targets(T_world_site[None], T_tool_site[None])[0], T_world_ee, atol=1e-9)
+
+
+def reflect_scene(ep, normal_yaw: float, through: np.ndarray):
+    """The scene seen in a mirror through the vertical plane at ``through`` whose normal points at
+    ``normal_yaw``: every point p -> W p, every pose T -> W T M (M = diag(1, -1, 1, 1), so a pose
+    stays right-handed: a body symmetric about its own x-z plane, mirrored)."""
+    n = np.array([np.cos(normal_yaw), np.sin(normal_yaw), 0.0])
+    W = np.eye(4)
+    W[:3, :3] -= 2.0 * np.outer(n, n)
+    W[:3, 3] = 2.0 * n * (n @ through)
+    M = np.diag([1.0, -1.0, 1.0, 1.0])
+    T_tool, T_aff, T_ee, grip_obs, grip_act, progress, anchor = ep
+    return (W @ T_tool @ M, W @ T_aff @ M, W @ T_ee @ M, grip_obs, grip_act, progress, (W @ np.append(anchor, 1.0))[:3])
+
+
+@given(seeds, st.floats(0.0, 2 * np.pi), st.tuples(coords, coords, coords))
+@settings(max_examples=25)
+def test_mirrored_states_are_the_mirrored_scenes(seed, normal_yaw, through):
+    """PolicyConfig.mirror's premise: in a z-up frame facing its anchor, the states and actions of a
+    scene reflected through any vertical plane are the recorded ones with y -> -y (F.mirrored),
+    because the frame the reflected scene builds is the reflection of the recorded one."""
+    ep = random_episode(np.random.default_rng(seed))
+    seen = reflect_scene(ep, normal_yaw, np.array(through))
+    for frame in F.MIRROR_FRAMES:
+        s0, a0, _ = encode(frame, ep)
+        s1, a1, _ = encode(frame, seen)
+        np.testing.assert_allclose(s1, F.mirrored(s0, "state", frame), atol=1e-9, err_msg=frame)
+        np.testing.assert_allclose(a1, F.mirrored(a0, "action", frame), atol=1e-9, err_msg=frame)
+        assert not np.allclose(s1, s0)  # the reflection is not the identity on these states
+    # Algorithm 1's frame turns the world's x-axis onto its anchor by the least rotation, which a
+    # mirror through a plane that does not hold that axis does not carry along: no mirror frame
+    s0, _, _ = encode("oriented-alg1", ep)
+    with pytest.raises(InputError, match="oriented-alg1.*mirror only in oriented, oriented-yaw"):
+        F.mirrored(s0, "state", "oriented-alg1")
+
+
+def test_mirrored_twice_is_the_identity_and_keeps_gripper_progress_clock_and_held_site():
+    rng = np.random.default_rng(5)
+    R = g.random_rotation(rng, (4,))
+    states = np.concatenate([rng.normal(size=(4, 3)), g.rotation_to_6d(R), g.rotation_to_6d(R[::-1]),
+                             rng.integers(0, 2, (4, 1)), rng.normal(size=(4, 3)), g.rotation_to_6d(np.roll(R, 1, axis=0)),
+                             rng.normal(size=(4, 1))], axis=1)
+    m = F.mirrored(states, "state", "oriented", held=True)
+    np.testing.assert_allclose(F.mirrored(m, "state", "oriented", held=True), states)
+    np.testing.assert_array_equal(m[:, F.StateLayout.GRIPPER], states[:, F.StateLayout.GRIPPER])
+    np.testing.assert_array_equal(m[:, F.StateLayout.CLOCK], states[:, F.StateLayout.CLOCK])
+    h = F.held_offset("oriented")
+    M = np.diag([1.0, -1.0, 1.0])
+    np.testing.assert_allclose(g.rotation_from_6d(m[:, h + 3:h + 9]), M @ g.rotation_from_6d(states[:, h + 3:h + 9]) @ M,
+                               atol=1e-12)
+    np.testing.assert_allclose(m[:, h:h + 3], states[:, h:h + 3] * [1, -1, 1])
+    actions = np.concatenate([rng.normal(size=(4, 3)), g.rotation_to_6d(R), rng.uniform(size=(4, 2))], axis=1)
+    ma = F.mirrored(actions, "action", "oriented")
+    np.testing.assert_array_equal(ma[:, 9:], actions[:, 9:])
+    np.testing.assert_allclose(F.mirrored(ma, "action", "oriented"), actions)
+    with pytest.raises(InputError, match="kind 'state' or 'action', got 'chunk'"):
+        F.mirrored(actions, "chunk", "oriented")
+    with pytest.raises(InputError, match="frame 'global' has no vertical x-z plane"):
+        F.mirrored(actions, "action", "global")

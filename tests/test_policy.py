@@ -2,11 +2,13 @@
 
 import json
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 
+from acpl import frames as F
 from acpl.backend import onnx_available, resolve as resolve_backend
 from acpl.data import DatasetError, write_store
 from acpl.errors import InputError
@@ -327,11 +329,30 @@ def test_diffusion_checkpoint_samples_with_ddim_as_well(dataset, tmp_path):
     (dict(down_dims=(30, 64)), r"down_dims \(30, 64\) must be non-empty multiples of groups=8"),
     (dict(clock_warp=-0.1), "clock_warp must be a number >= 0, got -0.1"),
     (dict(clock_warp=0.5, clock=False), "clock_warp=0.5 warps the noisy copies' clocks: it needs clock true"),
+    (dict(mirror=1), "mirror must be true or false, got 1"),
+    (dict(mirror=True, frame="global"), "frame 'global' has none \\(choose one of oriented, oriented-yaw\\)"),
     (dict(tool_site="spout"), "tool_site must be null .* or a site named object/site such as 'teapot/spout', got 'spout'"),
 ])
 def test_policy_config_names_the_bad_setting(bad, match):
     with pytest.raises(ValueError, match=match):
         PolicyConfig(**bad)
+
+
+def test_mirror_learns_each_window_and_its_reflection(dataset):
+    """PolicyConfig.mirror: the clean windows, then the same windows through F.mirrored, before the
+    noisy copies; without it the windows are the recorded ones alone."""
+    from acpl.policy import training_data
+
+    plain = PolicyConfig(frame="oriented", noise_copies=0, held_site=None)
+    _, _, _, s0, a0 = training_data(dataset, plain)
+    _, _, _, s1, a1 = training_data(dataset, replace(plain, mirror=True))
+    n = len(s0)
+    assert len(s1) == len(a1) == 2 * n
+    np.testing.assert_array_equal(s1[:n], s0)
+    np.testing.assert_array_equal(s1[n:], F.mirrored(s0, "state", "oriented"))
+    np.testing.assert_array_equal(a1[n:], F.mirrored(a0, "action", "oriented"))
+    y = F.StateLayout.AFFORD_ROTATION.start + 1  # the affordance's x-axis, sideways in the frame
+    assert np.abs(s1[n:, :, y] + s0[:, :, y]).max() < 1e-12 and np.abs(s0[:, :, y]).max() > 1e-2
 
 
 def test_config_from_an_older_checkpoint_drops_its_thread_count():
