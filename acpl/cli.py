@@ -176,7 +176,8 @@ def _add_train(sub) -> None:
                         "the phase is read from the poses too (default: 0, none)")
     p.add_argument("--mirror", action=argparse.BooleanOptionalAction, default=PolicyConfig.mirror,
                    help="also learn every training window reflected through the frame's x-z plane (a task the same "
-                        "in a mirror, such as a handle turned either way from facing; oriented frames only)")
+                        "in a mirror, such as a handle turned either way from facing; oriented frames only; "
+                        "default: what the recording declares: the teapot's push)")
     p.add_argument("--lr", type=float, default=PolicyConfig.lr, help="peak learning rate")
     p.add_argument("--plateau-restarts", type=int, default=PolicyConfig.plateau_restarts,
                    help="times a run still on the loss plateau at 3/4 of its steps starts again from a new "

@@ -202,8 +202,9 @@ def progress_labels(ep: Episode, kind: str = "linear") -> np.ndarray:
 
 #: What a recording declares about its sub-task (episode attributes, ``acpl collect`` writes them
 #: from the :class:`acpl.sim.tasks.SubTask` fields of the same names; absent: false). ``afford_round``:
-#: the affordance is round about its z-axis; ``afford_grasped``: it rides in the gripper once grasped.
-DECLARATIONS = ("afford_round", "afford_grasped")
+#: the affordance is round about its z-axis; ``afford_grasped``: it rides in the gripper once grasped;
+#: ``mirror_symmetric``: the task is the same seen in a mirror through the plane its frame faces along.
+DECLARATIONS = ("afford_round", "afford_grasped", "mirror_symmetric")
 #: A setting that follows what the sub-task declares: ``acpl collect``'s held grasps (the
 #: ``SubTask.held_turn``, ``held_tilt`` and ``held_depth`` ranges) and ``PolicyConfig.held_site`` (the recording's
 #: ``held_site`` attribute, which ``acpl collect`` writes from ``SubTask.held_site``).

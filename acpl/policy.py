@@ -50,7 +50,7 @@ LEGACY_SETTINGS = {"clock": False, "lr": 1e-3, "progress_label": "linear", "plat
                    "clock_warp": 0.0, "held_site": None, "temporal_ensemble": None, "mirror": False}
 #: Settings that None leaves to the recording, and the episode attribute (``acpl.data.DECLARATIONS``,
 #: the :class:`acpl.sim.tasks.SubTask` field of the same name) each then follows.
-DECLARED_BY = {"round_afford": "afford_round", "hold_frame": "afford_grasped"}
+DECLARED_BY = {"round_afford": "afford_round", "hold_frame": "afford_grasped", "mirror": "mirror_symmetric"}
 #: A final smoothed loss above this marks a run that stayed on the loss plateau: converged runs of
 #: the default end at 0.006-0.03, plateaued ones at 0.05-0.12 and fail IND and OOD (docs/generalisation).
 PLATEAU_LOSS = 0.05
@@ -111,8 +111,10 @@ class PolicyConfig:
     #: the training windows are learnt twice: as recorded and reflected through the frame's x-z plane
     #: (:func:`acpl.frames.mirrored`; y -> -y), for a task that is the same seen in that mirror, as a
     #: handle turned +a or -a from facing the robot is: the ten demonstrations then stand for twenty
-    #: (docs/generalisation, session 35). Only in ``acpl.frames.MIRROR_FRAMES``
-    mirror: bool = False
+    #: (docs/generalisation, session 35). True only in ``acpl.frames.MIRROR_FRAMES``. None (the default):
+    #: what the recording declares (its episodes' ``mirror_symmetric``, which ``acpl collect`` writes from
+    #: ``SubTask.mirror_symmetric``: the teapot's push) in a mirror frame, and false in any other frame
+    mirror: bool | None = None
     #: what the action's self-progress entry learns (``acpl.data.PROGRESS_LABELS``): ``linear``,
     #: the paper's elapsed fraction of the demonstration, or ``done``, whether its success
     #: predicate has held yet (the hand-over then waits for the task, not the time)
@@ -193,9 +195,7 @@ class PolicyConfig:
         if self.clock_warp > 0 and not (self.clock and self.noise_copies > 0):
             raise PolicyConfigError(f"clock_warp={self.clock_warp} warps the noisy copies' clocks: it needs clock true "
                                     f"and noise_copies >= 1 (got clock={self.clock}, noise_copies={self.noise_copies})")
-        if not isinstance(self.mirror, bool):
-            raise PolicyConfigError(f"mirror must be true or false, got {self.mirror!r}")
-        if self.mirror and self.frame not in F.MIRROR_FRAMES:
+        if self.mirror is True and self.frame not in F.MIRROR_FRAMES:
             raise PolicyConfigError(f"mirror reflects through the x-z plane of a frame that faces its anchor upright; "
                                     f"frame {self.frame!r} has none (choose one of {', '.join(F.MIRROR_FRAMES)})")
         for key in DECLARED_BY:
@@ -293,7 +293,8 @@ def build_windows(episodes: list[Episode], cfg: PolicyConfig) -> tuple[np.ndarra
 def resolve_config(cfg: PolicyConfig, episodes: list[Episode]) -> PolicyConfig:
     """``cfg`` with the settings it leaves to the recording (``DECLARED_BY``) taken from
     ``episodes``: a ``round_afford`` of None becomes their ``afford_round`` attribute, a
-    ``hold_frame`` of None their ``afford_grasped`` (false where they carry none: a store
+    ``hold_frame`` of None their ``afford_grasped``, a ``mirror`` of None their ``mirror_symmetric``
+    in a mirror frame and false in any other (false where they carry none: a store
     recorded before the attribute existed, or a robot's own recording that does not say); a
     ``held_site`` of ``"declared"`` their ``held_site`` (:func:`acpl.data.declared_site`)."""
     chosen = {}
@@ -308,6 +309,8 @@ def resolve_config(cfg: PolicyConfig, episodes: list[Episode]) -> PolicyConfig:
             raise DatasetError(f"the episodes disagree on {attr} (what PolicyConfig.{key} follows); "
                                f"record one sub-task per store, or choose with --{flag} / --no-{flag}")
         chosen[key] = declared.pop() if declared else False
+    if chosen.get("mirror") and cfg.frame not in F.MIRROR_FRAMES:  # a symmetry the frame cannot show
+        chosen["mirror"] = False
     return replace(cfg, **chosen) if chosen else cfg
 
 
@@ -323,7 +326,7 @@ def training_data(dataset: str | list[Episode], cfg: PolicyConfig):
         raise DatasetError("the dataset holds no successful episodes to learn from")
     train_eps, val_eps = split_episodes(episodes, cfg.val_fraction, cfg.seed)
     s_tr, a_tr = build_windows(train_eps, cfg)
-    if cfg.mirror:
+    if cfg.mirror:  # resolved: true or false
         held = cfg.held_site is not None
         s_tr = np.concatenate([s_tr, F.mirrored(s_tr, "state", cfg.frame, held=held)])
         a_tr = np.concatenate([a_tr, F.mirrored(a_tr, "action", cfg.frame)])

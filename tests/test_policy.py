@@ -76,7 +76,8 @@ def test_save_load_gives_identical_actions(dataset, tmp_path):
     assert meta["task"] == "synthetic" and 0.8 <= meta["progress_threshold"] <= 0.94
 
 
-@pytest.mark.parametrize("key, attr", [("round_afford", "afford_round"), ("hold_frame", "afford_grasped")])
+@pytest.mark.parametrize("key, attr", [("round_afford", "afford_round"), ("hold_frame", "afford_grasped"),
+                                       ("mirror", "mirror_symmetric")])
 @pytest.mark.parametrize("declared, asked, stored", [(True, None, True), (False, None, False), (None, None, False),
                                                      (True, False, False)])
 def test_checkpoint_stores_the_recordings_declaration(tmp_path, key, attr, declared, asked, stored):
@@ -92,6 +93,24 @@ def test_checkpoint_stores_the_recordings_declaration(tmp_path, key, attr, decla
     assert getattr(load(out).cfg, key) is stored
     with open(os.path.join(out, "config.json")) as f:
         assert json.load(f)["policy"][key] is stored
+
+
+def test_a_declared_mirror_is_left_out_of_frames_that_cannot_show_it(tmp_path):
+    """mirror None follows mirror_symmetric in a mirror frame and is false in any other, so one recording
+    trains every frame of Table 1; asked for outright in such a frame, it is an error (above)."""
+    from acpl.data import load_store
+    from acpl.policy import resolve_config
+
+    eps = [synthetic_episode(i) for i in range(2)]
+    for ep in eps:
+        ep["attrs"]["mirror_symmetric"] = True
+    path = str(tmp_path / "data")
+    write_store(path, eps, {"task": "synthetic"})
+    eps = load_store(path)
+    assert resolve_config(PolicyConfig(frame="oriented"), eps).mirror is True
+    assert resolve_config(PolicyConfig(frame="oriented-yaw"), eps).mirror is True
+    for frame in ("global", "end-effector", "affordance", "oriented-alg1"):
+        assert resolve_config(PolicyConfig(frame=frame), eps).mirror is False, frame
 
 
 def test_episodes_that_disagree_on_roundness_are_refused(tmp_path):
@@ -329,7 +348,7 @@ def test_diffusion_checkpoint_samples_with_ddim_as_well(dataset, tmp_path):
     (dict(down_dims=(30, 64)), r"down_dims \(30, 64\) must be non-empty multiples of groups=8"),
     (dict(clock_warp=-0.1), "clock_warp must be a number >= 0, got -0.1"),
     (dict(clock_warp=0.5, clock=False), "clock_warp=0.5 warps the noisy copies' clocks: it needs clock true"),
-    (dict(mirror=1), "mirror must be true or false, got 1"),
+    (dict(mirror=1), r"mirror must be true, false or null \(the recording.s own\), got 1"),
     (dict(mirror=True, frame="global"), "frame 'global' has none \\(choose one of oriented, oriented-yaw\\)"),
     (dict(tool_site="spout"), "tool_site must be null .* or a site named object/site such as 'teapot/spout', got 'spout'"),
 ])

@@ -245,6 +245,31 @@ def test_a_changed_default_is_noticed_through_the_recorded_settings(tmp_path):
         _check_same_variants(out, cfg)
 
 
+def test_a_record_from_before_the_mirror_is_read_as_made_without_it(tmp_path):
+    """Folders measured before PolicyConfig.mirror hold recordings that declare no mirror, so the
+    declared default (None) trains on them as their cells were trained; an explicit mirror is new."""
+    from acpl.study import _check_same_variants
+
+    out = str(tmp_path)
+    cfg = StudyConfig([Variant("plain")], tasks=("rotate-grasp-teapot",)).validate()
+    _check_same_variants(out, cfg)
+    with open(os.path.join(out, "config.json")) as f:
+        record = json.load(f)
+    assert record["variants"][0]["resolved"]["mirror"] is None
+    del record["variants"][0]["resolved"]["mirror"]
+    with open(os.path.join(out, "config.json"), "w") as f:
+        json.dump(record, f)
+    _check_same_variants(out, cfg)  # no error
+    with open(os.path.join(out, "config.json")) as f:
+        del_again = json.load(f)
+    del del_again["variants"][0]["resolved"]["mirror"]
+    with open(os.path.join(out, "config.json"), "w") as f:
+        json.dump(del_again, f)
+    mirrored = StudyConfig([Variant("plain", policy={"mirror": True})], tasks=("rotate-grasp-teapot",)).validate()
+    with pytest.raises(StudyConfigError, match="variant 'plain' in .* was measured with other settings"):
+        _check_same_variants(out, mirrored)
+
+
 def test_each_arm_has_its_own_demonstrations_and_older_records_mean_the_kitchen_arm(tmp_path):
     from acpl.study import _check_same_variants, data_path
 

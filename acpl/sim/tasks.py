@@ -181,6 +181,12 @@ class SubTask:
     #: the affordance rides in the gripper once grasped (a spoon's handle), so a frame built on its
     #: current pose rises with the hand and hides the lift (``PolicyConfig.hold_frame``)
     afford_grasped: bool = False
+    #: the sub-task is the same seen in a mirror through the vertical plane from its object towards
+    #: the robot (a handle turned +a or -a from facing it), so a policy in a mirror frame also learns
+    #: each demonstration reflected (``PolicyConfig.mirror``). Declared where it measured better:
+    #: the teapot's push (docs/generalisation, session 35); the cup's push, as symmetric, lost 2 + 2 of
+    #: 60 + 60 with it (its mirrored pushes tip the cup at large turns) and does not declare it
+    mirror_symmetric: bool = False
     #: how a grasping sub-policy hands this sub-task its held object, which its demonstrations then
     #: cover (``acpl collect``'s default): the grasp turned about the fingers' axis over ``held_turn``
     #: (degrees, ``StartState.held_turn``), tilted about the tool's x-axis over ``held_tilt`` (degrees,
@@ -452,7 +458,7 @@ TASKS: dict[str, SubTask] = {
         PlaceHeld("place-cup-on-saucer", "saucer/centre", "cup", 20.0, TABLE_LAYOUT["saucer"], "saucer", ("cup", "saucer"), held="cup",
                   afford_round=True),
         RotateGrasp("rotate-grasp-teapot", "teapot/handle", "base", 30.0, TABLE_LAYOUT["teapot"], "teapot", ("teapot",),
-                    upright=("teapot",), afford_moves=True),
+                    upright=("teapot",), afford_moves=True, mirror_symmetric=True),
         # the grasps the teapot's push hands over (docs/chains, session 20: 2-14 mm shallower than the
         # canonical grasp, turned with it), measured as the study's default-grasp2
         PourTea("pour-tea", "cup/rim", "teapot", 25.0, TABLE_LAYOUT["saucer"], "cup", ("teapot", "cup"), held="teapot",
