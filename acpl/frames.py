@@ -119,13 +119,13 @@ def mirrored(x: np.ndarray, kind: Literal["state", "action"], frame: str, held: 
     if check_frame(frame) not in MIRROR_FRAMES:
         raise InputError(f"frame {frame!r} has no vertical x-z plane facing its anchor to mirror through; "
                          f"mirror only in {', '.join(MIRROR_FRAMES)}")
+    if kind not in ("state", "action"):
+        raise InputError(f"mirrored takes kind 'state' or 'action', got {kind!r}")
     x = np.array(x, dtype=np.float64, copy=True)
     if kind == "action":
         x[..., ActionLayout.POSITION] *= _MIRROR_VECTOR
         x[..., ActionLayout.ROTATION] *= _MIRROR_6D
         return x
-    if kind != "state":
-        raise InputError(f"mirrored takes kind 'state' or 'action', got {kind!r}")
     x[..., StateLayout.TOOL_POSITION] *= _MIRROR_VECTOR
     x[..., StateLayout.TOOL_ROTATION] *= _MIRROR_6D
     x[..., StateLayout.AFFORD_ROTATION] *= _MIRROR_6D  # every mirror frame is centred on the affordance

@@ -504,10 +504,12 @@ def _check_same_variants(out: str, cfg: StudyConfig) -> None:
             new = _record(v, cfg)
             if v.name in old and "resolved" not in old[v.name]:
                 new.pop("resolved")  # recorded before resolved settings were: compare what both have
-            elif v.name in old and "mirror" not in old[v.name]["resolved"] and new["resolved"].get("mirror") is None:
-                # recorded before the mirror was a setting: the folder's recordings are as old and declare
-                # none, so the declared mirror (None) trains on them as those cells did (false)
-                new["resolved"]["mirror"] = False
+            elif v.name in old:
+                from acpl.policy import DECLARED_BY, LEGACY_SETTINGS
+
+                for key in DECLARED_BY:  # a declared setting recorded before it existed: the folder's recordings
+                    if key not in old[v.name]["resolved"] and new["resolved"].get(key) is None:  # are as old and
+                        new["resolved"][key] = LEGACY_SETTINGS[key]  # declare none, so None trains as those cells did
             if v.name in old and _settings(old[v.name]) != _settings(new):
                 raise StudyConfigError(f"variant {v.name!r} in {out} was measured with other settings "
                                        f"({old[v.name]}); give the new settings a new name")
