@@ -165,10 +165,21 @@ def _add_train(sub) -> None:
     p.add_argument("--out", required=True)
     p.add_argument("--steps", type=_count, help=f"training steps (default: {PolicyConfig.steps})")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--sampler", default="ddpm", choices=["ddpm", "ddim", "flow"],
+    p.add_argument("--recipe", action=argparse.BooleanOptionalAction, default=True,
+                   help="apply the recorded sub-task's recipe (acpl.recipes: the teapot's push trains as a rectified "
+                        "flow sampled in 2 steps with the temporal ensemble) to every setting not given here; "
+                        "--no-recipe: PolicyConfig's defaults (default: --recipe)")
+    p.add_argument("--sampler", choices=["ddpm", "ddim", "flow"],
                    help="ddpm/ddim: a diffusion policy (noise prediction); flow: a rectified flow sampled in "
-                        "--inference-steps Euler steps")
-    p.add_argument("--inference-steps", type=_count, help="steps of ddim or flow sampling (default 10)")
+                        f"--inference-steps Euler steps (default: the recipe's, else {PolicyConfig.sampler})")
+    p.add_argument("--inference-steps", type=_count,
+                   help=f"steps of ddim or flow sampling (default: the recipe's, else {PolicyConfig.inference_steps})")
+    p.add_argument("--n-action-steps", type=_count,
+                   help="actions executed from each chunk before the next is predicted "
+                        f"(default: the recipe's, else {PolicyConfig.n_action_steps})")
+    p.add_argument("--temporal-ensemble", type=float, metavar="M",
+                   help="ACT's temporal ensemble with weights exp(-M i) over the chunks' predictions of an action "
+                        "(0.01: ACT's; use with --n-action-steps 1) (default: the recipe's, else none)")
     p.add_argument("--clock", action=argparse.BooleanOptionalAction, default=PolicyConfig.clock,
                    help="the network also sees the seconds since the sub-task began")
     p.add_argument("--clock-warp", type=float, default=PolicyConfig.clock_warp,
@@ -404,18 +415,25 @@ def _run_fit_done(args) -> int:
 
 
 def _run_train(args) -> int:
+    from acpl.datasets import load_episodes
     from acpl.frames import check_frame
-    from acpl.policy import PolicyConfig, train
+    from acpl.policy import train
+    from acpl.recipes import config_for, describe, recipe
 
-    cfg = PolicyConfig(frame=check_frame(args.frame), seed=args.seed, sampler=args.sampler, clock=args.clock, lr=args.lr,
-                       plateau_restarts=args.plateau_restarts, round_afford=args.round_afford,
-                       hold_frame=args.hold_frame, tool_site=args.tool_site, clock_warp=args.clock_warp,
-                       held_site=args.held_site, mirror=args.mirror)
-    if args.steps is not None:
-        cfg.steps = args.steps
-    if args.inference_steps is not None:
-        cfg.inference_steps = args.inference_steps
-    hist = train(args.dataset, cfg.validate(), args.out, threads=args.threads)
+    episodes = load_episodes(args.dataset)
+    tasks = {e.attrs.get("task") for e in episodes}
+    task = tasks.pop() if len(tasks) == 1 else None
+    given = {k: getattr(args, k) for k in ("steps", "sampler", "inference_steps", "n_action_steps", "temporal_ensemble")
+             if getattr(args, k) is not None}
+    cfg = config_for(task, use_recipe=args.recipe, frame=check_frame(args.frame), seed=args.seed, clock=args.clock,
+                     lr=args.lr, plateau_restarts=args.plateau_restarts, round_afford=args.round_afford,
+                     hold_frame=args.hold_frame, tool_site=args.tool_site, clock_warp=args.clock_warp,
+                     held_site=args.held_site, mirror=args.mirror, **given)
+    if args.recipe and recipe(task):
+        overridden = sorted(set(recipe(task)) & set(given))
+        print(describe(task) + (f" (given here instead: {', '.join(overridden)})" if overridden else "")
+              + "; --no-recipe for PolicyConfig's defaults")
+    hist = train(episodes, cfg.validate(), args.out, threads=args.threads)
     done = cfg.steps - hist["resumed_at"]
     if done == 0:
         print(f"already trained ({cfg.steps} steps), nothing to do; checkpoint in {args.out}")

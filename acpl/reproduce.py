@@ -207,7 +207,8 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
     from acpl.collect import CANONICAL_GRASP, DEFAULT_SPREAD, collect
     from acpl.evaluate import start_state_coverage
     from acpl.data import load_store
-    from acpl.policy import PolicyConfig, load
+    from acpl.policy import load
+    from acpl.recipes import config_for
 
     t0 = time.perf_counter()
     timings = StageTimings(os.path.join(out, "timings.json"))
@@ -229,8 +230,10 @@ def reproduce(plan: Plan, out: str, progress: bool = True) -> int:
             if not os.path.isfile(os.path.join(ck, "history.json")):
                 cell_frame, start = cell_setting(frame)
                 paper = PAPER_TRAINING if frame == PAPER_SETTING else {}
-                train_jobs.append(("train", data_dir(out, task, start), PolicyConfig(frame=cell_frame, steps=plan.steps, **paper)
-                                   .to_json(), ck, plan.threads or (1 if plan.jobs > 1 or plan.ray else None)))
+                # acpl's frames train with the sub-task's recipe (acpl.recipes); the paper's setting takes none
+                cfg = config_for(task, use_recipe=frame != PAPER_SETTING, frame=cell_frame, steps=plan.steps, **paper)
+                train_jobs.append(("train", data_dir(out, task, start), cfg.to_json(), ck,
+                                   plan.threads or (1 if plan.jobs > 1 or plan.ray else None)))
     run_jobs(train_jobs, plan.jobs, timings, progress, desc="train", ray=plan.ray)
     jobs = [("eval", os.path.join(out, "checkpoints", task, frame), task, split, plan.episodes, path, "truth")
             for task in plan.tasks for frame in plan.frames for split in ("ind", "ood")
@@ -348,7 +351,8 @@ def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> li
     from acpl.collect import collect
     from acpl.data import load_store
     from acpl.evaluate import evaluate
-    from acpl.policy import PolicyConfig, load, train
+    from acpl.policy import load, train
+    from acpl.recipes import config_for
 
     task, n_max = plan.demo_task, max(plan.demo_counts)
     data = os.path.join(out, "data_sweep", task)
@@ -366,8 +370,8 @@ def demo_sweep(plan: Plan, out: str, timings: dict, progress: bool = True) -> li
             ck = os.path.join(out, "checkpoints_sweep", task, frame, f"n{n:02d}")
             if not os.path.isfile(os.path.join(ck, "history.json")):
                 t = time.perf_counter()
-                train(episodes[:n], PolicyConfig(frame=frame, steps=plan.steps, val_fraction=0.0), ck, progress=progress,
-                      threads=plan.threads)
+                train(episodes[:n], config_for(task, frame=frame, steps=plan.steps, val_fraction=0.0), ck,
+                      progress=progress, threads=plan.threads)
                 timings[f"train sweep {frame}/n{n}"] = time.perf_counter() - t
             for split in ("ind", "ood"):
                 res_path = os.path.join(out, "results_sweep", task, frame, f"n{n:02d}_{split}.json")

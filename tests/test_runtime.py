@@ -202,6 +202,38 @@ def test_reproduce_keeps_the_papers_setting_beside_the_default(tmp_path):
     assert "| place-cup-on-saucer | paper |" in (tmp_path / "report.md").read_text()
 
 
+def test_reproduce_trains_acpls_frames_with_the_sub_tasks_recipe_and_the_papers_setting_without(tmp_path, monkeypatch):
+    """The teapot's push has a recipe (acpl.recipes): Table 1's frames train with it, the paper's setting
+    keeps the paper's sampler and execution."""
+    import acpl.reproduce as R
+    from acpl.jsonio import write_json
+    from acpl.policy import PolicyConfig
+
+    plan = Plan(("rotate-grasp-teapot",), ("oriented", "global", "paper"), 1, 1, 1)
+    for start in {R.cell_setting(f)[1] for f in plan.frames}:  # demonstrations "recorded": nothing collects
+        write_json(os.path.join(R.data_dir(str(tmp_path), "rotate-grasp-teapot", start), "summary.json"), {})
+
+    class Trained(Exception):
+        pass
+
+    jobs = []
+
+    def fake_run_jobs(js, *a, **kw):
+        jobs.extend(js)
+        raise Trained
+
+    monkeypatch.setattr(R, "run_jobs", fake_run_jobs)
+    with pytest.raises(Trained):
+        R.reproduce(plan, str(tmp_path), progress=False)
+    cfgs = {os.path.basename(j[3]): PolicyConfig.from_json(j[2]) for j in jobs}
+    assert sorted(cfgs) == ["global", "oriented", "paper"]
+    for frame in ("oriented", "global"):
+        c = cfgs[frame]
+        assert (c.sampler, c.inference_steps, c.n_action_steps, c.temporal_ensemble) == ("flow", 2, 1, 0.01), frame
+    d, p = PolicyConfig(), cfgs["paper"]
+    assert (p.frame, p.sampler, p.n_action_steps, p.temporal_ensemble) == ("oriented-alg1", d.sampler, d.n_action_steps, None)
+
+
 def test_progress_into_a_log_writes_a_few_whole_lines():
     """Not a terminal: no redraws, no line per set_postfix, the final count at the end."""
     import io
