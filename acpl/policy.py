@@ -72,7 +72,9 @@ class PolicyConfigError(InputError):
 @dataclass
 class PolicyConfig:
     """Every setting of a policy and its training. Defaults: DESIGN.md, except the
-    CPU budget (model size, steps, batch), chosen in benchmarks/bench_policy.py."""
+    CPU budget (model size, steps, batch), chosen in benchmarks/bench_policy.py. A sub-task
+    that measured better with other settings names them in :mod:`acpl.recipes`, which
+    ``acpl train`` applies (this class's defaults stay the same for every sub-task)."""
 
     frame: str = "oriented"
     n_obs: int = 3

@@ -62,7 +62,7 @@ def _check() -> None:
     """Every recipe names real sub-tasks and valid settings (run on import: a bad table is a bug here)."""
     from acpl.sim.tasks import TASKS
 
-    for task, settings in RECIPES.items():
+    for task in RECIPES:
         if task not in TASKS:
             raise PolicyConfigError(f"recipe for unknown sub-task {task!r}; sub-tasks: {', '.join(TASKS)}")
         config_for(task)
