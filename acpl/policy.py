@@ -226,14 +226,21 @@ class PolicyConfig:
         return d
 
     @classmethod
+    def check_names(cls, names, exclude: frozenset = frozenset()) -> None:
+        """Raise :class:`PolicyConfigError` naming every one of ``names`` that is not a setting
+        (or is one of ``exclude``, settings the caller chooses itself), and the valid ones."""
+        known = {f.name for f in fields(cls)} - set(exclude)
+        unknown = sorted(set(names) - known)
+        if unknown:
+            raise PolicyConfigError(f"unknown policy settings {unknown}; choose from {', '.join(sorted(known))}")
+
+    @classmethod
     def from_json(cls, d: dict) -> "PolicyConfig":
         d = dict(d)
         d["down_dims"] = tuple(d["down_dims"])
         d.pop("threads", None)  # checkpoints before threads became a run setting (acpl.compute)
         d = {**LEGACY_SETTINGS, **d}
-        unknown = sorted(set(d) - {f.name for f in fields(cls)})
-        if unknown:
-            raise PolicyConfigError(f"unknown policy settings {unknown}")
+        cls.check_names(d)
         return cls(**d)
 
 

@@ -17,8 +17,6 @@ names it in full (``default-flow-mirror-2-ensemble`` for the teapot's push).
 
 from __future__ import annotations
 
-from dataclasses import fields
-
 from acpl.policy import PolicyConfig, PolicyConfigError
 
 #: sub-task -> the PolicyConfig settings its recipe changes.
@@ -43,10 +41,7 @@ def recipe(task: str | None) -> dict:
 def config_for(task: str | None, use_recipe: bool = True, **settings) -> PolicyConfig:
     """The PolicyConfig of ``task``'s policy: ``settings`` over its recipe (with ``use_recipe``) over
     PolicyConfig's defaults. A setting PolicyConfig does not have is a PolicyConfigError naming it."""
-    names = {f.name for f in fields(PolicyConfig)}
-    unknown = sorted(set(settings) - names)
-    if unknown:
-        raise PolicyConfigError(f"unknown policy settings {unknown}; PolicyConfig has {', '.join(sorted(names))}")
+    PolicyConfig.check_names(settings)
     return PolicyConfig(**{**(recipe(task) if use_recipe else {}), **settings})
 
 

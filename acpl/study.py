@@ -167,7 +167,7 @@ class Variant:
         return self.checkpoints or self.teacher or self.name
 
     def validate(self) -> "Variant":
-        from acpl.policy import PolicyConfig
+        from acpl.policy import PolicyConfig, PolicyConfigError
 
         _check_folder_name("variant name", self.name)
         try:
@@ -193,11 +193,10 @@ class Variant:
                 raise StudyConfigError(f"base_compensation must be true or false, got {self.base_compensation!r}")
         except ValueError as e:
             raise StudyConfigError(f"variant {self.name!r}: {e}") from None
-        known = {f.name for f in fields(PolicyConfig)} - {"frame", "seed"}
-        unknown = sorted(set(self.policy) - known)
-        if unknown:
-            raise StudyConfigError(f"variant {self.name!r}: unknown policy settings {unknown}; "
-                                   f"choose from {', '.join(sorted(known))}")
+        try:  # the variant's frame and each cell's seed are the study's to choose
+            PolicyConfig.check_names(self.policy, exclude=frozenset({"frame", "seed"}))
+        except PolicyConfigError as e:
+            raise StudyConfigError(f"variant {self.name!r}: {e}") from None
         unknown = [t for t in (self.tasks or ()) if t not in TASKS]
         if unknown:
             raise StudyConfigError(f"variant {self.name!r}: unknown tasks {unknown}; available: {', '.join(TASKS)}")
