@@ -70,7 +70,7 @@ def _add_collect(sub) -> None:
     p.add_argument("--out", required=True)
 
 
-def _held_site(value: str) -> str | None:
+def _site(value: str) -> str | None:
     return None if value.lower() == "none" else value
 
 
@@ -200,13 +200,14 @@ def _add_train(sub) -> None:
     p.add_argument("--hold-frame", action=argparse.BooleanOptionalAction, default=PolicyConfig.hold_frame,
                    help="the frame stays where the affordance stood when the sub-task began (for an affordance "
                         "that rides in the hand, such as the spoon's handle; default: what the recording declares)")
-    p.add_argument("--tool-site", default=PolicyConfig.tool_site, metavar="OBJECT/SITE",
+    p.add_argument("--tool-site", default=PolicyConfig.tool_site, type=_site, metavar="OBJECT/SITE",
                    help="a site on the held object that the state shows and the actions target in place of the "
-                        "grasp point, such as teapot/spout (default: the grasp point, the paper's)")
-    p.add_argument("--held-site", default=PolicyConfig.held_site, type=_held_site, metavar="OBJECT/SITE",
+                        "grasp point, such as teapot/spout; none: the grasp point, the paper's (default: declared, "
+                        "what the recording declares: pour-tea's spout)")
+    p.add_argument("--held-site", default=PolicyConfig.held_site, type=_site, metavar="OBJECT/SITE",
                    help="a site on the held object whose pose the state shows beside the hand's, such as "
-                        "teapot/spout: how the object sits in the hand; none: not shown, the paper's (default: "
-                        "declared, what the recording declares: pour-tea's spout, stir-spoon's bowl)")
+                        "spoon/bowl: how the object sits in the hand; none: not shown, the paper's (default: "
+                        "declared, what the recording declares: stir-spoon's bowl)")
     p.add_argument("--threads", type=_count, help="torch CPU threads (default: OMP_NUM_THREADS, else half the cores, at most 4)")
 
 

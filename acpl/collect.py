@@ -155,6 +155,7 @@ def record_episode(env: TeaEnv, seed: int, quantile: float | None = None, held_t
         **{attr: float(np.rad2deg(grasp[key]) if unit == "deg" else grasp[key] * 1000.0) for key, attr, unit, _ in GRASPS},
         **{k: bool(getattr(env.task, k)) for k in DECLARATIONS},  # the defaults of PolicyConfig.round_afford, hold_frame, mirror
         "held_site": env.task.held_site,  # and of PolicyConfig.held_site
+        "tool_site": env.task.tool_site,  # and of PolicyConfig.tool_site
         "arm": env.arm,
         "success": bool(success),
         "failure": outcome.failure,

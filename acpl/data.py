@@ -206,18 +206,25 @@ def progress_labels(ep: Episode, kind: str = "linear") -> np.ndarray:
 #: ``mirror_symmetric``: the task is the same seen in a mirror through the plane its frame faces along.
 DECLARATIONS = ("afford_round", "afford_grasped", "mirror_symmetric")
 #: A setting that follows what the sub-task declares: ``acpl collect``'s held grasps (the
-#: ``SubTask.held_turn``, ``held_tilt`` and ``held_depth`` ranges) and ``PolicyConfig.held_site`` (the recording's
-#: ``held_site`` attribute, which ``acpl collect`` writes from ``SubTask.held_site``).
+#: ``SubTask.held_turn``, ``held_tilt`` and ``held_depth`` ranges) and ``PolicyConfig.held_site`` and
+#: ``tool_site`` (the recording's ``held_site`` and ``tool_site`` attributes, which ``acpl collect`` writes
+#: from ``SubTask.held_site`` and ``SubTask.tool_site``).
 DECLARED = "declared"
+#: The sites a recording may declare (its attributes of these names).
+SITE_SETTINGS = ("tool_site", "held_site")
 
 
-def declared_site(episodes: list[Episode]) -> str | None:
-    """The held site ``episodes`` declare (their ``held_site`` attribute; None where they carry
-    none: a store recorded before it existed, or a robot's own recording that does not say)."""
-    sites = {e.attrs.get("held_site") for e in episodes}
+def declared_site(episodes: list[Episode], setting: str = "held_site") -> str | None:
+    """The site ``episodes`` declare for ``setting`` (``held_site`` or ``tool_site``: their attribute of
+    that name; None where they carry none: a store recorded before it existed, or a robot's own recording
+    that does not say)."""
+    if setting not in SITE_SETTINGS:
+        raise ValueError(f"setting {setting!r} is not one of {', '.join(SITE_SETTINGS)}")
+    sites = {e.attrs.get(setting) for e in episodes}
     if len(sites) > 1:
-        raise DatasetError(f"the episodes disagree on held_site ({sorted(map(str, sites))}); record one sub-task "
-                           "per store, or choose with --held-site")
+        flag = "--" + setting.replace("_", "-")
+        raise DatasetError(f"the episodes disagree on {setting} ({sorted(map(str, sites))}); record one sub-task "
+                           f"per store, or choose with {flag}")
     return sites.pop() if sites else None
 
 

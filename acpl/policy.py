@@ -31,7 +31,8 @@ from acpl import frames as F
 from acpl.compute import machine, train_threads, use_threads
 from acpl.errors import InputError, MissingError
 from acpl.jsonio import write_json
-from acpl.data import DECLARED, PROGRESS_LABELS, DatasetError, Episode, Normaliser, augment, declared_site, episode_windows
+from acpl.data import (DECLARED, PROGRESS_LABELS, SITE_SETTINGS, DatasetError, Episode, Normaliser, augment, declared_site,
+                       episode_windows)
 from acpl.backend import build as build_network, weights_version
 from acpl.datasets import load_episodes
 from acpl.done import SETTINGS as DONE_SETTINGS, DoneConfig, DoneDetector, fit as fit_detector, load_detector
@@ -135,16 +136,18 @@ class PolicyConfig:
     hold_frame: bool | None = None
     #: a site on the held object (``"teapot/spout"``) that the state shows and the actions target in
     #: place of the grasp point (:mod:`acpl.frames`): a grasp that turned in the fingers then moves
-    #: the hand and not the site. None: the grasp point, the paper's. The recording must hold the
-    #: site's track (``afford/<site>``) and the loop must see it (``Perception.site``)
-    tool_site: str | None = None
+    #: the hand and not the site. None: the grasp point, the paper's. ``"declared"`` (the default since
+    #: session 37): what the recording declares (its episodes' ``tool_site``, written by ``acpl collect``
+    #: from ``SubTask.tool_site``: the pour's spout), resolved when training starts. The recording must
+    #: hold the site's track (``afford/<site>``) and the loop must see it (``Perception.site``)
+    tool_site: str | None = DECLARED
     #: a site on the held object (``"teapot/spout"``) whose pose in the frame the state shows after
     #: the tool's, the affordance's and the gripper's (``StateLayout.HELD_DIM`` entries); the actions
     #: stay the hand's. A grasp that turned or slid in the fingers is then seen (docs/chains, session 20:
     #: the push's policy hands the pour a teapot held 2-14 mm shallower than its demonstrations).
     #: None: not shown, the paper's. ``"declared"`` (the default since session 21): what the recording
     #: declares (its episodes' ``held_site``, written by ``acpl collect`` from ``SubTask.held_site``: the
-    #: pour's spout), resolved when training starts. The recording must hold the site's track and the
+    #: stir's bowl), resolved when training starts. The recording must hold the site's track and the
     #: loop see it
     held_site: str | None = DECLARED
     noise_copies: int = 5
@@ -206,12 +209,9 @@ class PolicyConfig:
                                         f"got {getattr(self, key)!r}")
         for key, null in (("tool_site", "the grasp point"), ("held_site", "none shown")):
             site = getattr(self, key)
-            if key == "held_site" and site == DECLARED:
-                continue
-            if site is not None and (not isinstance(site, str) or "/" not in site):
-                declared = f", {DECLARED!r} (the recording's own)" if key == "held_site" else ""
-                raise PolicyConfigError(f"{key} must be null ({null}){declared} or a site named object/site "
-                                        f"such as 'teapot/spout', got {site!r}")
+            if site is not None and site != DECLARED and (not isinstance(site, str) or "/" not in site):
+                raise PolicyConfigError(f"{key} must be null ({null}), {DECLARED!r} (the recording's own) or a site "
+                                        f"named object/site such as 'teapot/spout', got {site!r}")
         if self.progress_label not in PROGRESS_LABELS:
             raise PolicyConfigError(f"progress_label {self.progress_label!r} is not one of {', '.join(PROGRESS_LABELS)}")
         if not 0.0 <= self.val_fraction < 1.0:
@@ -278,17 +278,24 @@ class EMA:
             be.copy_(b)
 
 
+def _check_resolved(cfg: PolicyConfig) -> None:
+    """A PolicyConfigError where a site of ``cfg`` is still ``"declared"`` (:func:`resolve_config` not run)."""
+    for key in SITE_SETTINGS:
+        if getattr(cfg, key) == DECLARED:
+            raise PolicyConfigError(f"{key} 'declared' takes the site a recording declares (resolve_config, which "
+                                    f"train runs), so what the policy sees is not known yet; give {key}=None or a "
+                                    "site to build a policy without a recording")
+
+
 def state_dim(cfg: PolicyConfig) -> int:
     """Entries per observation a policy with ``cfg`` sees: its frame's state, a held site, the clock."""
-    if cfg.held_site == DECLARED:
-        raise PolicyConfigError("held_site 'declared' takes the site a recording declares (resolve_config, which "
-                                "train runs), so the state's size is not known yet; give held_site=None or a site "
-                                "to build a policy without a recording")
+    _check_resolved(cfg)
     return F.state_dim(cfg.frame, held=cfg.held_site is not None) + int(cfg.clock)
 
 
 def windows_of(ep: Episode, cfg: PolicyConfig) -> tuple[np.ndarray, np.ndarray]:
     """One episode's states and actions as a policy with ``cfg`` (resolved) sees them."""
+    _check_resolved(cfg)
     return episode_windows(ep, cfg.frame, cfg.n_obs, cfg.horizon, clock=cfg.clock, progress_label=cfg.progress_label,
                            round_afford=bool(cfg.round_afford), hold_frame=bool(cfg.hold_frame),
                            tool_site=cfg.tool_site, held_site=cfg.held_site)
@@ -305,10 +312,9 @@ def resolve_config(cfg: PolicyConfig, episodes: list[Episode]) -> PolicyConfig:
     ``hold_frame`` of None their ``afford_grasped``, a ``mirror`` of None their ``mirror_symmetric``
     in a mirror frame and false in any other (false where they carry none: a store
     recorded before the attribute existed, or a robot's own recording that does not say); a
-    ``held_site`` of ``"declared"`` their ``held_site`` (:func:`acpl.data.declared_site`)."""
-    chosen = {}
-    if cfg.held_site == DECLARED:
-        chosen["held_site"] = declared_site(episodes)
+    ``held_site`` or ``tool_site`` of ``"declared"`` their attribute of that name
+    (:func:`acpl.data.declared_site`)."""
+    chosen = {key: declared_site(episodes, key) for key in SITE_SETTINGS if getattr(cfg, key) == DECLARED}
     for key, attr in DECLARED_BY.items():
         if getattr(cfg, key) is not None:
             continue

@@ -47,7 +47,8 @@ SETTINGS: dict[str, tuple[str, str]] = {PAPER_SETTING: ("oriented-alg1", "home")
 #: state, a frame that follows a grasped affordance, the one canonical grasp of a held object and no held
 #: site in the state (its cells keep the start mode above).
 PAPER_DEMO_SPREAD = "random"
-PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False, "hold_frame": False, "held_site": None}
+PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False, "hold_frame": False, "held_site": None,
+                  "tool_site": None}
 DEFAULT_START = "approach"
 
 
@@ -317,7 +318,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
             for s in ("ind", "ood"):
                 with open(path(n, f, s)) as fh:
                     res = json.load(fh)
-                rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0], held_site=None)),
+                rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0], held_site=None, tool_site=None)),
                              **dict(zip(("hold", "delay", "margin", "repose"), _handover_of(res))),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})

@@ -173,9 +173,10 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     T_odom_base_chunk = None  # where the base stood when the queued chunk was predicted
 
     site, held = getattr(cfg, "tool_site", None), getattr(cfg, "held_site", None)
-    if held == DECLARED:
-        raise InputError("the policy's held_site is still 'declared': a trained policy holds the site its "
-                         "recording declared (acpl.policy.resolve_config), or null")
+    for setting, value in (("tool_site", site), ("held_site", held)):
+        if value == DECLARED:
+            raise InputError(f"the policy's {setting} is still 'declared': a trained policy holds the site its "
+                             "recording declared (acpl.policy.resolve_config), or null")
     for name, setting, role in ((site, "tool_site", "tool is"), (held, "held_site", "state shows")):
         if name is not None and not callable(getattr(perception, "site", None)):
             raise InputError(f"the policy's {role} the held object's site {name!r} (PolicyConfig.{setting}), and "
@@ -321,7 +322,7 @@ class ReplayPolicy:
 
         self.ep = episode
         self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
-                              held_site=None)
+                              held_site=None, tool_site=None)
         self.t = 0
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
@@ -343,7 +344,7 @@ class ScriptedPolicy:
 
         self.env, self.task, self.seed = env, task, seed
         self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
-                              held_site=None)
+                              held_site=None, tool_site=None)
         self.script = None
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
@@ -373,7 +374,7 @@ class HoldPolicy:
 
         self.env, self.gripper = env, gripper
         self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
-                              held_site=None)
+                              held_site=None, tool_site=None)
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
         T = np.repeat(self.env.world.robot.tool_pose()[None], self.cfg.horizon, axis=0)

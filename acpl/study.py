@@ -243,8 +243,10 @@ class Variant:
 
         kw = dict(self.policy)
         # a variant that names no held site shows none, as every variant did before PolicyConfig's default
-        # became the recording's declaration (session 21), so each name keeps the meaning its cells hold
+        # became the recording's declaration (session 21; the tool site's, session 37), so each name keeps
+        # the meaning its cells hold
         kw.setdefault("held_site", None)
+        kw.setdefault("tool_site", None)  # and no tool site: the grasp point, as before it became declared (session 37)
         if "down_dims" in kw:
             kw["down_dims"] = tuple(kw["down_dims"])
         for key, attr in DECLARED_BY.items():

@@ -54,7 +54,8 @@ def _median_ms(fn, repeats: int, warmup: int = 3) -> float:
 
 def _policy(down_dims, embed, sampler: str) -> DiffusionPolicy:
     """A policy of acpl's default settings with no recording behind it (so no declared held site)."""
-    cfg = PolicyConfig(down_dims=tuple(down_dims), step_embed_dim=embed, sampler=sampler, held_site=None)
+    cfg = PolicyConfig(down_dims=tuple(down_dims), step_embed_dim=embed, sampler=sampler, held_site=None,
+                       tool_site=None)
     torch.manual_seed(0)
     d = state_dim(cfg)
     return DiffusionPolicy(cfg, Normaliser(-np.ones(d), np.ones(d)), Normaliser(-np.ones(11), np.ones(11)))

@@ -97,7 +97,7 @@ def test_thresholds_load_from_checkpoints(tmp_path):
     from acpl.policy import DiffusionPolicy, PolicyConfig
 
     for task, thr in zip(COMPOSITIONS["cup-rearrangement"], (0.83, 0.91)):
-        cfg = PolicyConfig(frame="oriented", down_dims=(8, 16), step_embed_dim=8, groups=4, held_site=None)
+        cfg = PolicyConfig(frame="oriented", down_dims=(8, 16), step_embed_dim=8, groups=4, held_site=None, tool_site=None)
         norm = Normaliser(np.zeros(16), np.ones(16))
         pol = DiffusionPolicy(cfg, norm, Normaliser(np.zeros(11), np.ones(11)))
         pol.progress_threshold, pol.task = thr, task
@@ -128,7 +128,7 @@ def _tiny_policy(task, arm="kitchen", start_mode="approach"):
     from acpl.data import Normaliser
     from acpl.policy import DiffusionPolicy, PolicyConfig
 
-    cfg = PolicyConfig(frame="oriented", down_dims=(8, 16), step_embed_dim=8, groups=4, held_site=None)
+    cfg = PolicyConfig(frame="oriented", down_dims=(8, 16), step_embed_dim=8, groups=4, held_site=None, tool_site=None)
     pol = DiffusionPolicy(cfg, Normaliser(np.zeros(16), np.ones(16)), Normaliser(np.zeros(11), np.ones(11)))
     pol.task, pol.arm, pol.start_mode = task, arm, start_mode
     return pol

@@ -137,7 +137,7 @@ def test_a_canonical_grasp_cannot_also_turn(tmp_path, capsys):
     assert not out.exists()
 
 
-def test_held_site_none_on_the_command_line_shows_no_site():
-    from acpl.cli import _held_site
+def test_site_none_on_the_command_line_shows_no_site():
+    from acpl.cli import _site
 
-    assert _held_site("none") is None and _held_site("None") is None and _held_site("teapot/spout") == "teapot/spout"
+    assert _site("none") is None and _site("None") is None and _site("teapot/spout") == "teapot/spout"

@@ -362,7 +362,7 @@ def test_mirror_learns_each_window_and_its_reflection(dataset):
     noisy copies; without it the windows are the recorded ones alone."""
     from acpl.policy import training_data
 
-    plain = PolicyConfig(frame="oriented", noise_copies=0, held_site=None)
+    plain = PolicyConfig(frame="oriented", noise_copies=0, held_site=None, tool_site=None)
     _, _, _, s0, a0 = training_data(dataset, plain)
     _, _, _, s1, a1 = training_data(dataset, replace(plain, mirror=True))
     n = len(s0)
@@ -707,7 +707,7 @@ def test_a_held_sites_windows_show_it_beside_the_hand():
     T_frame_site = invert_pose(T_frame)[:, None] @ ep.extras["afford/pot/spout"][oi]
     np.testing.assert_allclose(s[..., k:k + 3], T_frame_site[..., :3, 3], atol=1e-9)
     np.testing.assert_allclose(s[..., k + 3:k + 9], rotation_to_6d(T_frame_site[..., :3, :3]), atol=1e-9)
-    assert state_dim(PolicyConfig(held_site="pot/spout")) == state_dim(PolicyConfig(held_site=None)) + F.StateLayout.HELD_DIM
+    assert state_dim(PolicyConfig(held_site="pot/spout", tool_site=None)) == state_dim(PolicyConfig(held_site=None, tool_site=None)) + F.StateLayout.HELD_DIM
     with pytest.raises(DatasetError, match=r"no recorded site 'pot/lid' \(held_site\)"):
         episode_windows(ep, "oriented", 2, 4, held_site="pot/lid")
     with pytest.raises(ValueError, match="held_site must be null .* got 'spout'"):

@@ -294,7 +294,7 @@ def test_a_held_frame_stays_where_the_affordance_stood_at_the_start(hold):
 
     class StandStill:
         cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, hold_frame=hold,
-                           held_site=None)
+                           held_site=None, tool_site=None)
 
         def predict(self, states, seed=None):
             return np.tile(np.r_[states[-1, :9], 1.0, 0.0], (4, 1))  # stay at the tool, closed, no progress
@@ -382,7 +382,8 @@ def test_a_held_site_is_shown_beside_the_hand_and_the_targets_stay_the_hands():
     T_frame_target = make_pose(np.diag([1.0, -1.0, -1.0]), np.array([0.05, 0.0, 0.1]))
 
     class HandTo:
-        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, held_site="pot/spout")
+        cfg = PolicyConfig(frame="oriented", n_obs=2, horizon=4, n_action_steps=2, clock=False, held_site="pot/spout",
+                           tool_site=None)
 
         def __init__(self):
             self.states = []
@@ -429,7 +430,7 @@ def test_temporal_ensembling_executes_the_weighted_mean_of_every_chunk_for_the_s
 
     class KthChunk:  # chunk k: every action at x = 0.4 + 0.01 k, turned 0.1 k rad about z
         cfg = PolicyConfig(frame="global", n_obs=2, horizon=horizon, n_action_steps=1, clock=False, held_site=None,
-                           temporal_ensemble=m)
+                           tool_site=None, temporal_ensemble=m)
 
         def __init__(self):
             self.k = 0

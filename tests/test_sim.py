@@ -547,14 +547,16 @@ def test_held_turns_and_depths_spread_over_their_range_one_in_each_part():
             held_turns(bad, 10, 0)
 
 
-def test_a_collect_follows_the_sub_tasks_declared_grasps_and_held_site(tmp_path):
+def test_a_collect_follows_the_sub_tasks_declared_grasps_and_sites(tmp_path):
     """By default acpl collect spreads a held object's grasps over the sub-task's declared ranges
-    (SubTask.held_turn, held_depth) and records its held site, which PolicyConfig's 'declared'
-    held_site then takes; None gives the canonical grasp, and a sub-task declaring none shows none."""
+    (SubTask.held_turn, held_depth) and records its tool and held sites, which PolicyConfig's 'declared'
+    tool_site and held_site then take; None gives the canonical grasp, and a sub-task declaring none
+    shows none."""
     from acpl.policy import PolicyConfig, PolicyConfigError, resolve_config, state_dim
 
-    pour = get_task("pour-tea")
-    assert pour.held_turn is not None and pour.held_depth is not None and pour.held_site == "teapot/spout"
+    pour = get_task("pour-tea")  # the spout is the pour's tool (session 37), and nothing is shown beside it
+    assert pour.held_turn is not None and pour.held_depth is not None
+    assert pour.tool_site == "teapot/spout" and pour.held_site is None
     summary = collect("pour-tea", 2, "train", 0, str(tmp_path / "varied"), progress=False)
     assert summary["held_turn_deg"] == list(pour.held_turn) and summary["held_depth_mm"] == list(pour.held_depth)
     assert "held_tilt_deg" not in summary  # the pour declares no tilt
@@ -562,27 +564,33 @@ def test_a_collect_follows_the_sub_tasks_declared_grasps_and_held_site(tmp_path)
     for ep in eps:
         assert pour.held_turn[0] <= ep.attrs["held_turn_deg"] <= pour.held_turn[1]
         assert pour.held_depth[0] <= ep.attrs["held_depth_mm"] <= pour.held_depth[1]
-        assert ep.attrs["held_site"] == "teapot/spout"
+        assert ep.attrs["tool_site"] == "teapot/spout" and ep.attrs["held_site"] is None
     assert len({ep.attrs["held_depth_mm"] for ep in eps}) == 2  # spread, not one value
     cfg = resolve_config(PolicyConfig(), eps)
-    assert cfg.held_site == "teapot/spout"
-    assert state_dim(cfg) == state_dim(PolicyConfig(held_site=None)) + 9
-    assert resolve_config(PolicyConfig(held_site=None), eps).held_site is None  # chosen beats declared
-    with pytest.raises(PolicyConfigError, match="held_site .declared. takes the site a recording declares"):
-        state_dim(PolicyConfig())
+    assert cfg.tool_site == "teapot/spout" and cfg.held_site is None
+    assert state_dim(cfg) == state_dim(PolicyConfig(held_site=None, tool_site=None))  # a tool site is the tool's pose: no entries more
+    assert resolve_config(PolicyConfig(tool_site=None), eps).tool_site is None  # chosen beats declared
+    assert resolve_config(PolicyConfig(held_site="teapot/spout"), eps).held_site == "teapot/spout"
+    for key in ("tool_site", "held_site"):
+        with pytest.raises(PolicyConfigError, match=f"{key} .declared. takes the site a recording declares"):
+            state_dim(PolicyConfig(**{k: None for k in ("tool_site", "held_site") if k != key}))
     canonical = collect("pour-tea", 1, "train", 0, str(tmp_path / "canonical"), progress=False,
                         held_turn=None, held_depth=None)
     assert "held_turn_deg" not in canonical
     (ep,) = load_store(str(tmp_path / "canonical"))
     assert ep.attrs["held_turn_deg"] == 0.0 and ep.attrs["held_depth_mm"] == 0.0
     collect("place-cup-on-saucer", 1, "train", 0, str(tmp_path / "cup"), progress=False)
-    assert resolve_config(PolicyConfig(), load_store(str(tmp_path / "cup"))).held_site is None
+    cup = resolve_config(PolicyConfig(), load_store(str(tmp_path / "cup")))
+    assert cup.held_site is None and cup.tool_site is None
     stir = get_task("stir-spoon")  # the spoon's grasps tilt (its bowl swings sideways) and the bowl is shown
     assert stir.held_tilt is not None and stir.held_turn is None and stir.held_site == "spoon/bowl"
     from acpl.collect import CANONICAL_GRASP  # what acpl reproduce's paper setting collects with
 
     one = collect("stir-spoon", 1, "train", 0, str(tmp_path / "stir"), progress=False, **CANONICAL_GRASP)
     (ep,) = load_store(str(tmp_path / "stir"))
+    cfg = resolve_config(PolicyConfig(), [ep])
+    assert (cfg.held_site, cfg.tool_site) == ("spoon/bowl", None)
+    assert state_dim(cfg) == state_dim(PolicyConfig(held_site=None, tool_site=None)) + 9
     assert not any(k in one for k in ("held_turn_deg", "held_tilt_deg", "held_depth_mm"))
     assert ep.attrs["held_tilt_deg"] == 0.0 and ep.attrs["held_depth_mm"] == 0.0
 

@@ -198,6 +198,10 @@ class SubTask:
     #: a site on the held object whose pose the state shows beside the hand's, so that a grasp that
     #: turned or slid is seen (``PolicyConfig.held_site``'s ``"declared"``). None: none shown
     held_site: str | None = None
+    #: a site on the held object that is the sub-task's tool: the state shows it and the actions
+    #: target it in place of the grasp point, reached through the grasp as seen
+    #: (``PolicyConfig.tool_site``'s ``"declared"``). None: the grasp point, the paper's
+    tool_site: str | None = None
 
     def sample_start(self, split: str, rng: np.random.Generator, quantile: float | None = None) -> StartState:
         """Default for a task that starts holding something: ``obj`` on the table at
@@ -460,10 +464,12 @@ TASKS: dict[str, SubTask] = {
         RotateGrasp("rotate-grasp-teapot", "teapot/handle", "base", 30.0, TABLE_LAYOUT["teapot"], "teapot", ("teapot",),
                     upright=("teapot",), afford_moves=True, mirror_symmetric=True),
         # the grasps the teapot's push hands over (docs/chains, session 20: 2-14 mm shallower than the
-        # canonical grasp, turned with it), measured as the study's default-grasp2
+        # canonical grasp, turned with it), with the spout as the pour's tool: measured as the study's
+        # grasp2-spout (docs/generalisation, session 37; until then the spout was shown beside the hand,
+        # default-grasp2)
         PourTea("pour-tea", "cup/rim", "teapot", 25.0, TABLE_LAYOUT["saucer"], "cup", ("teapot", "cup"), held="teapot",
                 upright=("cup",), afford_round=True, held_turn=(-4.0, 8.0), held_depth=(0.0, 15.0),
-                held_site="teapot/spout"),
+                tool_site="teapot/spout"),
         PlaceHeld("place-teapot", "coaster/centre", "teapot", 20.0, TABLE_LAYOUT["coaster"], "coaster", ("teapot", "coaster"),
                   held="teapot", afford_round=True),
         PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, TABLE_LAYOUT["basin"], "basin", ("basin", "spoon"),
