@@ -278,6 +278,11 @@ class EMA:
             be.copy_(b)
 
 
+#: The site settings of a policy built without a recording behind it (a scripted or replayed policy, a
+#: benchmark's network): no declared site to resolve, the grasp point as the tool and none shown.
+NO_SITES: dict[str, None] = dict.fromkeys(SITE_SETTINGS)
+
+
 def _check_resolved(cfg: PolicyConfig) -> None:
     """A PolicyConfigError where a site of ``cfg`` is still ``"declared"`` (:func:`resolve_config` not run)."""
     for key in SITE_SETTINGS:

@@ -47,8 +47,8 @@ SETTINGS: dict[str, tuple[str, str]] = {PAPER_SETTING: ("oriented-alg1", "home")
 #: state, a frame that follows a grasped affordance, the one canonical grasp of a held object and no held
 #: site in the state (its cells keep the start mode above).
 PAPER_DEMO_SPREAD = "random"
-PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False, "hold_frame": False, "held_site": None,
-                  "tool_site": None}
+PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False, "hold_frame": False,
+                  "held_site": None, "tool_site": None}
 DEFAULT_START = "approach"
 
 
@@ -302,7 +302,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
     Writes results/compositions/NAME/FRAME/SPLIT.json (reused on rerun) and table2.json."""
     from acpl.chain import (DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN, DEFAULT_REPOSE, PAPER_DELAY, PAPER_HOLD,
                             PAPER_MARGIN, PAPER_REPOSE, get_composition)
-    from acpl.policy import PolicyConfig, state_dim
+    from acpl.policy import NO_SITES, PolicyConfig, state_dim
 
     names = [n for n in plan.compositions if set(get_composition(n)) <= set(plan.tasks)]
     frames = plan.composition_frames or plan.frames
@@ -318,7 +318,7 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
             for s in ("ind", "ood"):
                 with open(path(n, f, s)) as fh:
                     res = json.load(fh)
-                rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0], held_site=None, tool_site=None)),
+                rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0], **NO_SITES)),
                              **dict(zip(("hold", "delay", "margin", "repose"), _handover_of(res))),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})

@@ -318,11 +318,11 @@ class ReplayPolicy:
     (where a world target is its own encoding). Tests and sanity checks use it."""
 
     def __init__(self, episode, n_obs: int = 3, horizon: int = 16, n_action_steps: int = 8):
-        from acpl.policy import PolicyConfig
+        from acpl.policy import NO_SITES, PolicyConfig
 
         self.ep = episode
         self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
-                              held_site=None, tool_site=None)
+                              **NO_SITES)
         self.t = 0
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
@@ -340,11 +340,11 @@ class ScriptedPolicy:
 
     def __init__(self, env: TeaEnv, task: str, seed: int = 0, n_obs: int = 3, horizon: int = 16,
                  n_action_steps: int = 1):  # the script is closed loop: re-read the world every step
-        from acpl.policy import PolicyConfig
+        from acpl.policy import NO_SITES, PolicyConfig
 
         self.env, self.task, self.seed = env, task, seed
         self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
-                              held_site=None, tool_site=None)
+                              **NO_SITES)
         self.script = None
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
@@ -370,11 +370,11 @@ class HoldPolicy:
     progress_threshold = 0.9
 
     def __init__(self, env: TeaEnv, gripper: float, n_obs: int = 3, horizon: int = 16, n_action_steps: int = 8):
-        from acpl.policy import PolicyConfig
+        from acpl.policy import NO_SITES, PolicyConfig
 
         self.env, self.gripper = env, gripper
         self.cfg = PolicyConfig(frame="global", n_obs=n_obs, horizon=horizon, n_action_steps=n_action_steps,
-                              held_site=None, tool_site=None)
+                              **NO_SITES)
 
     def predict(self, states: np.ndarray, seed: int | None = None) -> np.ndarray:
         T = np.repeat(self.env.world.robot.tool_pose()[None], self.cfg.horizon, axis=0)

@@ -27,7 +27,7 @@ import torch
 from acpl.backend import onnx_available
 from acpl.compute import use_threads
 from acpl.data import Normaliser
-from acpl.policy import DiffusionPolicy, PolicyConfig, _loss, _scheduler, state_dim
+from acpl.policy import NO_SITES, DiffusionPolicy, PolicyConfig, _loss, _scheduler, state_dim
 from _results import write_results  # benchmarks/, beside this script
 
 #: (name, down_dims, step embedding) of the networks compared
@@ -54,8 +54,7 @@ def _median_ms(fn, repeats: int, warmup: int = 3) -> float:
 
 def _policy(down_dims, embed, sampler: str) -> DiffusionPolicy:
     """A policy of acpl's default settings with no recording behind it (so no declared held site)."""
-    cfg = PolicyConfig(down_dims=tuple(down_dims), step_embed_dim=embed, sampler=sampler, held_site=None,
-                       tool_site=None)
+    cfg = PolicyConfig(down_dims=tuple(down_dims), step_embed_dim=embed, sampler=sampler, **NO_SITES)
     torch.manual_seed(0)
     d = state_dim(cfg)
     return DiffusionPolicy(cfg, Normaliser(-np.ones(d), np.ones(d)), Normaliser(-np.ones(11), np.ones(11)))
