@@ -189,6 +189,12 @@ PAPER_MARGIN = 0.0
 #: different branches of the arm): off by default (docs/chains, session 34). The paper's rule never reposes.
 DEFAULT_REPOSE = False
 PAPER_REPOSE = False
+#: With ``lift``, every hand-over's approach that starts below its pre-pose first rises straight up to the pre-pose's
+#: height, then moves there (``TeaEnv.approach``): a chain hands over with the tool at the last sub-task's object, and
+#: the straight line from there swept a held teapot through serve-tea's basin and spoon (docs/chains, session 38).
+#: A single sub-task's start, at home, is at that height: only chains change. The paper's rule does not lift.
+DEFAULT_LIFT = False
+PAPER_LIFT = False
 
 
 @dataclass(frozen=True)
@@ -218,6 +224,7 @@ class Handover:
     delay: int | None = None
     margin: float | None = None
     repose: bool | None = None
+    lift: bool | None = None
 
     def __post_init__(self) -> None:
         if self.rule not in HANDOVER_RULES:
@@ -252,9 +259,14 @@ class Handover:
                                else DEFAULT_REPOSE)
         if not isinstance(self.repose, bool):
             raise InputError(f"hand-over repose must be true or false, got {self.repose!r}")
+        if self.lift is None:
+            object.__setattr__(self, "lift", PAPER_LIFT if self.rule != "oracle" and self.hold == PAPER_HOLD
+                               else DEFAULT_LIFT)
+        if not isinstance(self.lift, bool):
+            raise InputError(f"hand-over lift must be true or false, got {self.lift!r}")
 
     def describe(self) -> str:
-        repose = " repose" if self.repose else ""
+        repose = (" repose" if self.repose else "") + (" lift" if self.lift else "")
         if self.rule == "oracle":
             return "oracle" + repose
         rest = "" if self.rest is None else f" rest {self.rest * 1000:g} mm"
@@ -344,7 +356,7 @@ def run_chain(env: TeaEnv, name: str, policies: Sequence[Policy], seed: int,
         task = get_task(task_name)
         if i:  # the reset began the first one
             repose = handover.repose and task.held is None
-            env.begin(task, repose=repose)
+            env.begin(task, repose=repose, lift=handover.lift)
             if repose:
                 reposed.append((task_name, env.reposed))
         reached.append(task_name)
@@ -446,7 +458,7 @@ def evaluate_chain(name: str, policies: Sequence[Policy], split: str, episodes: 
         "composition": name,
         "split": split,
         "handover": {"rule": handover.rule, "hold": handover.hold, "rest": handover.rest, "delay": handover.delay,
-                     "margin": handover.margin, "repose": handover.repose},
+                     "margin": handover.margin, "repose": handover.repose, "lift": handover.lift},
         "perception": perception,
         "backend": sorted({p.network_backend(1) for p in policies if hasattr(p, "network_backend")}),
         "seed": seed,

@@ -111,13 +111,16 @@ def _add_handover(p) -> None:
                    help="a sub-task after the first that starts with an empty gripper ends its approach with the arm, "
                         "moved in joint space, in the posture a start from home has there (where its demonstrations "
                         "begin) (default: off; measured in docs/chains, session 34)")
+    p.add_argument("--lift", action=argparse.BooleanOptionalAction, default=None,
+                   help="every hand-over's approach that starts below its sub-task's pre-pose first rises straight up "
+                        "to its height (default: off; docs/chains, session 38)")
 
 
 def _handover(args):
-    """The hand-over rule of ``--handover``, ``--hold``, ``--rest``, ``--delay``, ``--margin`` and ``--repose``."""
+    """The hand-over rule of ``--handover``, ``--hold``, ``--rest``, ``--delay``, ``--margin``, ``--repose`` and ``--lift``."""
     from acpl.chain import Handover
 
-    return Handover(args.handover, args.hold, args.rest, args.delay, args.margin, args.repose)
+    return Handover(args.handover, args.hold, args.rest, args.delay, args.margin, args.repose, args.lift)
 
 
 def _add_render(sub) -> None:
@@ -388,8 +391,8 @@ def _run_render(args) -> int:
         print(f"wrote {args.out}: {'success' if r['success'] else r['reason']} after {r['steps']} steps")
         return 0
     if args.handover != "progress" or any(v is not None for v in (args.hold, args.rest, args.delay, args.margin,
-                                                                  args.repose)):
-        raise InputError("--handover, --hold, --rest, --delay, --margin and --repose choose how a chain hands over: "
+                                                                  args.repose, args.lift)):
+        raise InputError("--handover, --hold, --rest, --delay, --margin, --repose and --lift choose how a chain hands over: "
                          "give them with --composition")
     if args.task is None:
         raise InputError("give a sub-task to draw, or --composition NAME --checkpoints DIR")

@@ -30,6 +30,9 @@ APPROACH_TIMEOUT = 10.0  # s
 APPROACH_TOL = 0.005  # m between the tool and the pre-pose when the approach is done
 APPROACH_SETTLE = 3  # steps held at the pre-pose (a held object stops swinging)
 APPROACH_WAIT = 1.5  # s the approach waits for an affordance not seen yet
+#: With ``lift``, an approach that starts lower than its pre-pose by more than this first rises straight up to the
+#: pre-pose's height (m). A start from home is at that height already, so only a chain's hand-overs rise.
+LIFT_TOL = 0.005
 REPOSE_SPEED = 0.5  # rad/s, the fastest joint of the repose's joint-space move
 #: m: a repose whose straight joint-space path would take the tool further than this from the pre-pose
 #: is not made (the two postures lie on different branches of the arm; the path would sweep the tool about)
@@ -111,12 +114,13 @@ class TeaEnv(gym.Env):
         self.begin(self.task)
         return self.observation(), {}
 
-    def begin(self, task: SubTask, repose: bool = False) -> None:
+    def begin(self, task: SubTask, repose: bool = False, lift: bool = False) -> None:
         """Hand over to ``task`` in the world as it stands (chaining): its own clock and
         memory, the approach to its pre-pose (start mode ``approach``), then its anchors
         (the tool's position now and the task's reference point). ``repose``: the approach
         ends by bringing the arm, in joint space, to the posture it has at the pre-pose when
-        it came there from the episode's start (:meth:`repose`)."""
+        it came there from the episode's start (:meth:`repose`). ``lift``: the approach first
+        rises to the pre-pose's height (:meth:`approach`)."""
         self.task = task
         self.steps = 0
         self.approach_steps = 0
@@ -125,7 +129,7 @@ class TeaEnv(gym.Env):
         self.memo: dict = {}  # what the task remembers during this episode
         self.t_begin = self.world.time
         if self.start_mode == "approach":
-            self.approach(repose)
+            self.approach(repose, lift)
         self.p_world_tool_start = self.world.robot.tool_pose()[:3, 3].copy()
         self.p_world_reference = self.task.reference_point(self.world)
 
@@ -140,16 +144,23 @@ class TeaEnv(gym.Env):
         home = self.start.meta.get("T_world_home", self.start.T_world_tool)
         return approach_pose(T_world_obj[:3, 3], offset=home[:3, 3] - TOOL_HOME)
 
-    def approach(self, repose: bool = False) -> None:
+    def approach(self, repose: bool = False, lift: bool = False) -> None:
         """Move the tool to the sub-task's pre-pose at ``APPROACH_SPEED``, the gripper as
         it is. The pre-pose is computed once, from the first observation of the
         affordance (held still while it is not seen yet, at most ``APPROACH_WAIT``), or
         every step while the base moves (the object drifts in the base's frame). A
         joint limit on the way is kept as the episode's failure; an affordance never
         seen ends the approach where the tool is (the policy's tracking rules apply).
-        With ``repose``, a pre-pose reached is followed by :meth:`repose`."""
+        With ``repose``, a pre-pose reached is followed by :meth:`repose`.
+
+        The path is a straight line, or with ``lift``, when the tool starts more than ``LIFT_TOL`` below the
+        pre-pose, a rise straight up to its height, the tool not turning, and then the straight line. A chain hands
+        over with the tool at the last sub-task's object, low: the straight line from there drags the tool, and
+        what it holds, through what stands between (docs/chains, session 38: a held teapot swept serve-tea's
+        basin 4 cm and its spoon 23 cm)."""
         grip = float(self.world.robot.gripper_state() >= GRIPPER_CLOSED)
         T_pre = None
+        rising = lift
         for _ in range(int(APPROACH_TIMEOUT / STEP_DT)):
             if T_pre is None or self.world.base_motion is not None:  # a moving base: re-aim every step
                 T_pre = self.pre_pose()
@@ -162,7 +173,12 @@ class TeaEnv(gym.Env):
                     self.repose(T_pre, grip)
                 break
             else:
-                T = step_towards(self.cmd, T_pre, APPROACH_SPEED * STEP_DT, APPROACH_TURN * STEP_DT)
+                goal = T_pre
+                rising = rising and self.cmd[2, 3] < T_pre[2, 3] - LIFT_TOL
+                if rising:  # straight up first: the command where it is, at the pre-pose's height
+                    goal = self.cmd.copy()
+                    goal[2, 3] = T_pre[2, 3]
+                T = step_towards(self.cmd, goal, APPROACH_SPEED * STEP_DT, APPROACH_TURN * STEP_DT)
             if not self._approach_step(T, grip):
                 return
         for _ in range(APPROACH_SETTLE if self.approach_steps else 0):
