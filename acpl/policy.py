@@ -272,8 +272,9 @@ class EMA:
     def update(self, model: torch.nn.Module) -> None:
         self.step += 1
         decay = min(0.9999, max(0.0, 1.0 - (1.0 + self.step) ** -self.power))
-        for pe, p in zip(self.model.parameters(), model.parameters()):
-            pe.mul_(decay).add_(p.detach(), alpha=1.0 - decay)
+        ema_params, params = list(self.model.parameters()), [p.detach() for p in model.parameters()]
+        torch._foreach_mul_(ema_params, decay)  # the loop's mul_ and add_, on every tensor in one call each
+        torch._foreach_add_(ema_params, params, alpha=1.0 - decay)
         for be, b in zip(self.model.buffers(), model.buffers()):
             be.copy_(b)
 
@@ -537,6 +538,13 @@ def _steps_done(path: str) -> int | None:
 
 
 # ---- training ----------------------------------------------------------------------
+def optimiser(model: torch.nn.Module, cfg: PolicyConfig) -> torch.optim.AdamW:
+    """The policy's AdamW (``cfg.lr``, ``cfg.weight_decay``). PyTorch's ``fused=True`` form measured 3 ms a step
+    against 11 on one core (session 38), but it rounds differently, so a training would no longer reproduce the
+    stored checkpoints tensor for tensor: not used until a retraining shows the same success."""
+    return torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+
 def optimise(opt, ema: EMA, model: torch.nn.Module, loss: torch.Tensor, running: float | None) -> float:
     """One optimiser step on ``loss`` and the EMA update; returns the smoothed loss the
     progress bar shows (``running`` before this step, None at the first)."""
@@ -669,7 +677,7 @@ def _train_attempt(episodes, threshold_eps, cfg: PolicyConfig, out: str, progres
         setattr(policy, attr, values.pop())
 
     model = policy.model
-    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    opt = optimiser(model, cfg)
     sched = _scheduler(cfg, "ddpm")
     ema = EMA(model, cfg.ema_power)
     history = {"step": [], "train_loss": [], "val_step": [], "val_loss": [], "restarts": restarts, "seed": seed}

@@ -82,7 +82,8 @@ DEMO_SPLITS = ("train", "spread-fixed", "spread-any")
 WHERE_KEYS = ("tasks", "seeds", "splits")
 CONFIG_KEYS = ("tasks", "seeds", "episodes", "eval_seed", "demos", "variants", "splits", "jobs", "table1", "chains")
 CHAIN_KEYS = ("compositions", "episodes", "runs")
-CHAIN_RUN_KEYS = ("variant", "handover", "hold", "rest", "delay", "margin", "repose", "name", "swap", "perception")
+CHAIN_RUN_KEYS = ("variant", "handover", "hold", "rest", "delay", "margin", "repose", "lift", "name", "swap",
+                  "perception")
 #: policy settings that change how a trained policy is run, not how it is trained
 #: ``"round_afford": "task"`` (or ``"hold_frame"``, any key of ``acpl.policy.DECLARED_BY``) in a
 #: variant's policy: each sub-task's own declaration (``afford_round``, ``afford_grasped``)
@@ -275,6 +276,8 @@ class ChainRun:
     margin: float = 0.0
     #: a sub-task after the first that starts with an empty gripper starts in the home's posture (``Handover.repose``)
     repose: bool = False
+    #: every hand-over's approach from below its pre-pose first rises to the pre-pose's height (``Handover.lift``)
+    lift: bool = False
 
     def variant_of(self, task: str) -> str:
         """The variant whose policy of ``task`` this run chains."""
@@ -297,14 +300,14 @@ class ChainRun:
             raise StudyConfigError(f"chains run {d!r}: unknown perception {perception!r}; choose from {', '.join(PERCEPTION)}")
         run = cls(name="", variant=d["variant"], handover=d.get("handover", "progress"), hold=d.get("hold", cls.hold),
                   swap=dict(swap), perception=perception, rest=d.get("rest"), delay=d.get("delay", 0),
-                  margin=d.get("margin", 0.0), repose=d.get("repose", False))
+                  margin=d.get("margin", 0.0), repose=d.get("repose", False), lift=d.get("lift", False))
         return replace(run, name=d.get("name") or run.default_name())
 
     def rule(self):
         from acpl.chain import Handover
 
         try:
-            return Handover(self.handover, self.hold, self.rest, self.delay, self.margin, self.repose)
+            return Handover(self.handover, self.hold, self.rest, self.delay, self.margin, self.repose, self.lift)
         except ValueError as e:
             raise StudyConfigError(f"chains run {self.name!r}: {e}") from None
 
@@ -312,12 +315,13 @@ class ChainRun:
         seen = "" if self.perception == "truth" else f"+{self.perception}"
         swapped = "".join(f"+{task}={v}" for task, v in sorted(self.swap.items()))
         if self.handover == "oracle":
-            return f"{self.variant}+oracle" + ("+repose" if self.repose else "") + f"{swapped}{seen}"
+            return (f"{self.variant}+oracle" + ("+repose" if self.repose else "") + ("+lift" if self.lift else "")
+                    + f"{swapped}{seen}")
         rule = "" if self.handover == "progress" else f"+{self.handover}"
         rest = "" if self.rest is None else f"+rest{self.rest * 1000:g}mm"
         delay = f"+delay{self.delay}" if self.delay else ""
         margin = f"+margin{self.margin:g}" if self.margin else ""
-        repose = "+repose" if self.repose else ""
+        repose = ("+repose" if self.repose else "") + ("+lift" if self.lift else "")
         return (f"{self.variant}{rule}" + ("" if self.hold == PAPER_HOLD else f"+hold{self.hold}") + margin + rest + delay
                 + repose + swapped + seen)
 

@@ -27,7 +27,7 @@ import torch
 from acpl.backend import onnx_available
 from acpl.compute import use_threads
 from acpl.data import Normaliser
-from acpl.policy import NO_SITES, DiffusionPolicy, PolicyConfig, _loss, _scheduler, state_dim
+from acpl.policy import EMA, NO_SITES, DiffusionPolicy, PolicyConfig, _loss, _scheduler, optimise, optimiser, state_dim
 from _results import write_results  # benchmarks/, beside this script
 
 #: (name, down_dims, step embedding) of the networks compared
@@ -61,19 +61,17 @@ def _policy(down_dims, embed, sampler: str) -> DiffusionPolicy:
 
 
 def _train_step_ms(pol: DiffusionPolicy, repeats: int) -> float:
+    """One step of ``acpl train``'s loop: the loss, its backward, the optimiser and the EMA update."""
     cfg, model = pol.cfg, pol.model
     sched = _scheduler(cfg, "ddpm")
-    opt = torch.optim.AdamW(model.parameters(), lr=cfg.lr)
+    opt, ema = optimiser(model, cfg), EMA(model, cfg.ema_power)
     S = torch.randn(cfg.batch_size, cfg.n_obs, pol.state_dim)
     A = torch.randn(cfg.batch_size, cfg.horizon, 11)
     gen = torch.Generator().manual_seed(0)
     model.train()
 
     def step():
-        loss = _loss(cfg, model, sched, S, A, gen)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
+        optimise(opt, ema, model, _loss(cfg, model, sched, S, A, gen), None)
 
     ms = _median_ms(step, repeats)
     model.eval()

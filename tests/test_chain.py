@@ -313,6 +313,17 @@ def test_the_repose_is_an_option_and_never_the_papers_rule():
         Handover(repose="yes")
 
 
+def test_the_lift_is_an_option_and_never_the_papers_rule():
+    from acpl.chain import DEFAULT_LIFT, PAPER_LIFT, Handover
+
+    assert Handover().lift is DEFAULT_LIFT is False and Handover(hold=1, delay=0).lift is PAPER_LIFT is False
+    assert Handover(lift=True).describe() == "progress x8 margin 0.05 +16 lift"
+    assert Handover(repose=True, lift=True).describe() == "progress x8 margin 0.05 +16 repose lift"
+    assert Handover("oracle", lift=True).describe() == "oracle lift"
+    with pytest.raises(ValueError, match="hand-over lift must be true or false, got 1"):
+        Handover(lift=1)
+
+
 @pytest.mark.parametrize("kw, match", [
     (dict(rule="clock"), "hand-over rule 'clock' is not one of progress, done, oracle"),
     (dict(hold=0), "at least 1, got 0"),

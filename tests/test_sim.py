@@ -312,6 +312,53 @@ def test_approach_starts_the_tool_the_same_relative_to_the_object_everywhere(nam
         assert np.rad2deg(np.arccos(np.clip((np.trace(T[:3, :3].T @ starts[0][:3, :3]) - 1) / 2, -1, 1))) < 3.0
 
 
+def _approach_path(env, lift):
+    """The approach's commanded positions from the state ``env`` is in now (the simulation restored after)."""
+    import mujoco
+
+    model, data, spec = env.world.model, env.world.data, mujoco.mjtState.mjSTATE_INTEGRATION
+    mujoco.mj_forward(model, data)  # the kinematics of this state, as after the restore below
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    cmd, path, step = env.cmd.copy(), [], env._approach_step
+
+    def recorded(T, gripper):
+        path.append(T[:3, 3].copy())
+        return step(T, gripper)
+
+    env._approach_step = recorded
+    try:
+        env.approach(lift=lift)
+    finally:
+        del env._approach_step
+        mujoco.mj_setState(model, data, state, spec)
+        mujoco.mj_forward(model, data)
+        env.cmd = cmd
+    return np.array(path)
+
+
+def test_a_lifted_approach_rises_first_from_below_and_is_the_straight_line_from_home():
+    """With ``lift`` an approach that starts low (a chain's hand-over) first rises straight up to the pre-pose's
+    height, then goes there; from home, at that height already, it is the straight line, step for step."""
+    env = TeaEnv("pick-spoon", "ind", start="home")  # no approach at the reset: the tool at home
+    env.reset(seed=3)
+    from_home = _approach_path(env, False)
+    assert len(from_home) > 5
+    np.testing.assert_array_equal(_approach_path(env, True), from_home)  # single sub-tasks: unchanged
+    low = env.cmd.copy()
+    low[0, 3] += 0.05
+    low[2, 3] = 0.12
+    for _ in range(25):
+        env.step_pose(low, 0.0)
+    straight, lifted = _approach_path(env, False), _approach_path(env, True)
+    z_pre = straight[-1, 2]
+    assert straight[0, 2] < z_pre - 0.05 and np.linalg.norm(straight[1, :2] - straight[0, :2]) > 1e-3  # across at once
+    rising = lifted[lifted[:, 2] < z_pre - 0.005]
+    assert len(rising) >= 5 and np.ptp(rising[:, 0]) < 1e-9 and np.ptp(rising[:, 1]) < 1e-9  # straight up
+    np.testing.assert_allclose(lifted[-1], straight[-1], atol=1e-9)  # to the same pre-pose
+    assert len(lifted) > len(straight)
+
+
 def test_home_start_leaves_the_tool_where_the_split_put_it():
     """``start="home"`` (the paper's setting) runs no approach: at OOD the tool's pose
     relative to the object varies with the placement."""

@@ -677,6 +677,12 @@ def test_a_chains_run_is_named_by_its_hand_over():
     assert repose.name == "a+hold8+delay16+repose" and repose.rule().repose is True
     with pytest.raises(StudyConfigError, match="hand-over repose must be true or false, got 'yes'"):
         ChainRun.from_json({"variant": "a", "repose": "yes"}).rule()
+    assert not margin.rule().lift  # nor one that names no lift
+    lift = ChainRun.from_json({"variant": "a", "hold": 8, "delay": 16, "repose": True, "lift": True})
+    assert lift.name == "a+hold8+delay16+repose+lift" and lift.rule().lift is True
+    assert ChainRun.from_json({"variant": "a", "handover": "oracle", "lift": True}).name == "a+oracle+lift"
+    with pytest.raises(StudyConfigError, match="hand-over lift must be true or false, got 'up'"):
+        ChainRun.from_json({"variant": "a", "lift": "up"}).rule()
     with pytest.raises(StudyConfigError, match="chains run 'a\\+rest-1000mm': hand-over rest must be a distance"):
         ChainRun.from_json({"variant": "a", "rest": -1}).rule()
 
