@@ -168,16 +168,17 @@ def plot_demo_sweep(rows: list[dict], path: str) -> None:
 
 def _handover_cell(row: dict) -> str:
     """A Table 2 row's hand-over: its hold, ``+K`` for a delay of K executed actions, the margin
-    below the threshold that the hold's later actions may pass, and whether the next sub-task reposes."""
+    below the threshold that the hold's later actions may pass, whether the next sub-task reposes and whether its
+    approach lifts first."""
     delay, margin = row.get("delay", 0), row.get("margin", 0.0)
     return (f"{row.get('hold', 1)}" + (f" +{delay}" if delay else "") + (f", margin {margin:g}" if margin else "")
-            + (", repose" if row.get("repose") else ""))
+            + (", repose" if row.get("repose") else "") + (", lift" if row.get("lift") else ""))
 
 
 def table2_markdown(rows: list[dict], paper: dict) -> str:
     """Compositions: state dimension, IND and OOD per frame, beside the paper's Table 2."""
     cells = {(r["composition"], r["frame"], r["split"]): r for r in rows}
-    lines = ["| composition | frame | state dim | hand-over hold (+ delay, margin, repose) | IND (95% CI) | OOD (95% CI) | paper IND | paper OOD "
+    lines = ["| composition | frame | state dim | hand-over hold (+ delay, margin, repose, lift) | IND (95% CI) | OOD (95% CI) | paper IND | paper OOD "
              "| OOD sub-tasks done |",
              "|---|---|---|---|---|---|---|---|---|"]
     for name, frame in dict.fromkeys((r["composition"], r["frame"]) for r in rows):
@@ -198,7 +199,8 @@ def _chain_section(chain_rows: list[dict], paper2: dict) -> list[str]:
             "checkpoint on `hand-over hold` executed actions in a row (after the first, the threshold less `margin`),",
             "then runs `+ delay` actions more: 8 +16, margin 0.05 (one executed chunk, then two more: acpl's default) or 1",
             "(the paper's rule, for the paper's setting); with `repose`, a sub-task after the first that starts with an",
-            "empty gripper starts with the arm in the posture a start from home has (an option). A sub-task counts",
+            "empty gripper starts with the arm in the posture a start from home has (an option); with `lift`, each",
+            "hand-over's approach first rises straight up to its pre-pose's height. A sub-task counts",
             "as done when its success predicate held during its segment.",
             "Failure classes name the sub-task where the chain stopped (see results/compositions/)."]
 

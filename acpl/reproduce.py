@@ -146,7 +146,8 @@ def run(args: argparse.Namespace) -> int:
 def _run_job(job: tuple) -> tuple[str, float]:
     """One job in a worker process: ``("train", data, policy_config_json, ck, threads)``,
     ``("eval", ck, task, split, episodes, path, perception)`` or
-    ``("chain", ck_root, name, frame, split, episodes, path, (hold, delay, margin, repose))``. Writes its checkpoint or JSON."""
+    ``("chain", ck_root, name, frame, split, episodes, path, (hold, delay, margin, repose, lift))``. Writes its checkpoint
+    or JSON."""
     from acpl.compute import inference_threads, use_threads
 
     use_threads(inference_threads())  # batch 1 is as fast on one thread; cells run side by side
@@ -167,9 +168,9 @@ def _run_job(job: tuple) -> tuple[str, float]:
     else:
         from acpl.chain import Handover, evaluate_chain, load_chain
 
-        _, ck_root, name, frame, split, episodes, path, (hold, delay, margin, repose) = job
+        _, ck_root, name, frame, split, episodes, path, (hold, delay, margin, repose, lift) = job
         res = evaluate_chain(name, load_chain(ck_root, name, frame), split, episodes, seed=EVAL_SEED, progress=False,
-                             handover=Handover("progress", hold, delay=delay, margin=margin, repose=repose))
+                             handover=Handover("progress", hold, delay=delay, margin=margin, repose=repose, lift=lift))
         res["frame"] = frame
         key = f"eval-task {name}/{frame}/{split}"
     write_json(path, res)
@@ -298,17 +299,18 @@ def perception_ablation(plan: Plan, out: str, timings: dict, progress: bool = Tr
 
 def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[dict]:
     """Table 2: each composition chained by self-progress, in each frame, IND and OOD: the
-    paper's setting hands over by the paper's rule, every other frame by the default hold, delay, margin and repose.
+    paper's setting hands over by the paper's rule, every other frame by the default hold, delay, margin, repose and
+    lift.
     Writes results/compositions/NAME/FRAME/SPLIT.json (reused on rerun) and table2.json."""
-    from acpl.chain import (DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN, DEFAULT_REPOSE, PAPER_DELAY, PAPER_HOLD,
-                            PAPER_MARGIN, PAPER_REPOSE, get_composition)
+    from acpl.chain import (DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_LIFT, DEFAULT_MARGIN, DEFAULT_REPOSE, PAPER_DELAY,
+                            PAPER_HOLD, PAPER_LIFT, PAPER_MARGIN, PAPER_REPOSE, get_composition)
     from acpl.policy import NO_SITES, PolicyConfig, state_dim
 
     names = [n for n in plan.compositions if set(get_composition(n)) <= set(plan.tasks)]
     frames = plan.composition_frames or plan.frames
     path = lambda n, f, s: os.path.join(out, "results", "compositions", n, f, f"{s}.json")  # noqa: E731
-    rule = lambda f: ((PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN, PAPER_REPOSE) if f == PAPER_SETTING  # noqa: E731
-                      else (DEFAULT_HOLD, DEFAULT_DELAY, DEFAULT_MARGIN, DEFAULT_REPOSE))
+    rule = lambda f: ((PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN, PAPER_REPOSE, PAPER_LIFT) if f == PAPER_SETTING  # noqa: E731
+                      else (DEFAULT_HOLD, DEFAULT_DELAY, DEFAULT_MARGIN, DEFAULT_REPOSE, DEFAULT_LIFT))
     jobs = [("chain", os.path.join(out, "checkpoints"), n, f, s, plan.episodes, path(n, f, s), rule(f))
             for n in names for f in frames for s in ("ind", "ood") if _chain_rule(path(n, f, s)) != rule(f)]
     run_jobs(jobs, plan.jobs, timings, progress, desc="compositions", ray=plan.ray)
@@ -319,25 +321,30 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
                 with open(path(n, f, s)) as fh:
                     res = json.load(fh)
                 rows.append({"composition": n, "frame": f, "split": s, "state_dim": state_dim(PolicyConfig(frame=cell_setting(f)[0], **NO_SITES)),
-                             **dict(zip(("hold", "delay", "margin", "repose"), _handover_of(res))),
+                             **dict(zip(HANDOVER_KEYS, _handover_of(res))),
                              **{k: res[k] for k in ("episodes", "success_rate", "ci_low", "ci_high", "failures",
                                                     "reach_rate", "done_rate")}})
     write_json(os.path.join(out, "table2.json"), rows)
     return rows
 
 
-def _handover_of(res: dict) -> tuple[int, int, float, bool]:
-    """The hand-over (hold, delay, margin, repose) a chain result was measured with; a result that records
-    none of them was measured by the paper's rule (written before they were stored)."""
-    from acpl.chain import PAPER_DELAY, PAPER_HOLD, PAPER_MARGIN, PAPER_REPOSE
+#: The hand-over settings a Table 2 cell is measured and listed by, in the order of :func:`_handover_of`.
+HANDOVER_KEYS = ("hold", "delay", "margin", "repose", "lift")
+
+
+def _handover_of(res: dict) -> tuple[int, int, float, bool, bool]:
+    """The hand-over (:data:`HANDOVER_KEYS`) a chain result was measured with; a result that records none of
+    them was measured by the paper's rule (written before they were stored), one with no lift without it."""
+    from acpl.chain import PAPER_DELAY, PAPER_HOLD, PAPER_LIFT, PAPER_MARGIN, PAPER_REPOSE
 
     handover = res.get("handover", {})
     return (handover.get("hold", PAPER_HOLD), handover.get("delay", PAPER_DELAY),
-            handover.get("margin", PAPER_MARGIN), handover.get("repose", PAPER_REPOSE))
+            handover.get("margin", PAPER_MARGIN), handover.get("repose", PAPER_REPOSE),
+            handover.get("lift", PAPER_LIFT))
 
 
-def _chain_rule(path: str) -> tuple[int, int, float, bool] | None:
-    """The hand-over (hold, delay, margin, repose) a stored Table 2 cell was measured with (None: no cell yet), so
+def _chain_rule(path: str) -> tuple[int, int, float, bool, bool] | None:
+    """The hand-over (:data:`HANDOVER_KEYS`) a stored Table 2 cell was measured with (None: no cell yet), so
     a cell of an older default is measured again rather than reused under the new one."""
     if not os.path.isfile(path):
         return None

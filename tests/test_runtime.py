@@ -123,30 +123,33 @@ def test_report_has_table2_beside_the_paper(tmp_path):
 
 
 def test_table2_hands_over_by_the_default_hold_and_the_paper_setting_by_the_papers_rule(tmp_path, monkeypatch):
-    """Table 2 chains every frame with the default hold, delay, margin and repose and the paper's setting
+    """Table 2 chains every frame with the default hold, delay, margin, repose and lift and the paper's setting
     with the paper's rule; a stored cell measured with another rule is measured again, not reused."""
     import json
 
     import acpl.reproduce as R
-    from acpl.chain import (DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN, DEFAULT_REPOSE, PAPER_DELAY, PAPER_HOLD,
-                            PAPER_MARGIN, PAPER_REPOSE)
+    from acpl.chain import (DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_LIFT, DEFAULT_MARGIN, DEFAULT_REPOSE, PAPER_DELAY,
+                            PAPER_HOLD, PAPER_LIFT, PAPER_MARGIN, PAPER_REPOSE)
     from acpl.jsonio import write_json
 
     def cell(rule):
-        hold, delay, margin, repose = rule
-        return {"handover": {"rule": "progress", "hold": hold, "delay": delay, "margin": margin, "repose": repose},
+        hold, delay, margin, repose, lift = rule
+        return {"handover": {"rule": "progress", "hold": hold, "delay": delay, "margin": margin, "repose": repose,
+                             "lift": lift},
                 "episodes": 1, "success_rate": 1.0, "ci_low": 0.2, "ci_high": 1.0, "failures": {}, "reach_rate": {},
                 "done_rate": {}}
 
-    default = (DEFAULT_HOLD, DEFAULT_DELAY, DEFAULT_MARGIN, DEFAULT_REPOSE)
-    paper = (PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN, PAPER_REPOSE)
+    default = (DEFAULT_HOLD, DEFAULT_DELAY, DEFAULT_MARGIN, DEFAULT_REPOSE, DEFAULT_LIFT)
+    paper = (PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN, PAPER_REPOSE, PAPER_LIFT)
     comp = tmp_path / "results/compositions/cup-rearrangement"
-    write_json(str(comp / "oriented/ind.json"), cell((DEFAULT_HOLD, DEFAULT_DELAY, 0.0, DEFAULT_REPOSE)))  # no margin
+    write_json(str(comp / "oriented/ind.json"), cell((DEFAULT_HOLD, DEFAULT_DELAY, 0.0, DEFAULT_REPOSE, DEFAULT_LIFT)))
     before_repose = cell(default)
     del before_repose["handover"]["repose"]  # written before the repose existed: measured without it, the default
+    if DEFAULT_LIFT is PAPER_LIFT:  # written before the lift existed: measured without it
+        del before_repose["handover"]["lift"]
     write_json(str(comp / "oriented/ood.json"), before_repose)
     paper_cell = cell(paper)
-    del paper_cell["handover"]["margin"], paper_cell["handover"]["repose"]  # written before either was stored
+    del paper_cell["handover"]["margin"], paper_cell["handover"]["repose"], paper_cell["handover"]["lift"]  # not stored then
     write_json(str(comp / "paper/ind.json"), paper_cell)
     ran = []
 
@@ -160,8 +163,8 @@ def test_table2_hands_over_by_the_default_hold_and_the_paper_setting_by_the_pape
                 compositions=("cup-rearrangement",))
     rows = R.table2(plan, str(tmp_path), {}, progress=False)
     assert sorted(ran) == [("oriented", "ind", default), ("paper", "ood", paper)]
-    assert {(r["frame"], r["hold"], r["delay"], r["margin"], r["repose"]) for r in rows} == {("oriented", *default),
-                                                                                            ("paper", *paper)}
+    assert {(r["frame"], r["hold"], r["delay"], r["margin"], r["repose"], r["lift"]) for r in rows} == {
+        ("oriented", *default), ("paper", *paper)}
     with open(comp / "oriented/ind.json") as f:
         assert json.load(f)["handover"]["margin"] == DEFAULT_MARGIN
 
