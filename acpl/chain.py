@@ -191,9 +191,12 @@ DEFAULT_REPOSE = False
 PAPER_REPOSE = False
 #: With ``lift``, every hand-over's approach that starts below its pre-pose first rises straight up to the pre-pose's
 #: height, then moves there (``TeaEnv.approach``): a chain hands over with the tool at the last sub-task's object, and
-#: the straight line from there swept a held teapot through serve-tea's basin and spoon (docs/chains, session 38).
-#: A single sub-task's start, at home, is at that height: only chains change. The paper's rule does not lift.
-DEFAULT_LIFT = False
+#: the straight line from there swept a held teapot or cup through serve-tea's basin and spoon. A single sub-task's
+#: start, at home, is at that height: only chains change. Measured under a rule written before its chains ran, on the
+#: library's sub-policies, training seeds 0-2, chain seeds 1100-1124, paired with the straight approach (docs/chains,
+#: session 38): serve-tea OOD 37 / 75 against 29 / 75 (14 / 6), utilise-teapot OOD 63 / 75 against 62 / 75 (2 / 1);
+#: at seed 0 cup-rearrangement 21 / 25 both (0 / 0). The default since session 38; the paper's rule does not lift.
+DEFAULT_LIFT = True
 PAPER_LIFT = False
 
 

@@ -113,7 +113,8 @@ def _add_handover(p) -> None:
                         "begin) (default: off; measured in docs/chains, session 34)")
     p.add_argument("--lift", action=argparse.BooleanOptionalAction, default=None,
                    help="every hand-over's approach that starts below its sub-task's pre-pose first rises straight up "
-                        "to its height (default: off; docs/chains, session 38)")
+                        "to its height, then moves there (default: on; off with --hold 1, the paper's rule; "
+                        "docs/chains, session 38)")
 
 
 def _handover(args):

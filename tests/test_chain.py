@@ -288,17 +288,17 @@ def test_the_default_hand_over_holds_one_chunk_then_two_more_and_the_papers_rule
     from acpl.chain import DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_MARGIN, PAPER_DELAY, PAPER_HOLD, PAPER_MARGIN, Handover
 
     assert Handover().hold == DEFAULT_HOLD == 8 and Handover().delay == DEFAULT_DELAY == 16
-    assert Handover().margin == DEFAULT_MARGIN == 0.05 and Handover().describe() == "progress x8 margin 0.05 +16"
+    assert Handover().margin == DEFAULT_MARGIN == 0.05 and Handover().describe() == "progress x8 margin 0.05 +16 lift"
     paper = Handover(hold=PAPER_HOLD, delay=PAPER_DELAY)
     assert paper.describe() == "progress" and (PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN) == (1, 0, 0.0)
     assert paper.margin == PAPER_MARGIN  # a hold of one action leaves a margin nothing to act on
     assert Handover(hold=PAPER_HOLD).delay == DEFAULT_DELAY  # only the delay given is the delay run
     # the oracle takes no hold, no delay and no margin, so it is not given the default's
     assert (Handover("oracle").hold, Handover("oracle").delay, Handover("oracle").margin) == (1, 0, 0.0)
-    assert Handover(rest=0.005, delay=0, margin=0, repose=False).describe() == "progress x8 rest 5 mm"
+    assert Handover(rest=0.005, delay=0, margin=0, repose=False, lift=False).describe() == "progress x8 rest 5 mm"
     assert Handover().rest is None
     assert Handover("done").delay == DEFAULT_DELAY and Handover("done").margin == DEFAULT_MARGIN
-    assert Handover(margin=0.1).describe() == "progress x8 margin 0.1 +16" and Handover(margin=0).margin == 0.0
+    assert Handover(margin=0.1).describe() == "progress x8 margin 0.1 +16 lift" and Handover(margin=0).margin == 0.0
 
 
 def test_the_repose_is_an_option_and_never_the_papers_rule():
@@ -306,20 +306,23 @@ def test_the_repose_is_an_option_and_never_the_papers_rule():
 
     assert Handover().repose is DEFAULT_REPOSE is False and Handover("done").repose is False
     assert Handover(hold=1, delay=0).repose is PAPER_REPOSE is False
-    assert Handover(repose=True).describe() == "progress x8 margin 0.05 +16 repose"
+    assert Handover(repose=True, lift=False).describe() == "progress x8 margin 0.05 +16 repose"
     assert Handover(hold=1, delay=0, repose=True).describe() == "progress repose"  # only where asked
-    assert Handover("oracle", repose=True).describe() == "oracle repose" and Handover("oracle").describe() == "oracle"
+    assert Handover("oracle", repose=True, lift=False).describe() == "oracle repose"
+    assert Handover("oracle", lift=False).describe() == "oracle"
     with pytest.raises(ValueError, match="hand-over repose must be true or false, got 'yes'"):
         Handover(repose="yes")
 
 
-def test_the_lift_is_an_option_and_never_the_papers_rule():
+def test_the_lift_is_the_default_and_never_the_papers_rule():
     from acpl.chain import DEFAULT_LIFT, PAPER_LIFT, Handover
 
-    assert Handover().lift is DEFAULT_LIFT is False and Handover(hold=1, delay=0).lift is PAPER_LIFT is False
-    assert Handover(lift=True).describe() == "progress x8 margin 0.05 +16 lift"
-    assert Handover(repose=True, lift=True).describe() == "progress x8 margin 0.05 +16 repose lift"
-    assert Handover("oracle", lift=True).describe() == "oracle lift"
+    assert Handover().lift is DEFAULT_LIFT is True and Handover(hold=1, delay=0).lift is PAPER_LIFT is False
+    assert Handover("done").lift is True and Handover("oracle").lift is True  # how a sub-task starts, not when
+    assert Handover(lift=False).describe() == "progress x8 margin 0.05 +16"
+    assert Handover(repose=True).describe() == "progress x8 margin 0.05 +16 repose lift"
+    assert Handover(hold=1, delay=0, lift=True).describe() == "progress lift"  # only where asked
+    assert Handover("oracle").describe() == "oracle lift"
     with pytest.raises(ValueError, match="hand-over lift must be true or false, got 1"):
         Handover(lift=1)
 

@@ -135,7 +135,7 @@ def test_the_done_hand_over_refuses_sub_policies_without_a_detector():
     policies = [HoldPolicy(env, gripper=0.0), HoldPolicy(env, gripper=1.0)]
     with pytest.raises(InputError, match="rotate-grasp-cup has no done detector.*acpl fit-done"):
         run_chain(env, "cup-rearrangement", policies, seed=0, handover=Handover("done"))
-    assert Handover("done").hold == 8 and Handover("done").describe() == "done x8 margin 0.05 +16"
+    assert Handover("done").hold == 8 and Handover("done").describe() == "done x8 margin 0.05 +16 lift"
 
 
 def test_training_fits_the_detector_and_fit_done_refits_it(tmp_path):
