@@ -50,6 +50,8 @@ PAPER_DEMO_SPREAD = "random"
 PAPER_TRAINING = {"val_fraction": 0.2, "plateau_restarts": 0, "round_afford": False, "hold_frame": False,
                   "held_site": None, "tool_site": None}
 DEFAULT_START = "approach"
+#: The hand-over settings a Table 2 cell is measured and listed by, in the order of :func:`_handover_of`.
+HANDOVER_KEYS = ("hold", "delay", "margin", "repose", "lift")
 
 
 def cell_setting(name: str) -> tuple[str, str]:
@@ -146,8 +148,8 @@ def run(args: argparse.Namespace) -> int:
 def _run_job(job: tuple) -> tuple[str, float]:
     """One job in a worker process: ``("train", data, policy_config_json, ck, threads)``,
     ``("eval", ck, task, split, episodes, path, perception)`` or
-    ``("chain", ck_root, name, frame, split, episodes, path, (hold, delay, margin, repose, lift))``. Writes its checkpoint
-    or JSON."""
+    ``("chain", ck_root, name, frame, split, episodes, path, settings)`` (``settings``: the hand-over's
+    :data:`HANDOVER_KEYS`). Writes its checkpoint or JSON."""
     from acpl.compute import inference_threads, use_threads
 
     use_threads(inference_threads())  # batch 1 is as fast on one thread; cells run side by side
@@ -168,9 +170,9 @@ def _run_job(job: tuple) -> tuple[str, float]:
     else:
         from acpl.chain import Handover, evaluate_chain, load_chain
 
-        _, ck_root, name, frame, split, episodes, path, (hold, delay, margin, repose, lift) = job
+        _, ck_root, name, frame, split, episodes, path, settings = job
         res = evaluate_chain(name, load_chain(ck_root, name, frame), split, episodes, seed=EVAL_SEED, progress=False,
-                             handover=Handover("progress", hold, delay=delay, margin=margin, repose=repose, lift=lift))
+                             handover=Handover("progress", **dict(zip(HANDOVER_KEYS, settings))))
         res["frame"] = frame
         key = f"eval-task {name}/{frame}/{split}"
     write_json(path, res)
@@ -302,15 +304,14 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
     paper's setting hands over by the paper's rule, every other frame by the default hold, delay, margin, repose and
     lift.
     Writes results/compositions/NAME/FRAME/SPLIT.json (reused on rerun) and table2.json."""
-    from acpl.chain import (DEFAULT_DELAY, DEFAULT_HOLD, DEFAULT_LIFT, DEFAULT_MARGIN, DEFAULT_REPOSE, PAPER_DELAY,
-                            PAPER_HOLD, PAPER_LIFT, PAPER_MARGIN, PAPER_REPOSE, get_composition)
+    from acpl.chain import PAPER_DELAY, PAPER_HOLD, Handover, get_composition
     from acpl.policy import NO_SITES, PolicyConfig, state_dim
 
     names = [n for n in plan.compositions if set(get_composition(n)) <= set(plan.tasks)]
     frames = plan.composition_frames or plan.frames
     path = lambda n, f, s: os.path.join(out, "results", "compositions", n, f, f"{s}.json")  # noqa: E731
-    rule = lambda f: ((PAPER_HOLD, PAPER_DELAY, PAPER_MARGIN, PAPER_REPOSE, PAPER_LIFT) if f == PAPER_SETTING  # noqa: E731
-                      else (DEFAULT_HOLD, DEFAULT_DELAY, DEFAULT_MARGIN, DEFAULT_REPOSE, DEFAULT_LIFT))
+    rule = lambda f: tuple(getattr(Handover(hold=PAPER_HOLD, delay=PAPER_DELAY) if f == PAPER_SETTING  # noqa: E731
+                                   else Handover(), k) for k in HANDOVER_KEYS)
     jobs = [("chain", os.path.join(out, "checkpoints"), n, f, s, plan.episodes, path(n, f, s), rule(f))
             for n in names for f in frames for s in ("ind", "ood") if _chain_rule(path(n, f, s)) != rule(f)]
     run_jobs(jobs, plan.jobs, timings, progress, desc="compositions", ray=plan.ray)
@@ -326,10 +327,6 @@ def table2(plan: Plan, out: str, timings: dict, progress: bool = True) -> list[d
                                                     "reach_rate", "done_rate")}})
     write_json(os.path.join(out, "table2.json"), rows)
     return rows
-
-
-#: The hand-over settings a Table 2 cell is measured and listed by, in the order of :func:`_handover_of`.
-HANDOVER_KEYS = ("hold", "delay", "margin", "repose", "lift")
 
 
 def _handover_of(res: dict) -> tuple[int, int, float, bool, bool]:

@@ -145,8 +145,6 @@ def test_table2_hands_over_by_the_default_hold_and_the_paper_setting_by_the_pape
     write_json(str(comp / "oriented/ind.json"), cell((DEFAULT_HOLD, DEFAULT_DELAY, 0.0, DEFAULT_REPOSE, DEFAULT_LIFT)))
     before_repose = cell(default)
     del before_repose["handover"]["repose"]  # written before the repose existed: measured without it, the default
-    if DEFAULT_LIFT is PAPER_LIFT:  # written before the lift existed: measured without it
-        del before_repose["handover"]["lift"]
     write_json(str(comp / "oriented/ood.json"), before_repose)
     paper_cell = cell(paper)
     del paper_cell["handover"]["margin"], paper_cell["handover"]["repose"], paper_cell["handover"]["lift"]  # not stored then
