@@ -702,3 +702,43 @@ def test_repose_brings_the_arm_to_the_posture_of_a_start_from_home():
     finally:
         E.REPOSE_MAX_DEVIATION = kept
     assert env.reposed is None and np.max(np.abs(np.rad2deg(robot.q - q_other))) < 1.0
+
+
+def _stir_count(offsets_m, task=None):
+    """StirSpoon.track over bowl offsets (x, y from the cup's axis, m) with the bowl inside the cup."""
+    task = task or get_task("stir-spoon")
+    env = TeaEnv(task, "train")
+    env.reset(seed=0)
+    w = env.world
+    rim = w.site("cup/rim")[:3, 3]
+    memo = {}
+    for d in offsets_m:
+        _put_bowl(w, rim[:2] + np.asarray(d), rim[2] - 0.04)
+        task.track(w, memo)
+    return memo
+
+
+def test_a_bowl_jumping_about_inside_the_cup_is_not_a_stir():
+    """Session 39: random jumps inside the cup summed a revolution as a random walk; a jump turns the count
+    back to zero. Three hundred uniform draws over the cup's floor (a 30 s episode) never count one."""
+    rng = np.random.default_rng(0)
+    r, a = rng.uniform(0.006, 0.03, 300), rng.uniform(-np.pi, np.pi, 300)
+    memo = _stir_count(np.stack([r * np.cos(a), r * np.sin(a)], axis=1))
+    assert not memo.get("stirred")
+    # the same count as before session 39 (every step's change summed) makes a revolution of these draws
+    steps = np.angle(np.exp(1j * np.diff(a)))
+    assert np.abs(np.cumsum(steps)).max() >= 2 * np.pi
+
+
+def test_a_stir_that_turns_back_starts_its_count_again():
+    """0.9 of a turn, back by 0.6 rad, then 0.9 more: no revolution in one sense (the old sum had 1.7 turns less
+    0.6 rad); a turn back of 0.3 rad within a stir does not stop its count."""
+    def circle(a0, a1, n):
+        a = np.linspace(a0, a1, n)
+        return list(0.012 * np.stack([np.cos(a), np.sin(a)], axis=1))
+
+    t = 2 * np.pi * 0.9
+    back = _stir_count(circle(0, t, 50) + circle(t, t - 0.6, 6) + circle(t - 0.6, 2 * t - 0.6, 50))
+    assert not back.get("stirred")
+    small = _stir_count(circle(0, t, 50) + circle(t, t - 0.3, 3) + circle(t - 0.3, t + 1.0, 10))
+    assert small.get("stirred")

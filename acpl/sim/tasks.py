@@ -406,13 +406,26 @@ class StirSpoon(SubTask):
     table. The bowl counts as inside while it is below the rim and within the
     cup's inner radius; the angle it turns about the cup's axis while inside is
     summed (only while the bowl is ``MIN_RADIUS`` or more off the axis, where
-    its angle is well defined). Success: ``REVOLUTION`` or more summed at some
-    moment of the episode, and now the cup
-    tilted less than 15 degrees, the spoon still held.
+    its angle is well defined). The sum is a stir's only while it goes one way at
+    a stir's pace: a step that turns the bowl more than ``MAX_STEP``, or a sum
+    that falls back more than ``MAX_BACK`` from the furthest it reached in its
+    sense (or changes sense), starts the count again. Success: ``REVOLUTION`` or
+    more counted at some moment of the episode, and now the cup tilted less than
+    15 degrees, the spoon still held.
+
+    Until session 39 every step's change counted, wrapped to [-pi, pi]: a bowl
+    jumping about inside the cup summed a revolution as a random walk, and a
+    policy trained for 3 steps on a tiny network (its actions draws from the
+    demonstrations' range) met the predicate on 2 to 4 of every 12-20 OOD starts
+    (docs/generalisation, session 39).
     """
 
     REVOLUTION = 2 * np.pi
     MIN_RADIUS = 0.005
+    #: rad in one 10 Hz step: more is a jump, not a stir (the demonstrator turns 0.13-0.26 rad a step)
+    MAX_STEP = 1.0
+    #: rad the count may fall back from the furthest it reached before it starts again
+    MAX_BACK = 0.5
 
     def bowl_in_cup(self, world: World) -> np.ndarray | None:
         """The bowl's offset from the cup's axis (x, y in m) while inside, else None."""
@@ -429,7 +442,14 @@ class StirSpoon(SubTask):
             return
         a = float(np.arctan2(d[1], d[0]))
         if memo.get("last_angle") is not None:
-            memo["turned"] = memo.get("turned", 0.0) + wrap(a - memo["last_angle"])
+            step = wrap(a - memo["last_angle"])
+            turned, furthest = memo.get("turned", 0.0) + step, memo.get("furthest", 0.0)
+            if abs(step) > self.MAX_STEP or abs(furthest) - abs(turned) > self.MAX_BACK \
+                    or (furthest and np.sign(turned) != np.sign(furthest)):
+                turned = furthest = 0.0  # a jump, or turning back: not a stir's motion
+            elif abs(turned) > abs(furthest):
+                furthest = turned
+            memo["turned"], memo["furthest"] = turned, furthest
         memo["last_angle"] = a
         if abs(memo.get("turned", 0.0)) >= self.REVOLUTION:
             memo["stirred"] = True
