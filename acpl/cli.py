@@ -293,7 +293,8 @@ def _add_reproduce(sub) -> None:
     mode.add_argument("--quick", action="store_true", help="2 sub-tasks x 3 frames and their composition, about 20 minutes on 2 cores (default)")
     mode.add_argument("--full", action="store_true", help="every cell, 50 episodes each; resumes")
     p.add_argument("--fig6b", action="store_true", help="add Fig. 6b (success vs number of demos) to --quick")
-    p.add_argument("--jobs", type=_count, help="evaluation processes side by side (default 2)")
+    p.add_argument("--jobs", type=_count, help="trainings and evaluations side by side, one process each "
+                   "(default: one per usable core)")
     p.add_argument("--perception", "--aruco", action="store_true", dest="perception",
                    help="add the perception ablation (Fig. 8: ArUco and vision tracking in the loop) to --quick")
     p.add_argument("--tasks", nargs="+", metavar="TASK", choices=list(TASKS),

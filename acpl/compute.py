@@ -8,7 +8,9 @@ while one thread is as fast at batch 1 as two on an idle machine. So:
 * ``OMP_NUM_THREADS``, when set, is honoured everywhere;
 * inference (evaluation, control) uses 1 thread;
 * training uses half the cores (at least 1, at most 4);
-* ``--threads N`` on the command line overrides both.
+* ``--threads N`` on the command line overrides both;
+* work made of independent single-threaded jobs (``acpl reproduce``'s cells) runs one
+  job per usable core (:func:`usable_cores`) unless ``--jobs`` says otherwise.
 """
 
 from __future__ import annotations
@@ -37,6 +39,15 @@ def env_threads() -> int | None:
     return n
 
 
+def usable_cores() -> int:
+    """The CPU cores this process may run on: its affinity mask where the OS keeps one (a container
+    limited to 2 of 64 cores reports 2), else ``os.cpu_count()``; at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # macOS and Windows keep no affinity mask
+        return max(1, os.cpu_count() or 1)
+
+
 def inference_threads() -> int:
     """Threads for batch-1 prediction: ``OMP_NUM_THREADS`` or 1."""
     return env_threads() or 1
@@ -44,7 +55,7 @@ def inference_threads() -> int:
 
 def train_threads() -> int:
     """Threads for training: ``OMP_NUM_THREADS`` or half the cores, between 1 and 4."""
-    return env_threads() or max(1, min(MAX_TRAIN_THREADS, (os.cpu_count() or 2) // 2))
+    return env_threads() or max(1, min(MAX_TRAIN_THREADS, usable_cores() // 2))
 
 
 def use_threads(n: int) -> int:

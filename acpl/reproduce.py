@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass, replace
 
 from acpl import frames as F
-from acpl.compute import run_parallel
+from acpl.compute import run_parallel, usable_cores
 from acpl.errors import InputError
 from acpl.jsonio import write_json
 from acpl.progress import progress_bar
@@ -101,7 +101,7 @@ class Plan:
     # (ArUco, mesh registration on the simulator's masks, and the foundation models where their weights load).
     perception_ablation: bool = False
     perception_sources: tuple[str, ...] = ("truth", "aruco", "vision-oracle", "vision")
-    jobs: int = 2  # evaluation cells run side by side (one process per core)
+    jobs: int = 2  # cells run side by side, one process each (run(): --jobs, else one per usable core)
     threads: int | None = None  # torch threads for training (None: acpl.compute.train_threads)
     ray: str | None = None  # run the jobs as Ray tasks: "local" or a cluster's address (compute.run_parallel)
 
@@ -119,8 +119,8 @@ def run(args: argparse.Namespace) -> int:
     plan = FULL if getattr(args, "full", False) else QUICK
     if getattr(args, "fig6b", False) and not plan.demo_counts:
         plan = replace(plan, demo_counts=QUICK_FIG6B)
-    if getattr(args, "jobs", None):
-        plan = replace(plan, jobs=max(1, int(args.jobs)))
+    # one single-threaded job per core: 2 on the 2-core machine the timings are from, 8 on an 8-core laptop
+    plan = replace(plan, jobs=max(1, int(args.jobs)) if getattr(args, "jobs", None) else usable_cores())
     if getattr(args, "threads", None):
         plan = replace(plan, threads=int(args.threads))
     if getattr(args, "ray", None):

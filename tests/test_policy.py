@@ -383,13 +383,26 @@ def test_config_from_an_older_checkpoint_drops_its_thread_count():
         PolicyConfig.from_json({**d, "colour": "red"})
 
 
+def test_usable_cores_are_the_affinity_mask_where_there_is_one(monkeypatch):
+    """A container limited to 2 of 64 cores: the mask's 2, not os.cpu_count()'s 64; without a mask, cpu_count."""
+    from acpl import compute
+
+    monkeypatch.setattr(compute.os, "cpu_count", lambda: 64)
+    monkeypatch.setattr(compute.os, "sched_getaffinity", lambda pid: {0, 5}, raising=False)
+    assert compute.usable_cores() == 2
+    monkeypatch.delattr(compute.os, "sched_getaffinity")
+    assert compute.usable_cores() == 64
+    monkeypatch.setattr(compute.os, "cpu_count", lambda: None)
+    assert compute.usable_cores() == 1
+
+
 def test_thread_counts_honour_omp_num_threads(monkeypatch):
     from acpl import compute
 
     monkeypatch.delenv("OMP_NUM_THREADS", raising=False)
-    monkeypatch.setattr(compute.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(compute, "usable_cores", lambda: 2)
     assert compute.inference_threads() == 1 and compute.train_threads() == 1
-    monkeypatch.setattr(compute.os, "cpu_count", lambda: 16)
+    monkeypatch.setattr(compute, "usable_cores", lambda: 16)
     assert compute.train_threads() == compute.MAX_TRAIN_THREADS
     monkeypatch.setenv("OMP_NUM_THREADS", "3")
     assert compute.inference_threads() == 3 and compute.train_threads() == 3

@@ -473,3 +473,17 @@ def test_stage_timings_survive_a_resumed_run(tmp_path):
     bad.write_text('["not", "timings"]')
     with pytest.raises(ValueError, match="bad.json is not a stage-timings file"):
         StageTimings(str(bad))
+
+
+def test_reproduce_runs_one_job_per_usable_core_unless_told(tmp_path, monkeypatch):
+    """Trainings and cells are single-threaded jobs: by default as many side by side as there are usable cores."""
+    import argparse
+
+    import acpl.reproduce as R
+
+    jobs = []
+    monkeypatch.setattr(R, "reproduce", lambda plan, out, **kw: jobs.append(plan.jobs) or 0)
+    monkeypatch.setattr(R, "usable_cores", lambda: 6)
+    R.run(argparse.Namespace(out=str(tmp_path)))
+    R.run(argparse.Namespace(out=str(tmp_path), jobs=3))
+    assert jobs == [6, 3]
