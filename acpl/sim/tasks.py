@@ -416,8 +416,9 @@ class StirSpoon(SubTask):
     Until session 39 every step's change counted, wrapped to [-pi, pi]: a bowl
     jumping about inside the cup summed a revolution as a random walk, and a
     policy trained for 3 steps on a tiny network (its actions draws from the
-    demonstrations' range) met the predicate on 2 to 4 of every 12-20 OOD starts
-    (docs/generalisation, session 39).
+    demonstrations' range) met the predicate on 6 of 50 OOD starts; under this
+    count on none of them, while trained policies stir as before
+    (docs/generalisation, sessions 39-40).
     """
 
     REVOLUTION = 2 * np.pi
