@@ -7,7 +7,8 @@ in the hand since the sub-task began (mm; the spoon slipping or turning in the g
 
 Usage: python docs/beyond-placement/session40/probes/stir_instance.py CKPT SEED INSTANCE [CHANGE ...] > out.jsonl
 A CHANGE puts one object of the instance back to the nominal set's (``cup=nominal``) or sets one of its
-parameters (``spoon.handle_radius=0.004``), to tell which of the instance's differences the outcome follows.
+parameters (``spoon.handle_radius=0.004``), to tell which of the instance's differences the outcome follows;
+``base_speed=0.05`` sways the robot's base (m/s, as ``acpl eval --moving-base``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from acpl.runtime import run_policy
 
 def main() -> None:
     ck, seed, k, changes = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:]
+    speed = [float(c.split("=")[1]) for c in changes if c.startswith("base_speed=")]
+    changes = [c for c in changes if not c.startswith("base_speed=")]
     use_threads(1)
     objects = sources.instance_objects
 
@@ -41,7 +44,8 @@ def main() -> None:
 
     sources.instance_objects = changed
     policy = load(ck)
-    env = sources.make_env("stir-spoon", "ood", start=policy.start_mode, arm=getattr(policy, "arm", None), instance=k)
+    env = sources.make_env("stir-spoon", "ood", start=policy.start_mode, arm=getattr(policy, "arm", None), instance=k,
+                           base_speed=speed[0] if speed else 0.0)
     rows, first = [], {}
 
     def on_step(env) -> None:
@@ -58,7 +62,7 @@ def main() -> None:
                      "slip_mm": round(1000 * float(np.linalg.norm(T_tool_bowl[:3, 3] - first["p"])), 1)})
 
     r = run_policy(env, policy, seed, on_step=on_step)
-    print(json.dumps({"checkpoint": ck, "seed": seed, "instance": k, "changes": changes, "success": bool(r.outcome.success),
+    print(json.dumps({"checkpoint": ck, "seed": seed, "instance": k, "changes": changes, "base_speed": speed[0] if speed else 0.0, "success": bool(r.outcome.success),
                       "reason": r.outcome.reason, "steps": r.outcome.steps}))
     for row in rows:
         if row["off_mm"] < 80:
