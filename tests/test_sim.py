@@ -629,15 +629,15 @@ def test_a_collect_follows_the_sub_tasks_declared_grasps_and_sites(tmp_path):
     collect("place-cup-on-saucer", 1, "train", 0, str(tmp_path / "cup"), progress=False)
     cup = resolve_config(PolicyConfig(), load_store(str(tmp_path / "cup")))
     assert cup.held_site is None and cup.tool_site is None
-    stir = get_task("stir-spoon")  # the spoon's grasps tilt (its bowl swings sideways) and the bowl is shown
-    assert stir.held_tilt is not None and stir.held_turn is None and stir.held_site == "spoon/bowl"
+    stir = get_task("stir-spoon")  # the spoon's grasps tilt (its bowl swings sideways); the bowl is its tool, and shown
+    assert stir.held_tilt is not None and stir.held_turn is None and stir.held_site == stir.tool_site == "spoon/bowl"
     from acpl.collect import CANONICAL_GRASP  # what acpl reproduce's paper setting collects with
 
     one = collect("stir-spoon", 1, "train", 0, str(tmp_path / "stir"), progress=False, **CANONICAL_GRASP)
     (ep,) = load_store(str(tmp_path / "stir"))
     cfg = resolve_config(PolicyConfig(), [ep])
-    assert (cfg.held_site, cfg.tool_site) == ("spoon/bowl", None)
-    assert state_dim(cfg) == state_dim(PolicyConfig(held_site=None, tool_site=None)) + 9
+    assert (cfg.held_site, cfg.tool_site) == ("spoon/bowl", "spoon/bowl")
+    assert state_dim(cfg) == state_dim(PolicyConfig(held_site=None, tool_site=None)) + 9  # the held site's entries
     assert not any(k in one for k in ("held_turn_deg", "held_tilt_deg", "held_depth_mm"))
     assert ep.attrs["held_tilt_deg"] == 0.0 and ep.attrs["held_depth_mm"] == 0.0
 

@@ -496,10 +496,12 @@ TASKS: dict[str, SubTask] = {
         PickSpoon("pick-spoon", "spoon/handle", "base", 15.0, TABLE_LAYOUT["basin"], "basin", ("basin", "spoon"),
                   upright=("basin",), afford_moves=True, afford_grasped=True),
         # the grasps the spoon's pick hands over (docs/chains, session 21: tilted -13 to 22 deg about the
-        # tool's x-axis, 1-21 mm shallower), measured as the study's default-stir-grasp
+        # tool's x-axis, 1-21 mm shallower), with the bowl as the stir's tool: measured as the study's
+        # stir-bowl (docs/beyond-placement, session 40; until then the bowl was shown beside the hand,
+        # default-stir-grasp)
         StirSpoon("stir-spoon", "cup/rim", "spoon", 25.0, TABLE_LAYOUT["saucer"], "cup", ("cup", "spoon"), held="spoon",
                   upright=("cup",), afford_round=True, held_tilt=(-8.0, 20.0), held_depth=(0.0, 15.0),
-                  held_site="spoon/bowl"),
+                  held_site="spoon/bowl", tool_site="spoon/bowl"),
     )
 }
 

@@ -58,6 +58,7 @@ def main() -> None:
         rows.append({"step": len(rows) + 1, "off_mm": round(1000 * float(np.hypot(d[0], d[1])), 1),
                      "below_rim_mm": round(-1000 * float(d[2]), 1),
                      "inside": env.task.bowl_in_cup(w) is not None,
+                     "angle": round(float(np.arctan2(d[1], d[0])), 3),
                      "turned": round(float(memo.get("turned", 0.0)), 2),
                      "slip_mm": round(1000 * float(np.linalg.norm(T_tool_bowl[:3, 3] - first["p"])), 1)})
 
