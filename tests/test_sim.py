@@ -704,9 +704,9 @@ def test_repose_brings_the_arm_to_the_posture_of_a_start_from_home():
     assert env.reposed is None and np.max(np.abs(np.rad2deg(robot.q - q_other))) < 1.0
 
 
-def _stir_count(offsets_m, task=None):
+def _stir_count(offsets_m):
     """StirSpoon.track over bowl offsets (x, y from the cup's axis, m) with the bowl inside the cup."""
-    task = task or get_task("stir-spoon")
+    task = get_task("stir-spoon")
     env = TeaEnv(task, "train")
     env.reset(seed=0)
     w = env.world

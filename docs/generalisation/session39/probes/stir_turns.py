@@ -17,14 +17,14 @@ import sys
 
 import numpy as np
 
-from acpl.sim.tasks import wrap
+from acpl.sim.tasks import StirSpoon, wrap
 
 #: a step's angle beyond this (rad) is not a stir's motion: the demonstrator turns 0.13-0.20 rad a step
 FAST = 0.6
-#: the stricter count measured beside today's: a step turning more than MAX_STEP (rad), or the sum falling back
-#: more than BACK (rad) from its furthest in its sense, starts the count again (steps out of the cup or within
-#: 5 mm of its axis are left out, as today)
-MAX_STEP, BACK = 1.0, 0.5
+#: the stricter count measured beside the old one, with StirSpoon's own margins (since session 40 the library's
+#: count): a step turning more than MAX_STEP (rad), or the sum falling back more than BACK (rad) from its furthest
+#: in its sense, starts the count again (steps out of the cup or within 5 mm of its axis are left out)
+MAX_STEP, BACK = StirSpoon.MAX_STEP, StirSpoon.MAX_BACK
 
 
 def strict(offsets: list) -> tuple[bool, float]:
