@@ -6,7 +6,8 @@ Usage: python benchmarks/bench_base.py [--speeds 0.02 0.05 0.1] [--arms kitchen 
 
 Per arm and base speed (m/s, the sway's peak): the tool's drift in the room while the arm holds a
 room-fixed target for 6 s with the base's motion compensated (median and largest, mm: the arm's
-tracking lag is what is left), and for each sub-task the scripted demonstrator's OOD success on
+tracking lag is what is left), with the controller's feed-forward of the base's velocity
+(``TeaEnv.base_feedforward``, the default) and without it, and for each sub-task the scripted demonstrator's OOD success on
 ``--episodes`` starts from seed 1000 (the starts a policy is measured on), with the base moving.
 A policy cannot be expected to do better from a moving base than the demonstrator does.
 """
@@ -32,9 +33,10 @@ from acpl.sim.tasks import TASKS  # noqa: E402
 HOLD_STEPS = 60  # 6 s at 10 Hz: most of a sway's period at 5 cm/s
 
 
-def tool_drift(arm: str, speed: float) -> list[float]:
+def tool_drift(arm: str, speed: float, feedforward: bool = True) -> list[float]:
     """The tool's distance (m) from a room-fixed target it holds, after each step."""
     env = make_env("pick-spoon", "ood", base_speed=speed, arm=arm)
+    env.base_feedforward = feedforward
     env.reset(seed=1001)
     robot = env.world.robot
     T_sim_target = robot.base_pose() @ env.cmd
@@ -52,17 +54,22 @@ def demonstrate(task: str, arm: str, speed: float, seed: int) -> bool:
 def run_cell(cell: tuple) -> dict:
     arm, speed, tasks, episodes = cell
     drift = tool_drift(arm, speed)
+    lagging = tool_drift(arm, speed, feedforward=False)
     demos = {t: sum(demonstrate(t, arm, speed, 1000 + j) for j in range(episodes)) for t in tasks}
     return {"arm": arm, "speed": speed, "episodes": episodes, "median_drift_mm": 1000 * float(np.median(drift)),
-            "largest_drift_mm": 1000 * float(np.max(drift)), "demonstrator_successes": demos}
+            "largest_drift_mm": 1000 * float(np.max(drift)),
+            "median_drift_no_feedforward_mm": 1000 * float(np.median(lagging)),
+            "largest_drift_no_feedforward_mm": 1000 * float(np.max(lagging)), "demonstrator_successes": demos}
 
 
 def markdown(rows: list[dict]) -> str:
     tasks = list(rows[0]["demonstrator_successes"])
     lines = ["| arm | base speed (cm/s) | tool drift holding a room-fixed target, median / largest (mm) | "
-             + " | ".join(f"demonstrator OOD, {t}" for t in tasks) + " |", "|---|---|---|" + "---|" * len(tasks)]
+             "the same without the base feed-forward (mm) | "
+             + " | ".join(f"demonstrator OOD, {t}" for t in tasks) + " |", "|---|---|---|---|" + "---|" * len(tasks)]
     for r in rows:
-        lines.append(f"| {r['arm']} | {100 * r['speed']:g} | {r['median_drift_mm']:.1f} / {r['largest_drift_mm']:.1f} | "
+        lines.append(f"| {r['arm']} | {100 * r['speed']:g} | {r['median_drift_mm']:.2f} / {r['largest_drift_mm']:.2f} | "
+                     f"{r['median_drift_no_feedforward_mm']:.2f} / {r['largest_drift_no_feedforward_mm']:.2f} | "
                      + " | ".join(f"{r['demonstrator_successes'][t]}/{r['episodes']}" for t in tasks) + " |")
     return "\n".join(lines)
 

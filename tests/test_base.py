@@ -127,9 +127,10 @@ def test_queued_targets_are_carried_along_with_the_bases_motion():
     assert np.allclose(ends[True], 0.3 - 0.01 * np.arange(8))
 
 
-@pytest.mark.parametrize("compensate", [True, False])
-def test_with_compensation_the_arm_holds_a_target_in_the_room_while_the_base_drives(compensate):
+@pytest.mark.parametrize("compensate, feedforward", [(True, True), (True, False), (False, True)])
+def test_with_compensation_the_arm_holds_a_target_in_the_room_while_the_base_drives(compensate, feedforward):
     env = make_env("pick-spoon", "ood", base_speed=0.05, base_compensation=compensate)
+    env.base_feedforward = feedforward
     env.reset(seed=1001)
     robot = env.world.robot
     T_sim_target = robot.base_pose() @ env.cmd  # where the tool is, in the room
@@ -138,7 +139,18 @@ def test_with_compensation_the_arm_holds_a_target_in_the_room_while_the_base_dri
         # the command the loop would give: the room-fixed target in the base's frame now
         env.step_pose(np.linalg.inv(robot.base_pose()) @ T_sim_target if compensate else env.cmd, 0.0)
         drift.append(np.linalg.norm((robot.base_pose() @ robot.tool_pose())[:3, 3] - T_sim_target[:3, 3]))
-    if compensate:  # within the kitchen arm's tracking lag (about 5 mm at 5 cm/s, 10 mm at the sway's peak)
-        assert np.median(drift) < 0.008 and max(drift) < 0.015
+    if compensate and feedforward:  # led by the base's motion over the servos' lag: under a millimetre
+        assert np.median(drift) < 0.001 and max(drift) < 0.002
+    elif compensate:  # the kitchen arm's servos trail the base (about 4 mm at 5 cm/s, 6 at the sway's peak)
+        assert 0.002 < np.median(drift) < 0.008 and max(drift) < 0.015
     else:  # the targets ride along with the base: the tool travels with it
         assert max(drift) > 0.03
+
+
+def test_the_servo_lag_is_the_shoulder_servos_damping_over_their_gain_and_a_tick():
+    from acpl.sim.robot import CONTROL_DT, servo_lag
+    from acpl.sim.scene import build_model
+
+    # the kitchen_franka model: kp 870 N m/rad and damping 100 N m s/rad on joints 1-4; the stiff arm doubles kp
+    assert servo_lag(build_model()) == pytest.approx(100 / 870 + CONTROL_DT)
+    assert servo_lag(build_model(arm="stiff")) == pytest.approx(100 / 1740 + CONTROL_DT)

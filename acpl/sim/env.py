@@ -46,7 +46,7 @@ class TeaEnv(gym.Env):
 
     def __init__(self, task: str | SubTask, split: str = "train", world: World | None = None,
                  perception: Callable | None = None, start: str = "approach", arm: str | None = None,
-                 base_compensation: bool = True):
+                 base_compensation: bool = True, base_feedforward: bool = True):
         """``perception``: where the affordance frame in the observations comes from:
         None (the simulator's truth) or a callable ``world -> tracker`` (an object with
         ``update()``, ``estimate(site)`` and ``age(site)``). The named trackers
@@ -61,7 +61,10 @@ class TeaEnv(gym.Env):
         actions stay in the base's frame, and the approach re-aims at the drifting object
         every step) takes truth perception only. With ``base_compensation`` the arm's
         controller then holds each step's targets where they are in the room (see
-        :meth:`_drive`); without, they ride along with the base."""
+        :meth:`_drive`); without, they ride along with the base. ``base_feedforward`` (with
+        ``base_compensation``) leads each target by the base's velocity over the arm's servo lag,
+        so the tool does not trail the base's motion (:meth:`_base_ahead`); without it the tool
+        trails 4 mm at 5 cm/s (``benchmarks/bench_base.py``)."""
         self.task = get_task(task) if isinstance(task, str) else task
         self.split = split
         self.start_mode = check_start_mode(start)
@@ -78,6 +81,7 @@ class TeaEnv(gym.Env):
                              "the floor, not on the base): give no perception")
         self.world = world or World(self.task.objects, arm=arm or DEFAULT_ARM)
         self.base_compensation = base_compensation
+        self.base_feedforward = base_feedforward
         self.arm = self.world.arm
         self.tracker = None if perception is None else perception(self.world)
         self.action_space = gym.spaces.Box(-np.inf, np.inf, (10,), np.float64)
@@ -235,17 +239,30 @@ class TeaEnv(gym.Env):
         """Move the command linearly to the target over one 10 Hz step of IK ticks;
         False if a joint reached its limit. On a moving base the step's targets (base
         frame when it began) are held where they are in the room: each tick re-expresses
-        them in the base frame of that tick, as a mobile manipulator's arm controller holds
-        an odometry-frame target, and the command ends in the base frame of the step's end."""
+        them in the base frame of that tick, led by the base's motion over the arm's lag
+        (:meth:`_base_ahead`), as a mobile manipulator's arm controller holds an odometry-frame
+        target, and the command ends in the base frame of the step's end."""
         robot, ok = self.world.robot, True
         moving = self.world.base_motion is not None and self.base_compensation
         T_sim_base0 = robot.base_pose() if moving else None
         for k in range(1, TICKS_PER_STEP + 1):
             T = interpolate_pose(self.cmd, T_world_target, k / TICKS_PER_STEP)
-            ok = robot.act(rebase(T_sim_base0, robot.base_pose(), T) if moving else T, gripper) and ok
+            ok = robot.act(rebase(T_sim_base0, self._base_ahead(), T) if moving else T, gripper) and ok
         self.cmd = rebase(T_sim_base0, robot.base_pose(), T_world_target) if moving else T_world_target
         self.steps += 1
         return ok
+
+    def _base_ahead(self) -> np.ndarray:
+        """``T_sim_base`` where the base will be when the arm's servos catch up with a target
+        given now: its pose moved on by its odometry's velocity over the arm's lag
+        (:func:`acpl.sim.robot.servo_lag`), or the pose now without ``base_feedforward``.
+        Expressing a room-fixed target in that frame leads it by the base's motion, so the tool
+        stays in the room where a target given in the base frame of now would trail it."""
+        robot = self.world.robot
+        T_sim_base = robot.base_pose()
+        if self.base_feedforward:
+            T_sim_base[:2, 3] += robot.base_velocity() * robot.lag
+        return T_sim_base
 
     def step(self, action: np.ndarray):
         """``action``: a world-frame target laid out as the first 10 entries of

@@ -30,6 +30,20 @@ FINGER_OPEN = 0.04  # m per finger
 Q_HOME = np.array([0.219, -0.553, -0.227, -2.77, -0.149, 0.653, 0.117])
 
 
+def servo_lag(model: mujoco.MjModel) -> float:
+    """How far (s) the arm's tool trails a target that moves steadily in the base's frame: the
+    shoulder and elbow servos' time constant (joint damping over position gain, joints 1-4, the
+    joints that place the tool) plus the control tick in which a new target takes effect. A
+    position servo ``tau = kp (q* - q) - d qdot`` follows a ramp ``q*`` at ``d / kp`` behind. On a
+    moving base the arm's controller leads each target by the base's motion over this time
+    (:meth:`acpl.sim.env.TeaEnv._drive`); ``benchmarks/bench_base.py`` measures what is left."""
+    lags = []
+    for joint in ARM_JOINTS[:4]:
+        act = model.actuator(joint.removeprefix("robot:")).id
+        lags.append(model.dof_damping[model.joint(joint).dofadr[0]] / model.actuator_gainprm[act, 0])
+    return float(np.median(lags)) + CONTROL_DT
+
+
 def site_pose(model: mujoco.MjModel, data: mujoco.MjData, name: str) -> np.ndarray:
     """``T_world_site`` of a named site, (4, 4)."""
     sid = model.site(name).id
@@ -53,12 +67,14 @@ class Panda:
         self.base_motion = base_motion
         self.base_qadr = np.array([model.joint(j).qposadr[0] for j in BASE_JOINTS]) if moving else None
         self.base_act = np.array([model.actuator(j).id for j in BASE_JOINTS]) if moving else None
+        self.base_dofadr = np.array([model.joint(j).dofadr[0] for j in BASE_JOINTS]) if moving else None
         link0 = model.body("panda0_link0")
         if moving and (np.any(link0.pos != 0.0) or np.any(link0.quat != [1.0, 0.0, 0.0, 0.0])):
             raise ValueError("a moving base needs the arm's link0 at the model's origin (base_pose assumes it)")
         self.qadr = np.array([model.joint(j).qposadr[0] for j in ARM_JOINTS])
         self.finger_qadr = np.array([model.joint(j).qposadr[0] for j in FINGER_JOINTS])
         self.jnt_range = np.array([model.joint(j).range for j in ARM_JOINTS])
+        self.lag = servo_lag(model)
         self.ik_model = build_ik_model()
         self.config = mink.Configuration(self.ik_model)
         self.task = mink.FrameTask("grasp", "site", position_cost=1.0, orientation_cost=0.5, lm_damping=1e-3)
@@ -100,6 +116,13 @@ class Panda:
         # the simulator's at zero slide (the kitchen model puts link0 at the origin)
         x, y = self.data.qpos[self.base_qadr]
         return make_pose(np.eye(3), [x, y, 0.0])
+
+    def base_velocity(self) -> np.ndarray:
+        """The base's velocity (vx, vy) in the simulator's fixed frame (m/s), as its odometry
+        reports it: the slide joints' velocities (zeros on a fixed base)."""
+        if self.base_dofadr is None:
+            return np.zeros(2)
+        return self.data.qvel[self.base_dofadr].copy()
 
     def in_base(self, T_sim_x: np.ndarray) -> np.ndarray:
         """``T_base_x`` (acpl's ``T_world_x``) from a pose in the simulator's fixed frame."""
