@@ -18,7 +18,7 @@ import numpy as np
 from acpl import frames as F
 from acpl.data import DECLARED, clocked
 from acpl.errors import InputError
-from acpl.geometry import invert_pose, mean_pose, rebase, step_towards
+from acpl.geometry import invert_pose, make_pose, mean_pose, rebase, step_towards
 from acpl.interface import CONTROL_PERIOD, GRIPPER_CLOSED, Perception, Robot
 from acpl.outcome import Outcome, Reason
 from acpl.sim.env import SimPerception, SimRobot, TeaEnv
@@ -87,6 +87,18 @@ class _Seen(NamedTuple):
     step: int  # executed steps since the sub-task began
     T_world_site: np.ndarray | None  # the tool's site on the held object (PolicyConfig.tool_site)
     T_world_held: np.ndarray | None  # the held site the state shows (PolicyConfig.held_site)
+    T_odom_base: np.ndarray | None = None  # where a moving base stood when this was seen (its odometry)
+
+    def in_base_now(self, T_odom_base_now: np.ndarray | None) -> "_Seen":
+        """This observation in the base's frame as it stands now (``T_odom_base_now``): its poses stay
+        where they were in the room. Unchanged on a fixed base (no odometry)."""
+        if self.T_odom_base is None or T_odom_base_now is None:
+            return self
+        T_now_then = invert_pose(T_odom_base_now) @ self.T_odom_base
+        move = lambda T: None if T is None else T_now_then @ T  # noqa: E731
+        return self._replace(T_world_tool=move(self.T_world_tool), T_world_afford=move(self.T_world_afford),
+                             T_world_site=move(self.T_world_site), T_world_held=move(self.T_world_held),
+                             T_odom_base=T_odom_base_now)
 
 
 class _Chunk(NamedTuple):
@@ -146,7 +158,10 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     stopped at the end. On a robot whose base moves (it has ``base_odometry()``, see
     :mod:`acpl.interface`) and with ``base_compensation``, each queued target is moved by
     the base's own motion since its chunk was predicted, so a chunk keeps its place in the
-    world while the base drives under it; without, the targets ride along with the base.
+    world while the base drives under it, and each chunk's state sees its observation history,
+    the frame's anchor and the affordance at the start where they were in the room (moved into
+    the base's frame of now by the odometry of when each was seen); without, the targets ride
+    along with the base and the history mixes base frames.
     With ``done_detector`` (:class:`acpl.done.DoneDetector`) the hand-over reads its P(done)
     after each executed step, against ``progress_stop``, instead of the policy's progress.
     A policy whose tool is a site on the held object (``PolicyConfig.tool_site``) sees it through
@@ -185,9 +200,14 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
     def observe_now() -> _Seen:
         return _Seen(robot.tool_pose(), perception.affordance(), robot.gripper(), steps,
                      perception.site(site) if site is not None else None,
-                     perception.site(held) if held is not None else None)
+                     perception.site(held) if held is not None else None,
+                     odometry() if odometry is not None else None)
 
     obs = observe_now()
+    # On a moving base what the loop keeps (the anchor, the observation history, the affordance at the
+    # start) stays where it was in the room: each chunk re-expresses it in the base's frame of now.
+    T_odom_base_start = obs.T_odom_base
+    afford_start: _Seen | None = None
     tracker = done_detector.tracker(anchor) if done_detector is not None else None
     p_done, dones = None, []
     try:
@@ -206,16 +226,21 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             else:
                 if not hist:
                     hist.extend([obs] * cfg.n_obs)
-                    T_world_afford_start = obs.T_world_afford if cfg.hold_frame else None
+                    afford_start = obs if cfg.hold_frame else None
                     if tracker is not None:  # the detector's frame holds where the sub-task began
                         tracker.update(obs.T_world_tool, obs.T_world_afford, obs.gripper)
                 if since >= cfg.n_action_steps:  # a chunk every n_action_steps executed steps
-                    T_tool = np.stack([h.T_world_tool for h in hist])
-                    T_aff = np.stack([h.T_world_afford for h in hist])
-                    grips = np.array([h.gripper for h in hist])
-                    T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor, T_world_afford_start=T_world_afford_start)
-                    T_shown = T_tool if site is None else np.stack([h.T_world_site for h in hist])
-                    T_held = None if held is None else np.stack([h.T_world_held for h in hist])
+                    now = obs.T_odom_base
+                    seen = [h.in_base_now(now) for h in hist]
+                    T_tool = np.stack([h.T_world_tool for h in seen])
+                    T_aff = np.stack([h.T_world_afford for h in seen])
+                    grips = np.array([h.gripper for h in seen])
+                    anchor_now = anchor if anchor is None or now is None else \
+                        rebase(T_odom_base_start, now, make_pose(np.eye(3), anchor))[:3, 3]
+                    T_world_afford_start = None if afford_start is None else afford_start.in_base_now(now).T_world_afford
+                    T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor_now, T_world_afford_start=T_world_afford_start)
+                    T_shown = T_tool if site is None else np.stack([h.T_world_site for h in seen])
+                    T_held = None if held is None else np.stack([h.T_world_held for h in seen])
                     states = F.encode_state(cfg.frame, T_frame, T_shown, T_aff, grips, round_afford=bool(cfg.round_afford),
                                             T_world_held=T_held)
                     if cfg.clock:
@@ -225,7 +250,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_tool_site = None if site is None else invert_pose(T_tool[-1]) @ T_shown[-1]
                     if on_chunk is not None:
                         on_chunk(_hand_targets(F.decode_action(T_frame, chunk)[0], T_tool_site), T_frame)
-                    T_odom_base_chunk = odometry() if odometry is not None else None
+                    T_odom_base_chunk = now
                     if ensemble is None:
                         T_world_ee, g, p = F.decode_action(T_frame, chunk[: cfg.n_action_steps])
                         queue.extend(zip(_hand_targets(T_world_ee, T_tool_site), g, p))

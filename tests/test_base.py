@@ -154,3 +154,61 @@ def test_the_servo_lag_is_the_shoulder_servos_damping_over_their_gain_and_a_tick
     # the kitchen_franka model: kp 870 N m/rad and damping 100 N m s/rad on joints 1-4; the stiff arm doubles kp
     assert servo_lag(build_model()) == pytest.approx(100 / 870 + CONTROL_DT)
     assert servo_lag(build_model(arm="stiff")) == pytest.approx(100 / 1740 + CONTROL_DT)
+
+
+class _RoomRobot(_DriftingRobot):
+    """A stub arm whose base drifts ``drift`` m along x per command while its tool stays still in the room."""
+
+    def __init__(self, drift):
+        super().__init__()
+        self.drift = drift
+
+    def tool_pose(self):
+        return make_pose(np.eye(3), [0.3 - self.x, 0.0, 0.2])
+
+    def command(self, T, g):
+        self.commands.append(T.copy())
+        self.x += self.drift
+        return True
+
+
+class _RoomObject:
+    """An affordance still in the room (turned 30 deg), seen from the drifting base."""
+
+    def __init__(self, robot):
+        self.robot = robot
+
+    def affordance(self):
+        c, s = np.cos(np.pi / 6), np.sin(np.pi / 6)
+        return make_pose(np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]), [0.5 - self.robot.x, 0.05, 0.0])
+
+    def age(self):
+        return 0.0
+
+
+def test_on_a_moving_base_each_chunk_sees_what_a_fixed_base_would():
+    from acpl import frames as F
+    from acpl.policy import NO_SITES, PolicyConfig
+    from acpl.runtime import drive
+
+    class _Recording:  # an oriented-frame policy that records the states it is given
+        cfg = PolicyConfig(frame="oriented", n_obs=3, horizon=16, n_action_steps=8, **NO_SITES)
+
+        def __init__(self):
+            self.states = []
+
+        def predict(self, states, seed=None):
+            self.states.append(states.copy())
+            return F.encode_action(np.eye(4), np.stack([np.eye(4)] * 16), np.zeros(16), np.zeros(16))
+
+    seen = {}
+    for drift, comp in ((0.0, True), (0.005, True), (0.005, False)):
+        robot, policy = _RoomRobot(drift), _Recording()
+        drive(robot, _RoomObject(robot), policy, robot.tool_pose()[:3, 3], np.zeros(3), max_steps=24,
+              base_compensation=comp)
+        seen[drift, comp] = np.stack(policy.states)
+    assert len(seen[0.0, True]) == 3  # three chunks, the last two after the base moved 4 and 8 cm
+    # compensated, the history, the anchor and the affordance stay in the room: a fixed base's states
+    assert np.allclose(seen[0.005, True], seen[0.0, True], atol=1e-9)
+    # without, the frame faces a start that rode along with the base, and the history mixes base frames
+    assert not np.allclose(seen[0.005, False][1:], seen[0.0, True][1:], atol=1e-3)

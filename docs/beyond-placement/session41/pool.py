@@ -1,0 +1,63 @@
+"""Pool session 41's moving-base cells: for each sub-task (cell tag), each condition's successes over training seeds
+0-2 (n = 60, Wilson 95%), per seed, failure reasons, and the conditions paired episode by episode.
+
+Cells are `acpl eval` folders named TAG-sSEED-COND (COND: fh5 = base at 5 cm/s, the lead and the history kept in the
+room, the code after both changes; ff5 = the lead alone, ebe2b84; none5 = neither, e2830f1; fixed = a fixed base).
+Usage: python pool.py CELLS_DIR > table.md
+"""
+import json
+import os
+import sys
+from collections import Counter, defaultdict
+from math import comb
+
+from acpl.evaluate import wilson_interval
+
+CONDS = ("fixed", "fh5", "ff5", "none5")
+
+
+def sign_p(a: int, b: int) -> float:
+    n, k = a + b, min(a, b)
+    return 1.0 if n == 0 else min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2 ** n)
+
+
+def main(root: str) -> None:
+    cells = defaultdict(dict)  # tag -> cond -> seed -> results
+    for name in sorted(os.listdir(root)):
+        path = os.path.join(root, name, "results.json")
+        if not os.path.isfile(path):
+            continue
+        tag, seed, cond = name.rsplit("-", 2)
+        cells[tag].setdefault(cond, {})[int(seed[1:])] = json.load(open(path))
+    print("| sub-task (cells) | " + " | ".join(CONDS) + " | paired ff5 vs none5 (only ff5 / only none5, p) | "
+          "paired fh5 vs ff5 | paired fh5 vs fixed | failures fh5 | failures ff5 | failures none5 |")
+    print("|---|" + "---|" * (len(CONDS) + 6))
+    for tag, by_cond in cells.items():
+        row, eps = [tag], {}
+        for cond in CONDS:
+            seeds = by_cond.get(cond, {})
+            if not seeds:
+                row.append("-")
+                continue
+            eps[cond] = {(s, e["seed"]): e for s, r in seeds.items() for e in r["per_episode"]}
+            k, n = sum(e["success"] for e in eps[cond].values()), len(eps[cond])
+            lo, hi = wilson_interval(k, n)
+            per = " / ".join(f"{100 * seeds[s]['success_rate']:.0f}" for s in sorted(seeds))
+            row.append(f"{k}/{n} ({100 * k / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]; {per})")
+        for a, b in (("ff5", "none5"), ("fh5", "ff5"), ("fh5", "fixed")):
+            if a in eps and b in eps:
+                keys = set(eps[a]) & set(eps[b])
+                oa = sum(eps[a][x]["success"] and not eps[b][x]["success"] for x in keys)
+                ob = sum(eps[b][x]["success"] and not eps[a][x]["success"] for x in keys)
+                row.append(f"{oa} / {ob} (p {sign_p(oa, ob):.2f}; n {len(keys)})")
+            else:
+                row.append("-")
+        for cond in ("fh5", "ff5", "none5"):
+            c = Counter((e["failure"] or "?") if e["reason"] is None else e["reason"]
+                        for e in eps.get(cond, {}).values() if not e["success"])
+            row.append(", ".join(f"{k} {v}" for k, v in c.most_common()) or "-")
+        print("| " + " | ".join(row) + " |")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
