@@ -228,7 +228,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     hist.extend([obs] * cfg.n_obs)
                     afford_start = obs if cfg.hold_frame else None
                     if tracker is not None:  # the detector's frame holds where the sub-task began
-                        tracker.update(obs.T_world_tool, obs.T_world_afford, obs.gripper)
+                        tracker.update(obs.T_world_tool, obs.T_world_afford, obs.gripper)  # the start's base frame
                 if since >= cfg.n_action_steps:  # a chunk every n_action_steps executed steps
                     now = obs.T_odom_base
                     seen = [h.in_base_now(now) for h in hist]
@@ -277,7 +277,8 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
             if not holding:
                 hist.append(obs)
                 if tracker is not None and obs.T_world_afford is not None:
-                    p_done = tracker.update(obs.T_world_tool, obs.T_world_afford, obs.gripper)
+                    then = obs.in_base_now(T_odom_base_start)  # the detector's frame: the base's as the sub-task began
+                    p_done = tracker.update(then.T_world_tool, then.T_world_afford, obs.gripper)
                     dones.append(p_done)
             if on_step is not None:
                 on_step()
