@@ -49,7 +49,10 @@ class Robot(Protocol):
     #     def base_odometry(self) -> np.ndarray | None
     # ``T_odom_base`` now, the base in a fixed odometry frame (None on a fixed base). The loop
     # then carries an action chunk's queued targets along with the base's own motion between
-    # the chunk's prediction and each command (``acpl.runtime.drive``'s ``base_compensation``).
+    # the chunk's prediction and each command (``acpl.runtime.drive``'s ``base_compensation``),
+    # and keeps what it remembers (the state's observation history, the frame's anchor) where it
+    # was in the room. A robot whose arm servos trail a moving target should also lead its
+    # targets by the base's motion over that lag, as the simulated arm does (``TeaEnv._base_ahead``).
 
 
 class Perception(Protocol):
