@@ -3,7 +3,7 @@
 
 Cells are `acpl eval` folders named TAG-sSEED-COND (COND: fh5 = base at 5 cm/s, the lead and the history kept in the
 room, the code after both changes; ff5 = the lead alone, ebe2b84; none5 = neither, e2830f1; fixed = a fixed base).
-Usage: python pool.py CELLS_DIR > table.md
+Usage: python pool.py CELLS_DIR [FIGURE.png] > table.md
 """
 import json
 import os
@@ -21,7 +21,41 @@ def sign_p(a: int, b: int) -> float:
     return 1.0 if n == 0 else min(1.0, 2 * sum(comb(n, i) for i in range(k + 1)) / 2 ** n)
 
 
-def main(root: str) -> None:
+LABELS = {"fixed": "fixed base", "fh5": "5 cm/s, lead + room-kept history", "ff5": "5 cm/s, lead only",
+          "none5": "5 cm/s, neither (session 40)"}
+
+
+def plot(rates: dict, path: str) -> None:
+    """Grouped bars: each sub-task's success under each condition, with Wilson 95% intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tags = list(rates)
+    fig, ax = plt.subplots(figsize=(1.6 * len(tags) + 4, 3.6))
+    width = 0.8 / len(CONDS)
+    for i, cond in enumerate(CONDS):
+        xs, ys, lo, hi = [], [], [], []
+        for j, tag in enumerate(tags):
+            if cond in rates[tag]:
+                k, n = rates[tag][cond]
+                a, b = wilson_interval(k, n)
+                xs.append(j + (i - (len(CONDS) - 1) / 2) * width)
+                ys.append(100 * k / n)
+                lo.append(100 * (k / n - a))
+                hi.append(100 * (b - k / n))
+        ax.bar(xs, ys, width, yerr=[lo, hi], capsize=2, label=LABELS[cond])
+    ax.set_xticks(range(len(tags)), tags, fontsize=8)
+    ax.set_ylabel("OOD success (%)")
+    ax.set_ylim(0, 105)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.set_title("A moving base (Fig. 10): the library's policies, OOD, 3 training seeds", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(root: str, figure: str | None = None) -> None:
     cells = defaultdict(dict)  # tag -> cond -> seed -> results
     for name in sorted(os.listdir(root)):
         path = os.path.join(root, name, "results.json")
@@ -32,6 +66,7 @@ def main(root: str) -> None:
     print("| sub-task (cells) | " + " | ".join(CONDS) + " | paired ff5 vs none5 (only ff5 / only none5, p) | "
           "paired fh5 vs ff5 | paired fh5 vs fixed | failures fh5 | failures ff5 | failures none5 |")
     print("|---|" + "---|" * (len(CONDS) + 6))
+    rates = {}
     for tag, by_cond in cells.items():
         row, eps = [tag], {}
         for cond in CONDS:
@@ -41,6 +76,7 @@ def main(root: str) -> None:
                 continue
             eps[cond] = {(s, e["seed"]): e for s, r in seeds.items() for e in r["per_episode"]}
             k, n = sum(e["success"] for e in eps[cond].values()), len(eps[cond])
+            rates.setdefault(tag, {})[cond] = (k, n)
             lo, hi = wilson_interval(k, n)
             per = " / ".join(f"{100 * seeds[s]['success_rate']:.0f}" for s in sorted(seeds))
             row.append(f"{k}/{n} ({100 * k / n:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]; {per})")
@@ -57,7 +93,9 @@ def main(root: str) -> None:
                         for e in eps.get(cond, {}).values() if not e["success"])
             row.append(", ".join(f"{k} {v}" for k, v in c.most_common()) or "-")
         print("| " + " | ".join(row) + " |")
+    if figure:
+        plot(rates, figure)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1])
+    main(*sys.argv[1:3])
