@@ -2,7 +2,8 @@
 0-2 (n = 60, Wilson 95%), per seed, failure reasons, and the conditions paired episode by episode.
 
 Cells are `acpl eval` folders named TAG-sSEED-COND (COND: fh5 = base at 5 cm/s, the lead and the history kept in the
-room, the code after both changes; ff5 = the lead alone, ebe2b84; none5 = neither, e2830f1; fixed = a fixed base).
+room, the code after both changes; ff5 = the lead alone, ebe2b84; none5 = neither, e2830f1; fh10 = both changes at
+10 cm/s; fixed = a fixed base).
 Usage: python pool.py CELLS_DIR [FIGURE.png] > table.md
 """
 import json
@@ -13,7 +14,7 @@ from math import comb
 
 from acpl.evaluate import wilson_interval
 
-CONDS = ("fixed", "fh5", "ff5", "none5")
+CONDS = ("fixed", "fh5", "ff5", "none5", "fh10")
 
 
 def sign_p(a: int, b: int) -> float:
@@ -22,7 +23,7 @@ def sign_p(a: int, b: int) -> float:
 
 
 LABELS = {"fixed": "fixed base", "fh5": "5 cm/s, lead + room-kept history", "ff5": "5 cm/s, lead only",
-          "none5": "5 cm/s, neither (session 40)"}
+          "none5": "5 cm/s, neither (session 40)", "fh10": "10 cm/s, lead + room-kept history"}
 
 
 def plot(rates: dict, path: str) -> None:
