@@ -2,8 +2,8 @@
 0-2 (n = 60, Wilson 95%), per seed, failure reasons, and the conditions paired episode by episode.
 
 Cells are `acpl eval` folders named TAG-sSEED-COND (COND: fh5 = base at 5 cm/s, the lead and the history kept in the
-room, the code after both changes; ff5 = the lead alone, ebe2b84; none5 = neither, e2830f1; fh10 = both changes at
-10 cm/s; fixed = a fixed base).
+room, the code after both changes; ff5 = the lead alone, ebe2b84; none5 = neither, e2830f1; fh2 and fh10 = both
+changes at 2 and 10 cm/s; fixed = a fixed base).
 Usage: python pool.py CELLS_DIR [FIGURE.png] > table.md
 """
 import json
@@ -14,7 +14,7 @@ from math import comb
 
 from acpl.evaluate import wilson_interval
 
-CONDS = ("fixed", "fh5", "ff5", "none5", "fh10")
+CONDS = ("fixed", "fh2", "fh5", "fh10", "ff5", "none5")
 
 
 def sign_p(a: int, b: int) -> float:
@@ -23,7 +23,8 @@ def sign_p(a: int, b: int) -> float:
 
 
 LABELS = {"fixed": "fixed base", "fh5": "5 cm/s, lead + room-kept history", "ff5": "5 cm/s, lead only",
-          "none5": "5 cm/s, neither (session 40)", "fh10": "10 cm/s, lead + room-kept history"}
+          "none5": "5 cm/s, neither (session 40)", "fh10": "10 cm/s, lead + room-kept history",
+          "fh2": "2 cm/s, lead + room-kept history"}
 
 
 def plot(rates: dict, path: str) -> None:
@@ -52,6 +53,35 @@ def plot(rates: dict, path: str) -> None:
     ax.set_ylim(0, 105)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.0, 1.0))
     ax.set_title("A moving base (Fig. 10): the library's policies, OOD, 3 training seeds", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+SPEEDS = {"fixed": 0, "fh2": 2, "fh5": 5, "fh10": 10}  # cm/s, the loop with both changes (a fixed base has no loop change)
+
+
+def plot_speeds(rates: dict, path: str) -> None:
+    """Fig. 10's curve: success against the base's peak speed, per sub-task measured at more than two speeds."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for tag, by_cond in rates.items():
+        pts = sorted((SPEEDS[c], k, n) for c, (k, n) in by_cond.items() if c in SPEEDS)
+        if len(pts) < 3:
+            continue
+        xs = [v for v, _, _ in pts]
+        ys = [100 * k / n for _, k, n in pts]
+        ci = [wilson_interval(k, n) for _, k, n in pts]
+        line = ax.plot(xs, ys, marker="o", label=tag)[0]
+        ax.fill_between(xs, [100 * a for a, _ in ci], [100 * b for _, b in ci], color=line.get_color(), alpha=0.12)
+    ax.set_xlabel("base's peak speed (cm/s)")
+    ax.set_ylabel("OOD success (%)")
+    ax.set_ylim(0, 105)
+    ax.legend(fontsize=7, loc="lower left")
+    ax.set_title("Success against the base's speed (session 41's loop; n = 60 a point)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
@@ -96,6 +126,7 @@ def main(root: str, figure: str | None = None) -> None:
         print("| " + " | ".join(row) + " |")
     if figure:
         plot(rates, figure)
+        plot_speeds(rates, figure.replace(".png", "-speed.png"))
 
 
 if __name__ == "__main__":
