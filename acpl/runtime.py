@@ -18,7 +18,7 @@ import numpy as np
 from acpl import frames as F
 from acpl.data import DECLARED, clocked
 from acpl.errors import InputError
-from acpl.geometry import invert_pose, make_pose, mean_pose, rebase, step_towards
+from acpl.geometry import invert_pose, mean_pose, rebase, step_towards, transform_points
 from acpl.interface import CONTROL_PERIOD, GRIPPER_CLOSED, Perception, Robot
 from acpl.outcome import Outcome, Reason
 from acpl.sim.env import SimPerception, SimRobot, TeaEnv
@@ -94,8 +94,7 @@ class _Seen(NamedTuple):
         where they were in the room. Unchanged on a fixed base (no odometry)."""
         if self.T_odom_base is None or T_odom_base_now is None:
             return self
-        T_now_then = invert_pose(T_odom_base_now) @ self.T_odom_base
-        move = lambda T: None if T is None else T_now_then @ T  # noqa: E731
+        move = lambda T: None if T is None else rebase(self.T_odom_base, T_odom_base_now, T)  # noqa: E731
         return self._replace(T_world_tool=move(self.T_world_tool), T_world_afford=move(self.T_world_afford),
                              T_world_site=move(self.T_world_site), T_world_held=move(self.T_world_held),
                              T_odom_base=T_odom_base_now)
@@ -236,7 +235,7 @@ def drive(robot: Robot, perception: Perception, policy: Policy, p_world_tool_sta
                     T_aff = np.stack([h.T_world_afford for h in seen])
                     grips = np.array([h.gripper for h in seen])
                     anchor_now = anchor if anchor is None or now is None else \
-                        rebase(T_odom_base_start, now, make_pose(np.eye(3), anchor))[:3, 3]
+                        transform_points(invert_pose(now) @ T_odom_base_start, anchor)
                     T_world_afford_start = None if afford_start is None else afford_start.in_base_now(now).T_world_afford
                     T_frame = F.frame_pose(cfg.frame, T_tool, T_aff, anchor_now, T_world_afford_start=T_world_afford_start)
                     T_shown = T_tool if site is None else np.stack([h.T_world_site for h in seen])
